@@ -1,0 +1,2 @@
+kind: darmdn
+K: 1

@@ -1,0 +1,2 @@
+kind: dmdn
+K: 1

@@ -1,0 +1,63 @@
+"""ITERATEDMBRL (paper Fig. 2) and nothing else.
+
+Every episode τ starts by reseeding all RNGs from (seed, τ), so the run from a checkpoint
+taken after episode τ − 1 continues exactly as the uninterrupted run would.
+"""
+from __future__ import annotations
+
+import random
+from typing import Callable, Optional
+
+import numpy as np
+import torch
+
+from gne.models import Model
+from gne.models.mdn import FitReport
+from gne.systems import System
+from gne.traces import Trace, rollout, transitions
+
+OnEpisode = Callable[[int, Trace, Optional[FitReport]], None]
+
+
+def episode_seed(seed: int, tau: int) -> int:
+    """A 32-bit seed for episode τ of run ``seed`` (independent streams per episode)."""
+    return int(np.random.SeedSequence([seed, tau]).generate_state(1)[0])
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def random_policy(system: System, seed: int):
+    """π0 on the real system: a uniform draw from the action space."""
+    space = system.env.action_space
+    space.seed(seed)
+    return lambda s: space.sample()
+
+
+def iterated_mbrl(system: System, model: Model, actor, N: int, T: int, seed: int,
+                  traces: Optional[list[Trace]] = None,
+                  on_episode: Optional[OnEpisode] = None,
+                  first: Optional[int] = None, last: Optional[int] = None) -> list[Trace]:
+    """Run episodes len(traces)..N; episode 0 is π0, each later one learns p̂ then acts.
+
+    ``traces`` (with ``model`` and ``actor`` restored to the matching checkpoint) resumes a
+    run; ``on_episode(τ, trace, fit_report)`` is called after each live test.
+    """
+    traces = list(traces or [])
+    on_episode = on_episode or (lambda tau, trace, report: None)
+    if not traces:
+        s0 = episode_seed(seed, 0)
+        seed_everything(s0)
+        traces.append(rollout(random_policy(system, s0), system, T, seed=s0))  # random trace
+        on_episode(0, traces[-1], None)
+    for tau in range(len(traces), N + 1):
+        s_tau = episode_seed(seed, tau)
+        seed_everything(s_tau)
+        report = model.fit(*transitions(traces, first, last))  # p̂(τ) = LEARN(traces)
+        policy = actor.update(model, traces)  # π(τ) = ACTOR(..., p̂(τ), traces, L, n)
+        traces.append(rollout(policy, system, T, seed=s_tau))  # live test, s_1 ~ S_0
+        on_episode(tau, traces[-1], report)
+    return traces

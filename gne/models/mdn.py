@@ -1,0 +1,218 @@
+"""DMDN(K) and DARMDN(K): mixture density networks for p̂(s_{t+1} | s_t, a_t).
+
+Both predict the normalised increment y = (s_{t+1} − s_t − m) / σ from x = [norm(s_t), a_t]
+(a_t one-hot for discrete actions) and are trained by negative log-likelihood.
+
+* DMDN(K): one network, a K-component mixture of diagonal Gaussians over all of y.
+* DARMDN(K): one network per output dimension j, predicting a univariate K-mixture for y_j
+  from x and y_{<j} (autoregressive), so correlations between dimensions are modelled.
+
+``Model.step(obs, act)`` advances any batch in one call (DARMDN loops over the d_s output
+dimensions, never over the batch).
+"""
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from gne.config import ModelConfig
+
+LOG_SIGMA_MIN, LOG_SIGMA_MAX = -7.0, 2.0
+_LOG_2PI = math.log(2 * math.pi)
+
+
+def mixture_nll(logits: torch.Tensor, mu: torch.Tensor, log_sigma: torch.Tensor,
+                y: torch.Tensor) -> torch.Tensor:
+    """Per-sample −log Σ_k π_k Π_j N(y_j; μ_kj, σ_kj), with π = softmax(logits).
+
+    Shapes: logits [B, K], mu / log_sigma [B, K, D], y [B, D] -> [B].
+    """
+    z = (y.unsqueeze(1) - mu) * torch.exp(-log_sigma)
+    log_comp = -0.5 * (z * z + _LOG_2PI) - log_sigma  # [B, K, D]
+    return -torch.logsumexp(F.log_softmax(logits, dim=-1) + log_comp.sum(-1), dim=-1)
+
+
+def _mlp(d_in: int, hidden: list[int], d_out: int) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for h in hidden:
+        layers += [nn.Linear(d_in, h), nn.Tanh()]
+        d_in = h
+    layers.append(nn.Linear(d_in, d_out))
+    return nn.Sequential(*layers)
+
+
+def _sample_mixture(logits: torch.Tensor, mu: torch.Tensor, log_sigma: torch.Tensor,
+                    det: bool) -> torch.Tensor:
+    """Mixture mean (det) or one draw; logits [B, K], mu / log_sigma [B, K, D] -> [B, D]."""
+    if mu.shape[1] == 1:  # K = 1: the mean is the single component's
+        if det:
+            return mu[:, 0]
+        return mu[:, 0] + torch.exp(log_sigma[:, 0]) * torch.randn_like(mu[:, 0])
+    if det:
+        return torch.einsum("bk,bkd->bd", torch.softmax(logits, -1), mu)
+    k = torch.multinomial(torch.softmax(logits, -1), 1).squeeze(-1)
+    rows = torch.arange(mu.shape[0])
+    return mu[rows, k] + torch.exp(log_sigma[rows, k]) * torch.randn_like(mu[rows, k])
+
+
+class DMDN(nn.Module):
+    """Deep mixture density network: x -> (logits [B,K], μ [B,K,D], log σ [B,K,D])."""
+
+    def __init__(self, d_in: int, d_out: int, K: int, hidden: list[int]):
+        super().__init__()
+        self.K, self.D = K, d_out
+        self.net = _mlp(d_in, hidden, K * (1 + 2 * d_out))
+
+    def params(self, x: torch.Tensor):
+        out = self.net(x)
+        K, D = self.K, self.D
+        logits = out[:, :K]
+        mu = out[:, K:K + K * D].reshape(-1, K, D)
+        log_sigma = out[:, K + K * D:].reshape(-1, K, D).clamp(LOG_SIGMA_MIN, LOG_SIGMA_MAX)
+        return logits, mu, log_sigma
+
+    def nll(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        return mixture_nll(*self.params(x), y)
+
+    def sample(self, x: torch.Tensor, det: bool) -> torch.Tensor:
+        return _sample_mixture(*self.params(x), det=det)
+
+
+class DARMDN(nn.Module):
+    """Deep autoregressive MDN: p(y | x) = Π_j p(y_j | x, y_{<j}), each a univariate K-mixture."""
+
+    def __init__(self, d_in: int, d_out: int, K: int, hidden: list[int]):
+        super().__init__()
+        self.K, self.D = K, d_out
+        self.nets = nn.ModuleList(_mlp(d_in + j, hidden, 3 * K) for j in range(d_out))
+
+    def _params_j(self, j: int, xj: torch.Tensor):
+        out = self.nets[j](xj)
+        K = self.K
+        return (out[:, :K], out[:, K:2 * K].unsqueeze(-1),
+                out[:, 2 * K:].unsqueeze(-1).clamp(LOG_SIGMA_MIN, LOG_SIGMA_MAX))
+
+    def nll(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        # teacher forcing: dimension j sees the true y_{<j}
+        return sum(mixture_nll(*self._params_j(j, torch.cat([x, y[:, :j]], -1)), y[:, j:j + 1])
+                   for j in range(self.D))
+
+    def sample(self, x: torch.Tensor, det: bool) -> torch.Tensor:
+        ys: list[torch.Tensor] = []
+        for j in range(self.D):
+            ys.append(_sample_mixture(*self._params_j(j, torch.cat([x, *ys], -1)), det=det))
+        return torch.cat(ys, -1)
+
+
+@dataclass
+class FitReport:
+    n_train: int
+    n_valid: int
+    epochs: int
+    train_nll: float
+    valid_nll: float
+    seconds: float
+
+
+class Model:
+    """p̂: a mixture density network with its input/output normalisation.
+
+    ``fit(s, a, s2)`` learns from transitions; ``step(obs, act)`` returns the next
+    observations for a whole batch (det: the mixture mean; stochastic: a draw).
+    """
+
+    def __init__(self, cfg: ModelConfig, obs_dim: int, act_dim: int, n_actions: Optional[int]):
+        self.cfg = cfg
+        self.obs_dim, self.act_dim, self.n_actions = obs_dim, act_dim, n_actions
+        cls = {"dmdn": DMDN, "darmdn": DARMDN}[cfg.kind]
+        self._new_net = lambda: cls(obs_dim + act_dim, obs_dim, cfg.K, list(cfg.hidden))
+        self.net: nn.Module = self._new_net()
+        self.det = cfg.sampling == "det"
+        self.fitted = False
+        zeros, ones = torch.zeros(obs_dim), torch.ones(obs_dim)
+        self.s_mean, self.s_std, self.d_mean, self.d_std = zeros, ones, zeros.clone(), ones.clone()
+
+    # -- encoding -------------------------------------------------------------------------
+    def _encode_action(self, act: torch.Tensor) -> torch.Tensor:
+        if self.n_actions is not None:
+            return F.one_hot(act.long().reshape(-1), self.n_actions).to(torch.float32)
+        return act.reshape(act.shape[0], -1).to(torch.float32)
+
+    def _inputs(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        return torch.cat([(obs - self.s_mean) / self.s_std, self._encode_action(act)], -1)
+
+    # -- learning ---------------------------------------------------------------------------
+    def fit(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray) -> FitReport:
+        """LEARN: minimise the NLL of the increments; early-stop on a random validation split."""
+        cfg, t0 = self.cfg, time.perf_counter()
+        s_t, s2_t = torch.as_tensor(s, dtype=torch.float32), torch.as_tensor(s2, dtype=torch.float32)
+        a_t = torch.as_tensor(a)
+        d = s2_t - s_t
+        self.s_mean, self.s_std = s_t.mean(0), s_t.std(0).clamp_min(1e-6)
+        self.d_mean, self.d_std = d.mean(0), d.std(0).clamp_min(1e-6)
+        x, y = self._inputs(s_t, a_t), (d - self.d_mean) / self.d_std
+        n = len(x)
+        if n < 2:
+            raise ValueError(f"need at least 2 transitions to fit a model, got {n}")
+        perm = torch.randperm(n)
+        n_valid = max(1, int(round(cfg.valid_frac * n)))
+        vi, ti = perm[:n_valid], perm[n_valid:]
+        if not cfg.warm_start or not self.fitted:
+            self.net = self._new_net()
+        opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr)
+        best, best_state, bad, epoch, train_loss = float("inf"), None, 0, 0, float("nan")
+        for epoch in range(1, cfg.max_epochs + 1):
+            self.net.train()
+            order = ti[torch.randperm(len(ti))]
+            total = 0.0
+            for start in range(0, len(order), cfg.batch_size):
+                idx = order[start:start + cfg.batch_size]
+                loss = self.net.nll(x[idx], y[idx]).mean()
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+                total += loss.item() * len(idx)
+            train_loss = total / len(order)
+            if not math.isfinite(train_loss):
+                raise FloatingPointError(f"model NLL became {train_loss} at epoch {epoch}; "
+                                         f"lower model.lr (now {cfg.lr})")
+            self.net.eval()
+            with torch.no_grad():
+                valid = self.net.nll(x[vi], y[vi]).mean().item()
+            if valid < best - 1e-4:
+                best, bad, best_state = valid, 0, copy.deepcopy(self.net.state_dict())
+            else:
+                bad += 1
+                if bad >= cfg.patience:
+                    break
+        if best_state is not None:
+            self.net.load_state_dict(best_state)
+        self.net.eval()
+        self.fitted = True
+        return FitReport(len(ti), n_valid, epoch, train_loss, best, time.perf_counter() - t0)
+
+    # -- prediction -------------------------------------------------------------------------
+    @torch.inference_mode()
+    def step(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        """s_{t+1} for a batch: obs [B, d_s], act [B] (discrete) or [B, d_a] -> [B, d_s]."""
+        y = self.net.sample(self._inputs(obs, act), det=self.det)
+        return obs + y * self.d_std + self.d_mean
+
+    # -- checkpoints ------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {"net": self.net.state_dict(), "fitted": self.fitted,
+                "norm": [self.s_mean, self.s_std, self.d_mean, self.d_std]}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.net.load_state_dict(state["net"])
+        self.fitted = state["fitted"]
+        self.s_mean, self.s_std, self.d_mean, self.d_std = state["norm"]
+        self.net.eval()

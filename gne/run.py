@@ -1,0 +1,125 @@
+"""``python -m gne.run [overrides]``: one ITERATEDMBRL run per (config, seed), tracked in MLflow.
+
+``-m seed=0-4`` sweeps seeds 0..4 (rewritten to Hydra's ``range(0,5)``; ``seed=range(5)``
+and ``seed=0,1,2`` work as usual). A FINISHED run with the same config and seed is reused;
+an interrupted one resumes from its last finished episode.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import re
+import sys
+import time
+from typing import Optional
+
+import hydra
+import mlflow
+import numpy as np
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from gne import metrics
+from gne.actors import make_actor
+from gne.config import Config, register, validate
+from gne.models import Model
+from gne.systems import make_system
+from gne.tracking import Recorder, mean_rewards
+from gne.loop import iterated_mbrl
+
+log = logging.getLogger("gne")
+register()
+
+_SEED_RANGE = re.compile(r"^(?P<key>[+~]{0,2}seed)=(?P<a>\d+)-(?P<b>\d+)$")
+
+
+def expand_seed_ranges(argv: list[str]) -> list[str]:
+    """Rewrite ``seed=A-B`` (inclusive) to Hydra's ``seed=range(A,B+1)``."""
+    out = []
+    for arg in argv:
+        m = _SEED_RANGE.match(arg)
+        if m:
+            a, b = int(m["a"]), int(m["b"])
+            if b < a:
+                raise SystemExit(f"error: seed range {a}-{b} is empty (write low-high)")
+            arg = f"{m['key']}=range({a},{b + 1})"
+        out.append(arg)
+    return out
+
+
+def run(cfg: DictConfig) -> float:
+    """Validate, then run (or reuse, or resume) one seed; returns its MAR."""
+    c: Config = validate(cfg)
+    torch.set_num_threads(c.threads)  # joblib reuses workers: set it every job
+    if mlflow.active_run() is not None:  # likewise a stale active run from a previous job
+        mlflow.end_run()
+    try:
+        os.environ.setdefault("GNE_SWEEP", HydraConfig.get().sweep.dir if HydraConfig.get().mode.name == "MULTIRUN" else "single")
+    except ValueError:  # not under Hydra (tests call run() directly)
+        pass
+    system = make_system(c.env, c.budget.T)
+    n_actions = system.n_actions if system.discrete else None
+    model = Model(c.model, system.obs_dim, system.act_dim, n_actions)
+    actor = make_actor(c, system)
+    rec = Recorder(c, actor.name, OmegaConf.to_yaml(OmegaConf.structured(c)))
+    tag = f"[{c.env.name} {actor.name} seed={c.seed}]"
+
+    finished, resumable = rec.previous()
+    if finished is not None and not c.tracking.rerun:
+        mr = mean_rewards(rec.client, finished.info.run_id)
+        log.info("%s reusing FINISHED run %s (tracking.rerun=true to run again)", tag, finished.info.run_id)
+        return metrics.mar(mr)
+
+    traces = None
+    if resumable is not None:
+        state, traces = rec.load(resumable)
+        model.load_state_dict(state["model"])
+        actor.load_state_dict(state["actor"])
+        log.info("%s resuming run %s after episode %d", tag, resumable.info.run_id, state["episode"])
+    rec.start(resume=resumable)
+    log.info("%s MLflow run %s in %s", tag, rec.run_id, rec.uri)
+    b = c.budget
+    clock = [time.perf_counter()]
+
+    def on_episode(tau, trace, report):
+        now = time.perf_counter()
+        m = {"mean_reward": trace.mean_reward, "episode_seconds": now - clock[0],
+             "decision_ms": 1e3 * trace.decision_time / trace.T}
+        if report is not None:
+            m.update(fit_seconds=report.seconds, fit_epochs=report.epochs, valid_nll=report.valid_nll)
+        if "winner_param" in trace.info:
+            m["winner_param_median"] = float(np.median(trace.info["winner_param"]))
+        rec.episode(tau, trace, m, {"model": model.state_dict(), "actor": actor.state_dict()})
+        clock[0] = time.perf_counter()
+        if c.progress:
+            fit = f" fit {report.seconds:.1f}s/{report.epochs}ep" if report else ""
+            log.info("%s episode %d/%d mean reward %.3f%s decide %.2f ms/step  %.1fs",
+                     tag, tau, b.N, trace.mean_reward, fit, m["decision_ms"], m["episode_seconds"])
+
+    try:
+        traces = iterated_mbrl(system, model, actor, b.N, b.T, c.seed, traces=traces,
+                               on_episode=on_episode, first=c.model.first, last=c.model.last)
+    except BaseException:
+        rec.end("KILLED" if sys.exc_info()[0] is KeyboardInterrupt else "FAILED")
+        raise
+    mr = [tr.mean_reward for tr in traces]
+    summary = {"mar": metrics.mar(mr), "mrcp": metrics.mrcp(mr, c.env.rbar, b.T)}
+    rec.summary({k: v for k, v in summary.items() if np.isfinite(v)})
+    rec.end("FINISHED")
+    log.info("%s done: MAR %.3f MRCP(%g) %s", tag, summary["mar"], c.env.rbar, summary["mrcp"])
+    return summary["mar"]
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+def _hydra_main(cfg: DictConfig) -> Optional[float]:
+    return run(cfg)
+
+
+def main() -> None:
+    sys.argv = expand_seed_ranges(sys.argv)
+    _hydra_main()
+
+
+if __name__ == "__main__":
+    main()

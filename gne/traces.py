@@ -1,0 +1,101 @@
+"""Traces 𝒯: what a live test (or a random episode) recorded, and ROLLOUT on the real system."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable, Optional
+
+import numpy as np
+
+from gne.systems import System
+
+Policy = Callable[[np.ndarray], "int | np.ndarray"]
+
+
+@dataclass
+class Trace:
+    """One episode: ``obs`` [T+1, d_s] (s_1..s_{T+1}), ``actions`` [T, ...], ``rewards`` [T].
+
+    ``info`` holds per-step extras of the actor (e.g. which rollout won each decision).
+    """
+
+    obs: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    info: dict[str, np.ndarray] = field(default_factory=dict)
+    decision_time: float = 0.0  # seconds spent in the policy over the episode
+
+    def __post_init__(self) -> None:
+        T = len(self.actions)
+        if self.obs.shape[0] != T + 1 or self.rewards.shape != (T,):
+            raise ValueError(
+                f"inconsistent trace: obs {self.obs.shape}, actions {self.actions.shape}, "
+                f"rewards {self.rewards.shape}"
+            )
+        if not np.all(np.isfinite(self.obs)) or not np.all(np.isfinite(self.rewards)):
+            raise ValueError("trace holds non-finite observations or rewards")
+
+    @property
+    def T(self) -> int:
+        return len(self.actions)
+
+    @property
+    def mean_reward(self) -> float:
+        """R(𝒯) = (1/T) Σ_t r_t."""
+        return float(self.rewards.mean())
+
+    def save(self, path: Path) -> None:
+        extras = {f"info_{k}": v for k, v in self.info.items()}
+        np.savez_compressed(path, obs=self.obs, actions=self.actions, rewards=self.rewards,
+                            decision_time=np.float64(self.decision_time), **extras)
+
+    @classmethod
+    def load(cls, path: Path) -> "Trace":
+        try:
+            with np.load(path) as data:
+                info = {k[5:]: data[k] for k in data.files if k.startswith("info_")}
+                return cls(obs=data["obs"], actions=data["actions"], rewards=data["rewards"],
+                           info=info, decision_time=float(data["decision_time"]))
+        except (OSError, KeyError, ValueError) as err:
+            raise ValueError(f"corrupted trace file {path}: {err}") from err
+
+
+def transitions(traces: Iterable[Trace], first: Optional[int] = None,
+                last: Optional[int] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All (s_t, a_t, s_{t+1}) in chronological order; optionally only the first ``first``
+    and the last ``last`` of them (the paper's Acrobot fit: first 2000 + last 3000)."""
+    traces = list(traces)
+    s = np.concatenate([tr.obs[:-1] for tr in traces])
+    a = np.concatenate([tr.actions for tr in traces])
+    s2 = np.concatenate([tr.obs[1:] for tr in traces])
+    if first is not None or last is not None:
+        f, l = first or 0, last or 0
+        if f + l < len(s):
+            idx = np.r_[np.arange(f), np.arange(len(s) - l, len(s))]
+            s, a, s2 = s[idx], a[idx], s2[idx]
+    return s, a, s2
+
+
+def rollout(policy: Policy, system: System, T: int, seed: int) -> Trace:
+    """ROLLOUT(π, p_real, s_1 ~ S_0, T): run the policy for exactly T steps."""
+    s = system.reset(seed=seed)
+    obs, actions, spent = [s], [], 0.0
+    info_steps: list[dict] = []
+    for _ in range(T):
+        t0 = time.perf_counter()
+        out = policy(s)
+        spent += time.perf_counter() - t0
+        a, step_info = out if isinstance(out, tuple) else (out, None)
+        if step_info:
+            info_steps.append(step_info)
+        s, terminated = system.step(a)
+        if terminated and not system.ignore_termination:
+            raise RuntimeError(f"{system.name} terminated before T={T}; set env.ignore_termination")
+        obs.append(s)
+        actions.append(a)
+    obs_arr = np.stack(obs).astype(np.float32)
+    act_arr = np.asarray(actions)
+    rewards = system.reward_np(obs_arr[:-1], act_arr, obs_arr[1:])
+    info = {k: np.asarray([d[k] for d in info_steps]) for k in (info_steps[0] if info_steps else {})}
+    return Trace(obs=obs_arr, actions=act_arr, rewards=rewards, info=info, decision_time=spent)
