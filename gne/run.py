@@ -116,8 +116,16 @@ def _hydra_main(cfg: DictConfig) -> Optional[float]:
     return run(cfg)
 
 
+def normalize_argv(argv: list[str]) -> list[str]:
+    """Expand seed ranges and put ``-m``/``--multirun`` first: argparse refuses overrides
+    after the flag once the positional overrides were consumed (``a=1 -m seed=0-4``)."""
+    args = expand_seed_ranges(argv[1:])
+    flags = [a for a in args if a in ("-m", "--multirun")]
+    return [argv[0], *flags, *[a for a in args if a not in ("-m", "--multirun")]]
+
+
 def main() -> None:
-    sys.argv = expand_seed_ranges(sys.argv)
+    sys.argv = normalize_argv(sys.argv)
     _hydra_main()
 
 

@@ -1,0 +1,56 @@
+import subprocess
+import sys
+
+import pytest
+from hydra.errors import ConfigCompositionException
+from omegaconf.errors import ValidationError
+
+from gne.config import ConfigError, validate
+from gne.run import expand_seed_ranges, normalize_argv
+from tests.conftest import ROOT
+
+
+def test_defaults_compose_to_the_paper_acrobot_budget(make_cfg):
+    c = validate(make_cfg())
+    assert (c.budget.N, c.budget.T, c.budget.n, c.budget.L) == (100, 200, 100, 10)
+    assert c.env.id == "Acrobot-v1" and c.guide.kind == "none"
+    assert (c.model.kind, c.model.first, c.model.last) == ("dmdn", 2000, 3000)
+
+
+@pytest.mark.parametrize("key", ["budget.N", "budget.T", "budget.n", "budget.L"])
+def test_budget_below_one_names_the_key(make_cfg, key):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        validate(make_cfg(f"{key}=0"))
+
+
+def test_wrong_type_names_the_key(make_cfg):
+    with pytest.raises(ConfigCompositionException) as err:
+        make_cfg("budget.n=many")
+    assert "budget.n" in str(err.value.__cause__ or err.value)
+
+
+def test_unknown_group_option_lists_valid_ones(make_cfg):
+    with pytest.raises(ConfigCompositionException, match="acrobot"):
+        make_cfg("env=nosuchsystem")
+
+
+def test_explorer_needing_a_guide_is_refused_without_one(make_cfg):
+    with pytest.raises(ConfigError, match="needs a guide"):
+        validate(make_cfg("guide=none", "value=bootstrap"))
+
+
+def test_seed_range_expansion():
+    assert expand_seed_ranges(["x", "seed=0-4", "env=acrobot"]) == ["x", "seed=range(0,5)", "env=acrobot"]
+    assert expand_seed_ranges(["seed=range(5)", "seed=0,1,2", "seed=3"]) == ["seed=range(5)", "seed=0,1,2", "seed=3"]
+    with pytest.raises(SystemExit):
+        expand_seed_ranges(["seed=4-1"])
+    assert normalize_argv(["run.py", "env=acrobot", "-m", "seed=0-4"]) == [
+        "run.py", "-m", "env=acrobot", "seed=range(0,5)"]
+
+
+def test_cli_rejects_bad_budget_before_any_work(tmp_path):
+    uri = f"sqlite:///{tmp_path / 'm.db'}"
+    out = subprocess.run([sys.executable, "-m", "gne.run", "budget.n=0", f"tracking.uri={uri}"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode != 0
+    assert "budget.n must be >= 1" in out.stderr

@@ -1,0 +1,77 @@
+"""A tiny end-to-end run into a real temporary MLflow store: record, reuse, resume."""
+import subprocess
+import sys
+
+import pytest
+from mlflow.tracking import MlflowClient
+
+import gne.loop
+from gne.run import run
+from gne.tracking import mean_rewards
+from tests.conftest import ROOT
+
+
+def runs_of(uri):
+    client = MlflowClient(tracking_uri=uri)
+    exp = client.get_experiment_by_name("gne")
+    return client, client.search_runs([exp.experiment_id])
+
+
+def test_smoke_run_records_every_episode(make_cfg, store):
+    mar = run(make_cfg("budget=smoke", f"tracking.uri={store}"))
+    client, runs = runs_of(store)
+    assert len(runs) == 1
+    r = runs[0]
+    assert r.info.status == "FINISHED"
+    assert r.data.tags["gne.agent"] == "RSActor(n=16,L=4)"
+    assert r.data.tags["gne.env"] == "acrobot" and r.data.tags["gne.seed"] == "0"
+    assert r.data.params["budget.n"] == "16"
+    mr = mean_rewards(client, r.info.run_id)
+    assert len(mr) == 3 + 1  # N + 1 points, τ = 0 the random episode
+    assert mar == pytest.approx(mr[-1])
+    arts = {a.path for a in client.list_artifacts(r.info.run_id, "traces")}
+    assert arts == {f"traces/episode_{t:03d}.npz" for t in range(4)}
+    # same config and seed: the finished run is reused, not rerun
+    assert run(make_cfg("budget=smoke", f"tracking.uri={store}")) == pytest.approx(mar)
+    assert len(runs_of(store)[1]) == 1
+
+
+def test_killed_run_resumes_and_matches_uninterrupted(make_cfg, store, tmp_path, monkeypatch):
+    ref_store = f"sqlite:///{tmp_path / 'ref.db'}"
+    run(make_cfg("budget=smoke", "seed=3", f"tracking.uri={ref_store}"))
+    client, (ref,) = runs_of(ref_store)
+    reference = mean_rewards(client, ref.info.run_id)
+
+    calls = {"n": 0}
+    real_rollout = gne.loop.rollout
+
+    def crash_on_third(*args, **kwargs):  # fault injection: the live test of episode 2 dies
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt("operator stopped the live test")
+        return real_rollout(*args, **kwargs)
+
+    monkeypatch.setattr(gne.loop, "rollout", crash_on_third)
+    with pytest.raises(KeyboardInterrupt):
+        run(make_cfg("budget=smoke", "seed=3", f"tracking.uri={store}"))
+    client, (killed,) = runs_of(store)
+    assert killed.info.status == "KILLED"
+    assert len(mean_rewards(client, killed.info.run_id)) == 2
+    monkeypatch.setattr(gne.loop, "rollout", real_rollout)
+
+    run(make_cfg("budget=smoke", "seed=3", f"tracking.uri={store}"))
+    client, (resumed,) = runs_of(store)
+    assert resumed.info.run_id == killed.info.run_id and resumed.info.status == "FINISHED"
+    assert mean_rewards(client, resumed.info.run_id) == pytest.approx(reference, abs=1e-7)
+
+
+def test_cli_multirun_seed_range(tmp_path):
+    uri = f"sqlite:///{tmp_path / 'm.db'}"
+    out = subprocess.run(
+        [sys.executable, "-m", "gne.run", "env=acrobot", "budget=smoke", "budget.N=1",
+         f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path / 'sweep'}", "-m", "seed=0-2"],
+        cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    client, runs = runs_of(uri)
+    assert sorted(r.data.tags["gne.seed"] for r in runs) == ["0", "1", "2"]
+    assert all(len(mean_rewards(client, r.info.run_id)) == 2 for r in runs)
