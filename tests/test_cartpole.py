@@ -150,7 +150,9 @@ def test_make_system_from_config():
         assert not terminated
         r = system.reward_np(obs[None], a[None], nxt[None])
         assert r.shape == (1,) and 0.0 <= float(r[0]) <= 1.0
-        np.testing.assert_allclose(obs, CartpoleSwingupEnv().reset(seed=0)[0])
+        fresh = CartpoleSwingupEnv()
+        np.testing.assert_array_equal(obs, fresh.reset(seed=0)[0])
+        fresh.close()
     finally:
         system.env.close()
 
