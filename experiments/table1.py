@@ -1,0 +1,40 @@
+"""Table 1: agent evaluation on Acrobot (N=100, T=200) and Cartpole swing-up (N=35, T=1000)."""
+import math
+
+from experiments.common import NOT_YET, QUICK, SEEDS, Experiment, Ref, Row
+
+T1 = "Table 1"
+
+ACROBOT = (
+    Row("MBPO(DQN)", ["explorer=none"],
+        paper=Ref(2.113, 0.02, 4140, 720, T1)),
+    Row("RSActor(n=100,L=10)", ["explorer=random"],
+        paper=Ref(2.075, 0.01, 2620, 320, T1)),
+    Row("DQN(n=100,L=10)-Guide&Explore", ["explorer=heating", "value=bootstrap"],
+        paper=Ref(2.404, 0.017, 1800, 290, T1)),
+    # ≈ 3 s per decision on the 2-core CPU (≈ 17 h per seed): GPU work, `--gpu` to run it
+    Row("RSActor(n=100K,L=20)", ["explorer=random", "budget.n=100000", "budget.L=20"],
+        paper=Ref(2.474, 0.022, 2280, 580, T1), gpu=True),
+    # DQN trained on the real system; MRCP counts real steps
+    Row("model-free DQN", ["guide=dqn_real"],
+        paper=Ref(2.16, 0.018, 1.58e6, 0.20e6, T1)),
+)
+
+CARTPOLE = (
+    Row("MBPO(SAC)", ["guide=sac", "explorer=none"], env="cartpole",
+        paper=Ref(0.566, 0.055, 17750, 7430, T1), unavailable=NOT_YET),
+    Row("RSActor(n=500,L=20)", ["explorer=random"], env="cartpole",
+        paper=Ref(0.304, 0.01, math.inf, math.inf, T1), unavailable=NOT_YET),
+    Row("SAC(n=500,L=20)-Guide&Explore", ["guide=sac", "explorer=heating", "value=bootstrap"],
+        env="cartpole", paper=Ref(0.732, 0.021, 10500, 5020, T1), unavailable=NOT_YET),
+    Row("model-free SAC", ["guide=sac_real"], env="cartpole",
+        paper=Ref(0.701, 0.05, 72250, 11000, T1), unavailable=NOT_YET),
+)
+
+EXPERIMENT = Experiment(
+    name="table1",
+    title="Table 1: agent evaluation (MAR ↑, MRCP(r̄) ↓, mean ± 90% CI over seeds)",
+    rows=ACROBOT + CARTPOLE,
+    seeds=SEEDS,
+    quick=QUICK,
+)

@@ -1,0 +1,109 @@
+"""Figures (matplotlib, Agg): learning curves (Fig. 6), selected ε per timestep (Fig. 8),
+RSActor (n, L) grid (Fig. 9)."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Optional, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from gne.report.aggregate import curve  # noqa: E402
+from gne.report.table import TableRow  # noqa: E402
+
+
+def _save(fig, path: Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp" + path.suffix)  # keep the extension for savefig
+    fig.savefig(tmp, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def learning_curves(rows: Sequence[TableRow], path: Path, title: str = "",
+                    dashed: Sequence[str] = ()) -> Optional[Path]:
+    """Mean reward per episode, mean over seeds with a 90 % CI band, one curve per row, one
+    panel per env; rows named in ``dashed`` are drawn as a dashed line at their MAR."""
+    rows = [r for r in rows if r.histories]
+    if not rows:
+        return None
+    envs = list(dict.fromkeys(r.env for r in rows))
+    fig, axes = plt.subplots(1, len(envs), figsize=(7 * len(envs), 4.5), squeeze=False)
+    for ax, env in zip(axes[0], envs):
+        for r in (r for r in rows if r.env == env):
+            hs = [r.histories[s] for s in sorted(r.histories)]
+            if r.agent in dashed or r.label in dashed:
+                mar, _ = r.pooled.mar_mean_ci
+                if math.isfinite(mar):
+                    ax.axhline(mar, ls="--", lw=1.2, color="gray", label=f"{r.label} (MAR)")
+                continue
+            tau, mean, ci, count = curve(hs)
+            line, = ax.plot(tau, mean, lw=1.5, label=f"{r.label} ({len(hs)} seeds)")
+            band = np.where(np.isnan(ci), 0.0, ci)
+            ax.fill_between(tau, mean - band, mean + band, color=line.get_color(), alpha=0.2)
+        ax.set_xlabel("episode τ (0: random)")
+        ax.set_ylabel("mean reward")
+        ax.set_title(env)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def moving_average(x: np.ndarray, window: int) -> np.ndarray:
+    """Centred moving average over the full windows ('valid'); x itself when too short."""
+    x = np.asarray(x, dtype=float)
+    if window <= 1 or len(x) < window:
+        return x
+    return np.convolve(x, np.ones(window) / window, mode="valid")
+
+
+def selected_param(series: dict[str, np.ndarray], path: Path, window: int, title: str = "",
+                   ylabel: str = "selected ε") -> Optional[Path]:
+    """One curve per epoch: the winner's parameter per timestep, moving-averaged.
+
+    ``series`` maps a label ("epoch 50 (τ=50)") to the per-timestep values, already
+    averaged over seeds."""
+    if not series:
+        return None
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for label, y in series.items():
+        sm = moving_average(y, window)
+        offset = (len(y) - len(sm)) // 2
+        ax.plot(np.arange(len(sm)) + offset, sm, label=label)
+    ax.set_xlabel("timestep t")
+    ax.set_ylabel(f"{ylabel} (moving average, window {window})")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    if title:
+        ax.set_title(title)
+    return _save(fig, path)
+
+
+def grid(rows: Sequence[TableRow], path: Path, title: str = "") -> Optional[Path]:
+    """MAR ± 90 % CI against n (log axis), one line per horizon L."""
+    pts = [r for r in rows if r.pooled.m and r.budget]
+    if not pts:
+        return None
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for L in sorted({r.budget["L"] for r in pts}):
+        sel = sorted((r for r in pts if r.budget["L"] == L), key=lambda r: r.budget["n"])
+        n = [r.budget["n"] for r in sel]
+        mean = np.array([r.pooled.mar_mean_ci[0] for r in sel])
+        ci = np.array([r.pooled.mar_mean_ci[1] for r in sel])
+        ax.errorbar(n, mean, yerr=np.where(np.isnan(ci), 0.0, ci), marker="o", capsize=3, label=f"L={L}")
+    ax.set_xscale("log")
+    ax.set_xlabel("rollouts per decision n")
+    ax.set_ylabel("MAR")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    if title:
+        ax.set_title(title)
+    return _save(fig, path)

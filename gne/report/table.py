@@ -1,0 +1,143 @@
+"""Table rows and their Markdown / CSV / terminal renderings."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional, Sequence
+
+import pandas as pd
+
+from gne.report.aggregate import DASH, Pooled, fmt_pm, fmt_pooled
+from gne.report.spec import Ref
+
+
+@dataclass
+class TableRow:
+    env: str
+    agent: str
+    pooled: Pooled = field(default_factory=Pooled)
+    rbar: Optional[float] = None
+    budget: Optional[dict[str, int]] = None  # N, T, n, L
+    paper: Optional[Ref] = None
+    status: str = ""  # "", "unavailable: ...", "not run (needs GPU)", "failed: ...", ...
+    variant: str = ""  # the params that tell apart rows with the same agent name
+    histories: dict[int, list[float]] = field(default_factory=dict)  # seed -> MR(τ)
+    run_ids: dict[int, str] = field(default_factory=dict)  # seed -> MLflow run id
+
+    @property
+    def budget_str(self) -> str:
+        b = self.budget
+        return DASH if not b else f"N={b['N']}, T={b['T']}, n={b['n']}, L={b['L']}"
+
+    @property
+    def label(self) -> str:
+        return f"{self.agent} [{self.variant}]" if self.variant else self.agent
+
+
+def _paper_cells(ref: Optional[Ref]) -> tuple[str, str]:
+    if ref is None or ref.mar is None:
+        return DASH, DASH
+    return fmt_pm(ref.mar, ref.mar_ci, "mar"), fmt_pm(ref.mrcp, ref.mrcp_ci, "mrcp")
+
+
+def _rbar_str(r: Optional[float]) -> str:
+    return "r̄" if r is None else f"{r:g}"
+
+
+def cells(row: TableRow, with_paper: bool) -> dict[str, str]:
+    mar, mrcp = fmt_pooled(row.pooled)
+    out = {"agent": row.label, "MAR ↑": mar, "MRCP ↓": mrcp, "seeds": str(row.pooled.m)}
+    if with_paper:
+        out["paper MAR"], out["paper MRCP"] = _paper_cells(row.paper)
+    out["budget (N,T,n,L)"] = row.budget_str
+    out["status"] = row.status
+    return out
+
+
+def _md_table(records: list[dict[str, str]]) -> list[str]:
+    keys = list(records[0])
+    if not any(r["status"] for r in records):
+        keys.remove("status")
+    esc = lambda s: str(s).replace("|", "\\|")  # noqa: E731
+    lines = ["| " + " | ".join(keys) + " |", "|" + "|".join("---" for _ in keys) + "|"]
+    lines += ["| " + " | ".join(esc(r[k]) for k in keys) + " |" for r in records]
+    return lines
+
+
+def sections(rows: Sequence[TableRow]) -> list[tuple[str, list[TableRow]]]:
+    """Rows by env, in first-appearance order."""
+    out: dict[str, list[TableRow]] = {}
+    for r in rows:
+        out.setdefault(r.env, []).append(r)
+    return list(out.items())
+
+
+def markdown(rows: Sequence[TableRow], title: str = "", notes: Sequence[str] = (),
+             with_paper: bool = True) -> str:
+    """One table per env; the MRCP header names r̄ when the env's rows agree on it."""
+    lines = [f"## {title}", ""] if title else []
+    for env, group in sections(rows):
+        rbars = {r.rbar for r in group if r.rbar is not None}
+        rbar = rbars.pop() if len(rbars) == 1 else None
+        records = []
+        for r in group:
+            c = cells(r, with_paper)
+            if rbar is None and r.rbar is not None:  # mixed r̄ within an env: say it per row
+                c["MRCP ↓"] = f"{c['MRCP ↓']} (r̄={r.rbar:g})"
+            records.append(c)
+        mrcp_head = f"MRCP({_rbar_str(rbar)}) ↓"
+        records = [{(mrcp_head if k == "MRCP ↓" else k): v for k, v in c.items()} for c in records]
+        lines += [f"### {env}", ""] + _md_table(records) + [""]
+    if notes:
+        lines += [f"- {n}" for n in notes] + [""]
+    lines.append("MAR: mean reward over the last ⌊N/2⌋ episodes, per seed; MRCP(r̄): system-access "
+                 "steps until the 5-episode moving average exceeds r̄, per seed (inf: never). "
+                 "Cells: mean ± 1.645·s/√m over the m seeds (– : one seed).")
+    return "\n".join(lines) + "\n"
+
+
+def _num(x: Optional[float]) -> Optional[float]:
+    return None if x is None or (isinstance(x, float) and math.isnan(x)) else x
+
+
+def dataframe(rows: Sequence[TableRow]) -> pd.DataFrame:
+    """Machine-readable: numbers per column (inf for an MRCP never reached, empty for n/a)."""
+    recs = []
+    for r in rows:
+        p = r.pooled
+        mar, mar_ci = p.mar_mean_ci if p.m else (None, None)
+        mrcp, mrcp_ci = p.mrcp_mean_ci if p.m else (None, None)
+        ref = r.paper or Ref()
+        b = r.budget or {}
+        recs.append({
+            "env": r.env, "agent": r.agent, "variant": r.variant,
+            "mar": _num(mar), "mar_ci90": _num(mar_ci),
+            "mrcp": _num(mrcp), "mrcp_ci90": _num(mrcp_ci),
+            "rbar": r.rbar, "seeds": p.m, "seed_list": " ".join(map(str, p.seeds)),
+            "mrcp_reached": p.reached,
+            "paper_mar": ref.mar, "paper_mar_ci90": ref.mar_ci,
+            "paper_mrcp": ref.mrcp, "paper_mrcp_ci90": ref.mrcp_ci,
+            "N": b.get("N"), "T": b.get("T"), "n": b.get("n"), "L": b.get("L"),
+            "status": r.status,
+            "mar_per_seed": " ".join(f"{v:.6g}" for v in p.mar),
+            "mrcp_per_seed": " ".join(f"{v:.6g}" for v in p.mrcp),
+        })
+    df = pd.DataFrame.from_records(recs)
+    for c in ("N", "T", "n", "L"):  # integers with blanks, not floats
+        df[c] = df[c].astype("Int64")
+    return df
+
+
+def write(rows: Sequence[TableRow], prefix: Path, title: str = "", notes: Sequence[str] = (),
+          with_paper: bool = True) -> tuple[Path, Path]:
+    """``prefix``.md and ``prefix``.csv (written to a temporary name, then moved)."""
+    prefix = Path(prefix)
+    prefix.parent.mkdir(parents=True, exist_ok=True)
+    md, csv = prefix.with_name(prefix.name + ".md"), prefix.with_name(prefix.name + ".csv")
+    for path, text in ((md, markdown(rows, title, notes, with_paper)),
+                       (csv, dataframe(rows).to_csv(index=False))):
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(path)
+    return md, csv
