@@ -13,7 +13,6 @@ QUICK = (
 
 SEEDS = DEFAULT_SEEDS  # 0..4; the paper used at least 4 seeds per agent
 
-# Reasons shown for rows whose bricks do not exist yet (the table still renders them with
-# the paper's figures). Rows without such a mark are probed: a row whose config does not
-# compose or whose actor cannot be built is reported "unavailable: <reason>" automatically.
-NOT_YET = "cartpole / SAC not implemented yet"
+# A row whose config does not compose (an option that does not exist yet), or whose actor
+# cannot be built, is reported "unavailable: <reason>" automatically: nothing to mark. To
+# hide a row on purpose, give it Row(..., unavailable="why").

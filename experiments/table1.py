@@ -1,7 +1,7 @@
 """Table 1: agent evaluation on Acrobot (N=100, T=200) and Cartpole swing-up (N=35, T=1000)."""
 import math
 
-from experiments.common import NOT_YET, QUICK, SEEDS, Experiment, Ref, Row
+from experiments.common import QUICK, SEEDS, Experiment, Ref, Row
 
 T1 = "Table 1"
 
@@ -20,15 +20,17 @@ ACROBOT = (
         paper=Ref(2.16, 0.018, 1.58e6, 0.20e6, T1)),
 )
 
+# SAC guides are not implemented yet: those rows do not compose and are reported
+# "unavailable: ... Could not find 'guide/sac'" (with the paper's figures) until they are.
 CARTPOLE = (
     Row("MBPO(SAC)", ["guide=sac", "explorer=none"], env="cartpole",
-        paper=Ref(0.566, 0.055, 17750, 7430, T1), unavailable=NOT_YET),
+        paper=Ref(0.566, 0.055, 17750, 7430, T1)),
     Row("RSActor(n=500,L=20)", ["explorer=random"], env="cartpole",
-        paper=Ref(0.304, 0.01, math.inf, math.inf, T1), unavailable=NOT_YET),
+        paper=Ref(0.304, 0.01, math.inf, math.inf, T1)),
     Row("SAC(n=500,L=20)-Guide&Explore", ["guide=sac", "explorer=heating", "value=bootstrap"],
-        env="cartpole", paper=Ref(0.732, 0.021, 10500, 5020, T1), unavailable=NOT_YET),
+        env="cartpole", paper=Ref(0.732, 0.021, 10500, 5020, T1)),
     Row("model-free SAC", ["guide=sac_real"], env="cartpole",
-        paper=Ref(0.701, 0.05, 72250, 11000, T1), unavailable=NOT_YET),
+        paper=Ref(0.701, 0.05, 72250, 11000, T1)),
 )
 
 EXPERIMENT = Experiment(

@@ -335,7 +335,8 @@ def protocol(exp: Experiment, quick: bool, extra: Sequence[str]) -> str:
 def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
          seeds: Optional[Sequence[int]] = None, quick: bool = False, extra: Sequence[str] = (),
          jobs: int = 1, gpu: bool = False, dry_run: bool = False, out: Optional[str] = None,
-         only: Optional[Sequence[str]] = None, config_dir: Optional[Path] = None) -> list[TableRow]:
+         only: Optional[Sequence[str]] = None, config_dir: Optional[Path] = None,
+         check_actor: bool = True) -> list[TableRow]:
     """Plan, run what is missing (unless dry_run), write the artifact; returns its rows."""
     uri = resolve_uri(uri)
     rows = list(exp.rows)
@@ -346,7 +347,7 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
     proto = protocol(exp, quick, extra)
     seeds_txt = _seedlist(seeds) if seeds is not None else _seedlist(exp.seeds)
     t0 = time.perf_counter()
-    plans = plan(exp, uri, experiment, seeds, quick, extra, gpu, rows, config_dir)
+    plans = plan(exp, uri, experiment, seeds, quick, extra, gpu, rows, config_dir, check_actor)
     print_plan(plans, f"{exp.name}: {len(plans)} row(s), seeds {seeds_txt}, {proto}\n"
                       f"store {uri}, experiment {experiment!r} ({time.perf_counter() - t0:.1f}s to plan)")
 

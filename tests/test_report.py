@@ -1,0 +1,260 @@
+"""Reports over a real temporary MLflow store: pooling, reuse planning, rendering.
+
+Runs are written with MlflowClient (tags + a ``mean_reward`` history chosen by hand) or by
+one real smoke run of ``gne.run``; nothing is mocked.
+"""
+import math
+import time
+
+import numpy as np
+import pytest
+from mlflow.entities import Metric, Param
+from mlflow.tracking import MlflowClient
+
+from gne.report import __main__ as report_cli
+from gne.report.aggregate import fmt_pm, pool
+from gne.report.group import group_runs
+from gne.report.make import Composer, command, cores, describe, figure, make, plan, selected_param_series
+from gne.report.spec import Experiment, Row, available, load_experiment, parse_seeds
+from gne.report.store import search
+from gne.report.table import TableRow, dataframe, markdown
+from gne.tracking import config_hash, prepare_store
+
+Z90 = 1.6448536269514722
+EXP = "rep"
+
+# N = 10, T = 200, r̄ = 1.8: MAR = mean of τ = 6..10; MRCP = 200·(τ*+1), τ* the first centre
+# τ in 2..8 of a 5-episode window whose mean exceeds 1.8.
+MR0 = [0.1, 0.5, 1.0, 1.5, 2.0, 2.5, 2.5, 2.5, 2.5, 2.5, 2.5]  # MAR 2.5; window at τ=4: 1.9 -> 1000
+MR1 = [0.1, 0.1, 0.1, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.2]  # MAR 2.04; τ=4: 1.62, τ=5: 2.0 -> 1200
+MR2 = [0.1, 0.2, 0.3, 1.9, 1.9, 1.9, 1.9, 1.9, 1.9, 3.0, 1.9]  # MAR 2.12; τ=5: 1.9 -> 1200
+NEVER = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1]  # MAR 0.9; never > 1.8
+
+
+def log_run(client, exp_id, agent, seed, mr, *, status="FINISHED", n=100, K=1, env="acrobot",
+            chash=None, first_values=None):
+    """A gne-like run: tags, flattened-config params, mean_reward per step τ."""
+    tags = {"gne.env": env, "gne.agent": agent, "gne.seed": str(seed),
+            "gne.config_hash": chash or f"{agent}-{n}-{K}-{seed}-{status}"}
+    run = client.create_run(exp_id, tags=tags)
+    rid = run.info.run_id
+    params = {"budget.N": len(mr) - 1, "budget.T": 200, "budget.n": n, "budget.L": 10,
+              "env.rbar": 1.8, "env.name": env, "model.K": K, "seed": seed,
+              "tracking.uri": "whatever", "threads": 1}
+    client.log_batch(rid, params=[Param(k, str(v)) for k, v in params.items()])
+    ts = int(time.time() * 1000)
+    if first_values:  # values an interrupted attempt logged before a resume overwrote them
+        client.log_batch(rid, metrics=[Metric("mean_reward", v, ts, s) for s, v in first_values.items()])
+    client.log_batch(rid, metrics=[Metric("mean_reward", v, ts + 1, s) for s, v in enumerate(mr)])
+    client.set_terminated(rid, status=status)
+    return rid
+
+
+@pytest.fixture(scope="module")
+def filled(tmp_path_factory):
+    """One store for the read-only tests (creating an sqlite store takes seconds)."""
+    store = f"sqlite:///{tmp_path_factory.mktemp('filled') / 'mlflow.db'}"
+    exp_id = prepare_store(store, EXP)
+    client = MlflowClient(tracking_uri=store)
+    log_run(client, exp_id, "A", 0, MR0)
+    log_run(client, exp_id, "A", 1, MR1)
+    log_run(client, exp_id, "A", 2, MR2, first_values={9: 0.0, 10: 0.0})  # resumed: last per step
+    log_run(client, exp_id, "A", 3, NEVER, status="FAILED")  # not counted by default
+    log_run(client, exp_id, "A", 0, NEVER, n=50)  # another budget: its own row
+    log_run(client, exp_id, "B", 0, NEVER)  # one seed, never reaches r̄
+    log_run(client, exp_id, "C", 0, MR0, K=1)  # same name and budget, different model:
+    log_run(client, exp_id, "C", 0, MR1, K=2)  # two rows, never pooled
+    return store
+
+
+def by_label(rows):
+    return {(r.label, r.budget["n"]): r for r in rows}
+
+
+def test_pooling_over_seeds_from_a_real_store(filled):
+    rows = by_label(group_runs(search(filled, [EXP]), filled))
+    a = rows[("A", 100)]
+    assert a.pooled.seeds == [0, 1, 2]  # the FAILED seed 3 is not counted
+    assert a.pooled.mar == pytest.approx([2.5, 2.04, 2.12])
+    assert a.pooled.mrcp == [1000.0, 1200.0, 1200.0]
+    mar, mar_ci = a.pooled.mar_mean_ci
+    assert mar == pytest.approx(2.22)
+    # s = sqrt((0.28² + 0.18² + 0.10²) / 2) = 0.245764; CI = 1.645·s/√3
+    assert mar_ci == pytest.approx(Z90 * 0.2457641 / math.sqrt(3), rel=1e-5)
+    assert mar_ci == pytest.approx(0.23339, abs=1e-4)
+    mrcp, mrcp_ci = a.pooled.mrcp_mean_ci
+    assert mrcp == pytest.approx(3400 / 3)
+    assert mrcp_ci == pytest.approx(Z90 * 115.470054 / math.sqrt(3), rel=1e-6)  # ≈ 109.66
+
+    # different budget and different config are separate rows, not pooled
+    assert rows[("A", 50)].pooled.seeds == [0]
+    c1, c2 = rows[("C [model.K=1]", 100)], rows[("C [model.K=2]", 100)]
+    assert c1.pooled.mar == [2.5] and c2.pooled.mar == pytest.approx([2.04])
+    assert len(rows) == 5
+
+    b = rows[("B", 100)]
+    assert b.pooled.mar == pytest.approx([0.9]) and b.pooled.mrcp == [math.inf]
+    md = markdown(list(rows.values()))
+    assert "| A | 2.220 ± 0.233 | 1133 ± 110 | 3 |" in md
+    assert "| B | 0.900 ± – | inf | 1 |" in md  # single seed: CI –; never reached: inf
+
+
+def test_unfinished_runs_only_on_request(filled):
+    rows = by_label(group_runs(search(filled, [EXP], include_unfinished=True), filled))
+    assert rows[("A", 100)].pooled.seeds == [0, 1, 2, 3]
+    a = rows[("A", 100)]
+    assert a.pooled.reached == 3 and a.pooled.mrcp_mean_ci == (math.inf, math.inf)
+    assert "inf (3/4 reached)" in markdown([a])
+
+
+def test_report_cli_writes_markdown_csv_and_curves(filled, tmp_path, capsys):
+    prefix = tmp_path / "out" / "acro"
+    png = tmp_path / "out" / "curves.png"
+    rc = report_cli.main(["--uri", filled, "--experiment", EXP, "--out", str(prefix),
+                          "--curves", str(png), "--filter", "tags.`gne.agent` = 'A'"])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "2.220 ± 0.233" in printed
+    md = (tmp_path / "out" / "acro.md").read_text()
+    assert "MRCP(1.8) ↓" in md and "| A | 2.220 ± 0.233 | 1133 ± 110 | 3 |" in md
+    import pandas as pd
+    csv = pd.read_csv(tmp_path / "out" / "acro.csv")
+    assert set(csv["n"]) == {50, 100}
+    assert csv.loc[csv["n"] == 100, "mar"].item() == pytest.approx(2.22)
+    assert png.stat().st_size > 1000
+    assert report_cli.main(["--uri", filled, "--experiment", "nope"]) == 1
+
+
+def test_formatting():
+    assert fmt_pm(2.1134, 0.0199, "mar") == "2.113 ± 0.020"
+    assert fmt_pm(2.1134, math.nan, "mar") == "2.113 ± –"
+    assert fmt_pm(4140.0, 720.0, "mrcp") == "4140 ± 720"
+    assert fmt_pm(1.58e6, 0.2e6, "mrcp") == "1.58M ± 0.20M"
+    assert fmt_pm(math.inf, math.inf, "mrcp") == "inf"
+    assert fmt_pm(2400.0, None, "mrcp") == "2400 ± –"
+    assert parse_seeds("0-2,7") == (0, 1, 2, 7) and parse_seeds("3") == (3,)
+    with pytest.raises(ValueError):
+        parse_seeds("4-2")
+
+
+def test_table_renders_odd_rows():
+    rows = [
+        TableRow("acrobot", "one seed", pool([MR0], [0], 1.8, 200), rbar=1.8,
+                 budget={"N": 10, "T": 200, "n": 100, "L": 10}),
+        TableRow("acrobot", "never", pool([NEVER, NEVER], [0, 1], 1.8, 200), rbar=1.8),
+        TableRow("acrobot", "random only", pool([[0.1]], [0], 1.8, 200), rbar=1.8),
+        TableRow("cartpole", "missing", status="unavailable: no SAC"),
+    ]
+    md = markdown(rows, "t")
+    assert "| one seed | 2.500 ± – | 1000 ± – | 1 |" in md
+    assert "| never | 0.900 ± 0.000 | inf | 2 |" in md
+    assert "| random only | – | – | 0 |" in md and "unavailable: no SAC" in md
+    assert "### cartpole" in md and "MRCP(r̄) ↓" in md
+    df = dataframe(rows)
+    assert math.isinf(df.loc[1, "mrcp"]) and df.loc[0, "N"] == 10
+
+
+# -- the runner -------------------------------------------------------------------------------
+def smoke_row(label="RS", *extra, **kw):
+    return Row(label, ["budget=smoke", *extra], **kw)
+
+
+def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path):
+    from gne.run import run
+
+    run(make_cfg("budget=smoke", "seed=0", f"tracking.uri={store}", f"tracking.experiment={EXP}"))
+    exp = Experiment("t", "test table", rows=[
+        smoke_row(),
+        smoke_row("ghost", "explorer=nonexistent"),
+        smoke_row("big", "budget.n=100000", "budget.L=20", gpu=True),
+    ], seeds=(0, 1, 2, 3))
+    client = MlflowClient(tracking_uri=store)
+    exp_id = client.get_experiment_by_name(EXP).experiment_id
+    with Composer() as c:
+        h2 = config_hash(c.config(["env=acrobot", "budget=smoke", "seed=2"]))
+        h3 = config_hash(c.config(["env=acrobot", "budget=smoke", "seed=3"]))
+    # seed 2: a FAILED run without checkpoint -> rerun; seed 3: KILLED with one -> resume
+    log_run(client, exp_id, "x", 2, [0.1], status="FAILED", chash=h2)
+    rid3 = log_run(client, exp_id, "x", 3, [0.1], status="KILLED", chash=h3)
+    ckpt = tmp_path / "state.pt"
+    ckpt.write_bytes(b"not a real checkpoint")
+    client.log_artifact(rid3, str(ckpt), "checkpoint")
+
+    rs, ghost, big = plan(exp, store, EXP)
+    assert {s.seed: s.action for s in rs.seeds} == {0: "reuse", 1: "new", 2: "rerun", 3: "resume"}
+    assert describe(rs) == "reuse 1 / run 3 (seed new 1; resume 3; rerun 2)"
+    assert ghost.unavailable and "explorer/nonexistent" in ghost.unavailable
+    assert big.gpu_skipped and "needs GPU" in describe(big)
+    assert plan(exp, store, EXP, gpu=True)[2].gpu_skipped is False
+
+    # what would be launched for the missing seeds: one multirun, workers x threads <= cores
+    cmd = command(rs, store, EXP, jobs=2, sweep_dir=tmp_path / "sweep")
+    assert cmd[1:5] == ["-m", "gne.run", "-m", "env=acrobot"]
+    assert "hydra/launcher=joblib" in cmd and "hydra.launcher.n_jobs=2" in cmd
+    assert f"threads={max(1, cores() // 2)}" in cmd and cmd[-1] == "seed=1,2,3"
+    assert f"tracking.uri={store}" in cmd and f"tracking.experiment={EXP}" in cmd
+
+    # dry run: nothing is launched, the table renders (one reused seed: CI –, N=3: MRCP inf)
+    rows = make(exp, store, EXP, dry_run=True, out=str(tmp_path / "res" / "t"))
+    md = (tmp_path / "res" / "t.md").read_text()
+    assert rows[0].pooled.seeds == [0] and "dry run: 3 seed(s) to run" in rows[0].status
+    assert "| RS |" in md and " ± – | inf | 1 |" in md
+    assert "unavailable: MissingConfigException" in md and "not run (needs GPU)" in md
+    assert (tmp_path / "res" / "t.csv").exists()
+    # only seed 0 asked: everything reused
+    assert describe(plan(exp, store, EXP, seeds=[0])[0]) == "reuse 1 / run 0"
+
+
+def test_rows_that_fail_are_reported_and_the_table_still_renders(store, tmp_path):
+    exp = Experiment("t", "failing", seeds=(0,), rows=[
+        # composes, but the job dies in gne.run (the probe is off, so it is launched)
+        smoke_row("launched", "budget.N=1", "env.reward=gne.systems.acrobot:nope"),
+        # does not validate: reported, never launched
+        smoke_row("invalid", "model.hidden=[0]"),
+    ])
+    launched, invalid = make(exp, store, EXP, out=str(tmp_path / "f"), check_actor=False)
+    assert launched.status.startswith("failed: ") and "nope" in launched.status
+    assert invalid.status.startswith("unavailable: ConfigError: model.hidden")
+    md = (tmp_path / "f.md").read_text()
+    assert "| launched |" in md and "| invalid |" in md
+
+
+def test_experiment_definitions_compose(store):
+    names = available()
+    assert {"table1", "table6", "fig6", "fig8", "fig9"} <= set(names)
+    t1 = load_experiment("table1")
+    assert t1.quick == ("budget.N=10", "guide.steps_per_episode=2000")
+    assert next(r for r in t1.rows if r.label == "RSActor(n=100K,L=20)").gpu
+    t6 = load_experiment("table6")
+    assert len(t6.rows) == 12
+    for name in ("table1", "table6"):
+        plans = plan(load_experiment(name), store, EXP, seeds=[0], quick=True, check_actor=False)
+        rs = next(p for p in plans if p.row.label == "RSActor(n=100,L=10)")
+        assert rs.unavailable is None and rs.config.budget.N == 10
+        assert [s.action for s in rs.seeds] == ["new"]
+
+
+def test_selected_epsilon_series_from_traces(store, tmp_path):
+    exp_id = prepare_store(store, EXP)
+    client = MlflowClient(tracking_uri=store)
+    run_ids = {}
+    for seed in (0, 1):
+        rid = log_run(client, exp_id, "E", seed, [0.1] * 5)
+        for tau in (1, 2, 4):
+            p = tmp_path / f"s{seed}" / f"episode_{tau:03d}.npz"
+            p.parent.mkdir(exist_ok=True)
+            eps = np.full(6, 0.1 * tau + seed)  # seeds 0 and 1 differ by 1: mean +0.5
+            np.savez(p, obs=np.zeros((7, 2)), actions=np.zeros(6), rewards=np.zeros(6),
+                     info_winner=np.zeros(6), info_winner_param=eps)
+            client.log_artifact(rid, str(p), "traces")
+        run_ids[seed] = rid
+    tr = TableRow("acrobot", "E", budget={"N": 4, "T": 6, "n": 100, "L": 10}, run_ids=run_ids)
+    series, notes = selected_param_series(tr, store, ["first", "middle", "last"])
+    assert not notes
+    assert list(series) == ["first epoch τ=1 (2 seeds)", "middle epoch τ=2 (2 seeds)",
+                            "last epoch τ=4 (2 seeds)"]
+    assert series["last epoch τ=4 (2 seeds)"] == pytest.approx(np.full(6, 0.9))
+    exp = Experiment("f8", "fig8", rows=[], kind="selected_param", options={"window": 3})
+    figure(exp, [tr], tmp_path / "fig8", store, "fig8")
+    assert (tmp_path / "fig8.png").stat().st_size > 1000
+    assert (tmp_path / "fig8.series.csv").exists()
