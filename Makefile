@@ -30,3 +30,38 @@ bench: venv
 
 clean-store:
 	rm -rf mlflow.db mlartifacts
+
+# --- report targets ---
+# Paper artifacts defined in experiments/<name>.py: run what the MLflow store is missing
+# (FINISHED runs with the same config hash are reused), then write
+# experiments/results/<name>[.quick].md / .csv / .png. See docs/report.md.
+#   make table1 SEEDS=0,1,2 QUICK=1 JOBS=2      GPU=1: also the rows marked as GPU work
+#   make table6 DRY=1                            print the plan and the table, run nothing
+#   URI=sqlite:////abs/m.db EXPERIMENT=name SET="budget=smoke" (extra overrides) OUT=prefix
+#   ROWS="RSActor,MBPO" (only the rows whose label contains one of these)
+SEEDS ?=
+QUICK ?=
+JOBS ?= 1
+GPU ?=
+DRY ?=
+SET ?=
+yes = $(filter 1 yes true,$(1))
+REPORT_ARGS = $(if $(SEEDS),--seeds $(SEEDS)) $(if $(call yes,$(QUICK)),--quick) --jobs $(JOBS) \
+	$(if $(call yes,$(GPU)),--gpu) $(if $(call yes,$(DRY)),--dry-run) \
+	$(if $(URI),--uri $(URI)) $(if $(EXPERIMENT),--experiment $(EXPERIMENT)) \
+	$(foreach s,$(SET),--set $(s)) $(if $(OUT),--out $(OUT)) $(if $(ROWS),--rows "$(ROWS)")
+
+.PHONY: table1 table6 fig6 fig8 fig9 figures report
+table1 table6 fig6 fig8 fig9: venv
+	$(PY) -m gne.report.make $@ $(REPORT_ARGS)
+
+figures: venv
+	$(PY) -m gne.report.make fig6 fig8 fig9 $(REPORT_ARGS)
+
+# any runs of the store as a table + learning curves: make report FILTER="tags.`gne.env` = 'acrobot'"
+export FILTER  # read by the shell as "$$FILTER": its backticks are not command substitution
+report: venv
+	$(PY) -m gne.report $(if $(URI),--uri $(URI)) $(if $(EXPERIMENT),--experiment $(EXPERIMENT)) \
+		$(if $(FILTER),--filter "$$FILTER") --out experiments/results/report \
+		--curves experiments/results/report.png
+# --- end report targets ---
