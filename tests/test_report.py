@@ -201,6 +201,9 @@ def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path
     assert "| RS |" in md and " ± – | inf | 1 |" in md
     assert "unavailable: MissingConfigException" in md and "not run (needs GPU)" in md
     assert (tmp_path / "res" / "t.csv").exists()
+    # --rows restricts what is run, not what is shown
+    rows = make(exp, store, EXP, dry_run=True, only=["big"], out=str(tmp_path / "res" / "sel"))
+    assert rows[0].status == "3 seed(s) missing (row not selected)" and len(rows) == 3
     # only seed 0 asked: everything reused
     assert describe(plan(exp, store, EXP, seeds=[0])[0]) == "reuse 1 / run 0"
 

@@ -12,6 +12,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from mlflow.exceptions import MlflowException
+
 from gne.report.group import group_runs
 from gne.report.plots import learning_curves
 from gne.report.store import search
@@ -41,7 +43,11 @@ def main(argv=None) -> int:
     uri = resolve_uri(a.uri)
     experiments = a.experiment or ["gne"]
     group = [g.strip() for g in a.group.split(",") if g.strip()]
-    df = search(uri, experiments, a.filter, include_unfinished=a.include_unfinished)
+    try:
+        df = search(uri, experiments, a.filter, include_unfinished=a.include_unfinished)
+    except MlflowException as err:  # e.g. a malformed --filter
+        print(f"error: {err.message}", file=sys.stderr)
+        return 2
     what = "runs" if a.include_unfinished else "FINISHED runs"
     if df.empty:
         print(f"no {what} in {uri} experiment(s) {', '.join(experiments)}"

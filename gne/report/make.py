@@ -65,6 +65,7 @@ class RowPlan:
     config: Optional[Config] = None  # the validated config of the first seed
     gpu_skipped: bool = False
     failed: Optional[str] = None
+    selected: bool = True  # False: `--rows` left it out, reported but not run
 
     @property
     def reuse(self) -> list[SeedPlan]:
@@ -194,9 +195,10 @@ def print_plan(plans: Sequence[RowPlan], header: str) -> None:
     print(header)
     width = max((len(p.row.label) for p in plans), default=10)
     for p in plans:
-        print(f"  {p.row.label:<{width}}  {describe(p)}")
+        skip = "" if p.selected or p.unavailable or not p.to_run else "  [not selected: not run]"
+        print(f"  {p.row.label:<{width}}  {describe(p)}{skip}")
     reuse = sum(len(p.reuse) for p in plans)
-    run = sum(len(p.to_run) for p in plans if not p.gpu_skipped)
+    run = sum(len(p.to_run) for p in plans if not p.gpu_skipped and p.selected)
     extra = []
     if n := sum(1 for p in plans if p.unavailable):
         extra.append(f"{n} row(s) unavailable")
@@ -339,31 +341,34 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
          check_actor: bool = True) -> list[TableRow]:
     """Plan, run what is missing (unless dry_run), write the artifact; returns its rows."""
     uri = resolve_uri(uri)
-    rows = list(exp.rows)
-    if only:
-        rows = [r for r in rows if any(o == r.label or o in r.label for o in only)]
-        if not rows:
-            raise SystemExit(f"error: no row of {exp.name} matches {', '.join(only)}")
+    # `only` restricts what is run; the artifact still shows every row (what the store has)
+    selected = {r.label for r in exp.rows if not only or any(o == r.label or o in r.label for o in only)}
+    if not selected:
+        raise SystemExit(f"error: no row of {exp.name} matches {', '.join(only or ())}")
     proto = protocol(exp, quick, extra)
     seeds_txt = _seedlist(seeds) if seeds is not None else _seedlist(exp.seeds)
     t0 = time.perf_counter()
-    plans = plan(exp, uri, experiment, seeds, quick, extra, gpu, rows, config_dir, check_actor)
+    plans = plan(exp, uri, experiment, seeds, quick, extra, gpu, None, config_dir, check_actor)
+    for rp in plans:
+        rp.selected = rp.row.label in selected
     print_plan(plans, f"{exp.name}: {len(plans)} row(s), seeds {seeds_txt}, {proto}\n"
                       f"store {uri}, experiment {experiment!r} ({time.perf_counter() - t0:.1f}s to plan)")
 
     if not dry_run:
         stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
         for i, rp in enumerate(plans):
-            if rp.unavailable or rp.gpu_skipped or not rp.to_run:
+            if rp.unavailable or rp.gpu_skipped or not rp.to_run or not rp.selected:
                 continue
             sweep = project_root() / "multirun" / "report" / stamp / f"{exp.name}-{i:02d}"
             execute(rp, command(rp, uri, experiment, jobs, sweep))
 
     table = [collect(rp, uri, experiment, len(rp.seeds) or len(seeds_of(rp.row, exp, seeds)))
              for rp in plans]
-    if dry_run:
-        for tr, rp in zip(table, plans):
-            if not rp.unavailable and rp.to_run and not rp.gpu_skipped:
+    for tr, rp in zip(table, plans):
+        if not rp.unavailable and rp.to_run and not rp.gpu_skipped:
+            if not rp.selected:
+                tr.status = f"{len(rp.to_run)} seed(s) missing (row not selected)"
+            elif dry_run:
                 tr.status = f"dry run: {len(rp.to_run)} seed(s) to run"
     title = f"{exp.title} — {proto}"
     notes = [f"seeds {seeds_txt}; store {uri}, experiment {experiment!r}",
