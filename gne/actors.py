@@ -50,6 +50,9 @@ class PlanningActor:
         if self.guide is not None:
             self.guide.learn(model, traces)
         b, system = self.cfg.budget, self.system
+        if self.cfg.explorer.kind == "none":  # MBPO(guide): the greedy guide, no planning
+            guide = self.guide
+            return lambda s: int(guide.act(torch.from_numpy(s).reshape(1, -1))[0])
         explorer = make_explorer(self.cfg.explorer, system.env.action_space, b.n, self.guide)
         value = self.guide.value if self.cfg.value.kind == "bootstrap" else None
         alpha = self.cfg.value.alpha
@@ -75,6 +78,11 @@ class PlanningActor:
 
 
 def make_actor(cfg: Config, system: System):
-    if cfg.guide.kind != "none":
-        raise ValueError(f"guide={cfg.guide.kind!r} is not available yet (valid: none)")
-    return PlanningActor(cfg, system, guide=None)
+    guide = None
+    if cfg.guide.kind == "dqn":
+        from gne.guides import DQNGuide
+
+        guide = DQNGuide(cfg.guide, system, seed=cfg.seed)
+    elif cfg.guide.kind != "none":
+        raise ValueError(f"guide={cfg.guide.kind!r} cannot be used in a planning actor")
+    return PlanningActor(cfg, system, guide=guide)

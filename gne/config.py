@@ -41,9 +41,12 @@ class ModelConfig:
     hidden: list[int] = field(default_factory=lambda: [128, 128])
     sampling: str = "det"  # det (mixture mean) | stochastic
     lr: float = 1e-3
+    beta: float = 0.5  # β-NLL exponent (0 = plain NLL); validation/early stopping use plain NLL
     batch_size: int = 256
     max_epochs: int = 300
-    patience: int = 10  # epochs without validation improvement before stopping
+    patience: int = 10  # epochs without validation improvement before the lr drops / stop
+    lr_drops: int = 0  # on a plateau multiply lr by lr_factor, this many times, then stop
+    lr_factor: float = 0.3
     valid_frac: float = 0.1
     # Which transitions a fit uses: the first `first` and the last `last` (None, None = all).
     first: Optional[int] = None
@@ -80,8 +83,10 @@ class ExplorerConfig:
     kind: str = "random"  # random | none | heating | epsgreedy
     # heating: temperatures T_1 < ... < T_n
     schedule: str = "logistic"  # linear | log | exp | logistic
-    t_min: float = 1e-3
+    t_min: float = 1e-4
     t_max: float = 10.0
+    knee: float = 0.9  # logistic: fraction of rollouts on the logistic part
+    t_knee: float = 0.05  # logistic: temperature where the linear end starts
     # epsgreedy: one ε per rollout (`eps` list, None = the paper's list) or a fixed `epsilon`
     eps: Optional[list[float]] = None
     epsilon: Optional[float] = None

@@ -88,12 +88,16 @@ def run(cfg: DictConfig) -> float:
              "decision_ms": 1e3 * trace.decision_time / trace.T}
         if report is not None:
             m.update(fit_seconds=report.seconds, fit_epochs=report.epochs, valid_nll=report.valid_nll)
+        if getattr(actor, "guide", None) is not None:
+            m["guide_seconds"] = actor.guide.train_seconds
         if "winner_param" in trace.info:
             m["winner_param_median"] = float(np.median(trace.info["winner_param"]))
         rec.episode(tau, trace, m, {"model": model.state_dict(), "actor": actor.state_dict()})
         clock[0] = time.perf_counter()
         if c.progress:
             fit = f" fit {report.seconds:.1f}s/{report.epochs}ep" if report else ""
+            if "guide_seconds" in m and report:
+                fit += f" guide {m['guide_seconds']:.1f}s"
             log.info("%s episode %d/%d mean reward %.3f%s decide %.2f ms/step  %.1fs",
                      tag, tau, b.N, trace.mean_reward, fit, m["decision_ms"], m["episode_seconds"])
 

@@ -35,4 +35,15 @@ def make_explorer(cfg: ExplorerConfig, action_space: gym.Space, n: int, guide=No
     """Build the explorer named by ``explorer.kind`` for n rollouts."""
     if cfg.kind == "random":
         return RandomExplorer(action_space)
-    raise ValueError(f"explorer={cfg.kind!r} is not available yet (valid: random)")
+    if not isinstance(action_space, gym.spaces.Discrete):
+        raise ValueError(f"explorer={cfg.kind!r} is implemented for discrete actions only")
+    if cfg.kind == "heating":
+        from gne.explorers.heating import HeatingExplorer, temperatures
+
+        temps = temperatures(n, cfg.schedule, cfg.t_min, cfg.t_max, cfg.knee, cfg.t_knee)
+        return HeatingExplorer(guide, temps)
+    if cfg.kind == "epsgreedy":
+        from gne.explorers.epsgreedy import EpsGreedyExplorer, eps_for
+
+        return EpsGreedyExplorer(guide, eps_for(n, cfg.eps, cfg.epsilon), int(action_space.n))
+    raise ValueError(f"explorer={cfg.kind!r} has no shooting policies (valid: random, heating, epsgreedy)")

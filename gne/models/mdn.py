@@ -40,6 +40,19 @@ def mixture_nll(logits: torch.Tensor, mu: torch.Tensor, log_sigma: torch.Tensor,
     return -torch.logsumexp(F.log_softmax(logits, dim=-1) + log_comp.sum(-1), dim=-1)
 
 
+def mixture_var(logits: torch.Tensor, mu: torch.Tensor, log_sigma: torch.Tensor) -> torch.Tensor:
+    """Per-dimension variance of the mixture, Σ_k π_k (σ_k² + μ_k²) − (Σ_k π_k μ_k)² -> [B, D]."""
+    pi = torch.softmax(logits, -1).unsqueeze(-1)
+    mean = (pi * mu).sum(1)
+    return (pi * (torch.exp(2 * log_sigma) + mu * mu)).sum(1) - mean * mean
+
+
+def beta_weight(var: torch.Tensor, beta: float) -> torch.Tensor:
+    """β-NLL weight sg(σ²)^β (Seitzer et al. 2022): β = 0 is the plain NLL; β > 0 stops the
+    learned variance from excusing badly fitted means (a deterministic system has none)."""
+    return var.detach().clamp_min(1e-12) ** beta if beta else torch.ones_like(var)
+
+
 def _mlp(d_in: int, hidden: list[int], d_out: int) -> nn.Sequential:
     layers: list[nn.Module] = []
     for h in hidden:
@@ -79,8 +92,20 @@ class DMDN(nn.Module):
         log_sigma = out[:, K + K * D:].reshape(-1, K, D).clamp(LOG_SIGMA_MIN, LOG_SIGMA_MAX)
         return logits, mu, log_sigma
 
-    def nll(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-        return mixture_nll(*self.params(x), y)
+    def nll(self, x: torch.Tensor, y: torch.Tensor, beta: float = 0.0) -> torch.Tensor:
+        """Per-sample (β-weighted) NLL; K = 1 weights each dimension, K > 1 each sample by
+        its mean mixture variance (a joint mixture does not factor over dimensions)."""
+        logits, mu, log_sigma = self.params(x)
+        if not beta:
+            return mixture_nll(logits, mu, log_sigma, y)
+        if self.K == 1:
+            per_dim = mixture_nll(logits.unsqueeze(1).expand(-1, self.D, -1).reshape(-1, 1),
+                                  mu.transpose(1, 2).reshape(-1, 1, 1),
+                                  log_sigma.transpose(1, 2).reshape(-1, 1, 1),
+                                  y.reshape(-1, 1)).reshape(-1, self.D)
+            return (per_dim * beta_weight(torch.exp(2 * log_sigma[:, 0]), beta)).sum(-1)
+        w = beta_weight(mixture_var(logits, mu, log_sigma).mean(-1), beta)
+        return mixture_nll(logits, mu, log_sigma, y) * w
 
     def sample(self, x: torch.Tensor, det: bool) -> torch.Tensor:
         return _sample_mixture(*self.params(x), det=det)
@@ -100,10 +125,14 @@ class DARMDN(nn.Module):
         return (out[:, :K], out[:, K:2 * K].unsqueeze(-1),
                 out[:, 2 * K:].unsqueeze(-1).clamp(LOG_SIGMA_MIN, LOG_SIGMA_MAX))
 
-    def nll(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-        # teacher forcing: dimension j sees the true y_{<j}
-        return sum(mixture_nll(*self._params_j(j, torch.cat([x, y[:, :j]], -1)), y[:, j:j + 1])
-                   for j in range(self.D))
+    def nll(self, x: torch.Tensor, y: torch.Tensor, beta: float = 0.0) -> torch.Tensor:
+        """Per-sample Σ_j (β-weighted) NLL of y_j; teacher forcing: dimension j sees the true y_{<j}."""
+        total = torch.zeros(x.shape[0])
+        for j in range(self.D):
+            params = self._params_j(j, torch.cat([x, y[:, :j]], -1))
+            w = beta_weight(mixture_var(*params)[:, 0], beta)
+            total = total + mixture_nll(*params, y[:, j:j + 1]) * w
+        return total
 
     def sample(self, x: torch.Tensor, det: bool) -> torch.Tensor:
         ys: list[torch.Tensor] = []
@@ -169,13 +198,14 @@ class Model:
             self.net = self._new_net()
         opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr)
         best, best_state, bad, epoch, train_loss = float("inf"), None, 0, 0, float("nan")
+        drops = 0
         for epoch in range(1, cfg.max_epochs + 1):
             self.net.train()
             order = ti[torch.randperm(len(ti))]
             total = 0.0
             for start in range(0, len(order), cfg.batch_size):
                 idx = order[start:start + cfg.batch_size]
-                loss = self.net.nll(x[idx], y[idx]).mean()
+                loss = self.net.nll(x[idx], y[idx], cfg.beta).mean()
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()
@@ -192,7 +222,14 @@ class Model:
             else:
                 bad += 1
                 if bad >= cfg.patience:
-                    break
+                    # plateau: restart from the best weights at a lower learning rate; the
+                    # precise fit this buys is what long model rollouts need
+                    if drops >= cfg.lr_drops:
+                        break
+                    drops, bad = drops + 1, 0
+                    self.net.load_state_dict(best_state)
+                    for group in opt.param_groups:
+                        group["lr"] *= cfg.lr_factor
         if best_state is not None:
             self.net.load_state_dict(best_state)
         self.net.eval()

@@ -1,0 +1,64 @@
+"""Guide training throughput: SB3 DQN on the model VecEnv under several schedules.
+
+    .venv/bin/python bench/bench_guide.py [--steps 20000] [--threads 1]
+
+Prints model env-steps/s, gradient steps/s and the projected guide time per seed at
+N = 100 episodes for each schedule (the paper's Table 3 setting included).
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from gne.config import EnvConfig, GuideConfig, ModelConfig
+from gne.guides import DQNGuide
+from gne.loop import random_policy
+from gne.models import Model
+from gne.systems import make_system
+from gne.traces import rollout, transitions
+
+SCHEDULES = {
+    # name: overrides of conf/guide/dqn.yaml
+    "paper (1 env, tf 4, gs 10)": dict(n_envs=1, train_freq=4, gradient_steps=10, buffer_size=10000),
+    "paper, gs 1": dict(n_envs=1, train_freq=4, gradient_steps=1, buffer_size=10000),
+    "default (16 envs, tf 4, gs 1)": dict(),
+    "16 envs, tf 1, gs 1": dict(train_freq=1),
+    "16 envs, tf 1, gs 4": dict(train_freq=1, gradient_steps=4),
+    "64 envs, tf 1, gs 4": dict(n_envs=64, train_freq=1, gradient_steps=4),
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=20000)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--paper-steps", type=int, default=100_000, help="model steps per episode, paper")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    env = EnvConfig(**OmegaConf.to_container(OmegaConf.load("conf/env/acrobot.yaml")))
+    system = make_system(env, 200)
+    traces = [rollout(random_policy(system, s), system, 200, seed=s) for s in range(5)]
+    torch.manual_seed(0)
+    model = Model(ModelConfig(), system.obs_dim, system.act_dim, system.n_actions)
+    model.fit(*transitions(traces))
+    base = OmegaConf.to_container(OmegaConf.load("conf/guide/dqn.yaml"))
+    print(f"threads={args.threads}, {args.steps} model steps per measurement")
+    print(f"{'schedule':34s} {'env-steps/s':>11s} {'grad-steps/s':>12s} {'grad/step':>9s}")
+    for name, over in SCHEDULES.items():
+        cfg = GuideConfig(**{**base, **over, "steps_per_episode": args.steps, "learning_starts": 1000})
+        guide = DQNGuide(cfg, system, seed=0)
+        t0 = time.perf_counter()
+        guide.learn(model, traces)
+        dt = time.perf_counter() - t0
+        grads = guide.agent._n_updates
+        print(f"{name:34s} {args.steps / dt:11.0f} {grads / dt:12.0f} {grads / args.steps:9.3f}")
+    print(f"(paper protocol: {args.paper_steps} model steps x {args.episodes} episodes per seed)")
+
+
+if __name__ == "__main__":
+    main()

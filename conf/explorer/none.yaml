@@ -1,0 +1,2 @@
+# the greedy guide, no planning: the agent is MBPO(guide)
+kind: none

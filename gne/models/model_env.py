@@ -1,0 +1,87 @@
+"""The learned model as an SB3 ``VecEnv``: all envs stepped by one batched model forward.
+
+Start states are drawn from the states of the real traces; after ``horizon`` model steps an
+env is truncated (``TimeLimit.truncated`` with its ``terminal_observation``, so replay
+buffers bootstrap through the cut) and auto-reset, as SB3's own VecEnvs do. Rewards come from
+the system's batched reward function, never from the model.
+"""
+from __future__ import annotations
+
+from typing import Any, Callable, Optional, Sequence
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
+
+
+class ModelVecEnv(VecEnv):
+    """``num_envs`` imaginary systems: s_{t+1} = p̂(s_t, a_t) for all envs in one call."""
+
+    def __init__(self, step: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+                 reward: Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor],
+                 start_states: np.ndarray, num_envs: int, horizon: int,
+                 observation_space: gym.Space, action_space: gym.Space, seed: int = 0):
+        self.render_mode = None  # nothing to render; SB3 warns when the attribute is missing
+        super().__init__(num_envs, observation_space, action_space)
+        if len(start_states) == 0:
+            raise ValueError("ModelVecEnv needs at least one start state")
+        self.model_step, self.reward_fn = step, reward
+        self.starts = torch.as_tensor(np.asarray(start_states, dtype=np.float32))
+        self.horizon = horizon
+        self.rng = np.random.default_rng(seed)
+        self.obs = torch.zeros(num_envs, self.starts.shape[1])
+        self.t = np.zeros(num_envs, dtype=np.int64)
+        self._actions: Optional[np.ndarray] = None
+
+    def _draw(self, k: int) -> torch.Tensor:
+        return self.starts[self.rng.integers(len(self.starts), size=k)]
+
+    def reset(self) -> np.ndarray:
+        self.obs = self._draw(self.num_envs)
+        self.t[:] = 0
+        return self.obs.numpy().copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        act = torch.as_tensor(self._actions)
+        with torch.inference_mode():
+            nxt = self.model_step(self.obs, act)
+            rew = self.reward_fn(self.obs, act, nxt)
+        self.t += 1
+        done = self.t >= self.horizon
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        nxt_np = nxt.numpy().copy()
+        out = nxt.clone()
+        if done.any():
+            idx = np.flatnonzero(done)
+            for i in idx:  # SB3's info protocol is a list of dicts, one per env
+                infos[i]["TimeLimit.truncated"] = True
+                infos[i]["terminal_observation"] = nxt_np[i]
+            out[idx] = self._draw(len(idx))
+            self.t[idx] = 0
+        self.obs = out
+        return out.numpy().copy(), rew.numpy().astype(np.float32), done, infos
+
+    def close(self) -> None:
+        pass
+
+    # the rest of the VecEnv API: there are no sub-env objects to reach into
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return [getattr(self, attr_name)] * len(list(self._get_indices(indices)))
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *args, indices: VecEnvIndices = None, **kwargs) -> list[Any]:
+        raise AttributeError(f"ModelVecEnv has no per-env method {method_name!r}")
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [False] * len(list(self._get_indices(indices)))
+
+    def seed(self, seed: Optional[int] = None) -> Sequence[None]:
+        self.rng = np.random.default_rng(seed)
+        return [None] * self.num_envs
