@@ -83,6 +83,6 @@ def make_actor(cfg: Config, system: System):
         from gne.guides import DQNGuide
 
         guide = DQNGuide(cfg.guide, system, seed=cfg.seed)
-    elif cfg.guide.kind != "none":
+    elif cfg.guide.kind not in ("none", "dqn_real"):
         raise ValueError(f"guide={cfg.guide.kind!r} cannot be used in a planning actor")
     return PlanningActor(cfg, system, guide=guide)

@@ -74,8 +74,6 @@ class GuideConfig:
     exploration_fraction: float = 0.1
     exploration_final_eps: float = 0.01
     net_arch: list[int] = field(default_factory=lambda: [256, 256])
-    # real-system model-free training (guide=dqn_real): total real steps
-    real_steps: int = 0
 
 
 @dataclass

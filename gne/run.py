@@ -92,7 +92,8 @@ def run(cfg: DictConfig) -> float:
             m["guide_seconds"] = actor.guide.train_seconds
         if "winner_param" in trace.info:
             m["winner_param_median"] = float(np.median(trace.info["winner_param"]))
-        rec.episode(tau, trace, m, {"model": model.state_dict(), "actor": actor.state_dict()})
+        state = None if c.guide.kind == "dqn_real" else {"model": model.state_dict(), "actor": actor.state_dict()}
+        rec.episode(tau, trace, m, state)
         clock[0] = time.perf_counter()
         if c.progress:
             fit = f" fit {report.seconds:.1f}s/{report.epochs}ep" if report else ""
@@ -101,17 +102,41 @@ def run(cfg: DictConfig) -> float:
             log.info("%s episode %d/%d mean reward %.3f%s decide %.2f ms/step  %.1fs",
                      tag, tau, b.N, trace.mean_reward, fit, m["decision_ms"], m["episode_seconds"])
 
+    if c.guide.kind == "dqn_real":  # the model-free baseline: DQN on the real system
+        return _model_free(c, system, rec, on_episode)
     try:
         traces = iterated_mbrl(system, model, actor, b.N, b.T, c.seed, traces=traces,
                                on_episode=on_episode, first=c.model.first, last=c.model.last)
     except BaseException:
         rec.end("KILLED" if sys.exc_info()[0] is KeyboardInterrupt else "FAILED")
         raise
-    mr = [tr.mean_reward for tr in traces]
-    summary = {"mar": metrics.mar(mr), "mrcp": metrics.mrcp(mr, c.env.rbar, b.T)}
+    return _finish(c, rec, [tr.mean_reward for tr in traces])
+
+
+def _model_free(c: Config, system, rec: Recorder, on_episode) -> float:
+    """guide=dqn_real: N + 1 episodes of SB3 DQN on the real system (no resume: rerun)."""
+    from gne.guides.model_free import train_on_real
+
+    mr: list[float] = []
+
+    def record(tau, trace):
+        mr.append(trace.mean_reward)
+        on_episode(tau, trace, None)
+
+    try:
+        train_on_real(c.guide, system, c.budget.T, c.budget.N + 1, c.seed, record)
+    except BaseException:
+        rec.end("KILLED" if sys.exc_info()[0] is KeyboardInterrupt else "FAILED")
+        raise
+    return _finish(c, rec, mr)
+
+
+def _finish(c: Config, rec: Recorder, mr: list[float]) -> float:
+    summary = {"mar": metrics.mar(mr), "mrcp": metrics.mrcp(mr, c.env.rbar, c.budget.T)}
     rec.summary({k: v for k, v in summary.items() if np.isfinite(v)})
     rec.end("FINISHED")
-    log.info("%s done: MAR %.3f MRCP(%g) %s", tag, summary["mar"], c.env.rbar, summary["mrcp"])
+    log.info("[%s %s seed=%d] done: MAR %.3f MRCP(%g) %s", c.env.name, rec.agent, c.seed,
+             summary["mar"], c.env.rbar, summary["mrcp"])
     return summary["mar"]
 
 

@@ -158,16 +158,17 @@ class Recorder:
         self.client.log_text(self.run_id, self.resolved_yaml, "config.yaml")
         return self.run_id
 
-    def episode(self, tau: int, trace: Trace, metrics: dict[str, float], state: dict) -> None:
+    def episode(self, tau: int, trace: Trace, metrics: dict[str, float], state: Optional[dict]) -> None:
         """Record one live test: trace, checkpoint (model, actor), then its metrics."""
         with tempfile.TemporaryDirectory() as tmp:
             if self.cfg.tracking.log_traces:
                 path = Path(tmp) / f"episode_{tau:03d}.npz"
                 trace.save(path)
                 self.client.log_artifact(self.run_id, str(path), "traces")
-            ckpt = Path(tmp) / "state.pt"
-            torch.save({"episode": tau, **state}, ckpt)
-            self.client.log_artifact(self.run_id, str(ckpt), "checkpoint")
+            if state is not None:
+                ckpt = Path(tmp) / "state.pt"
+                torch.save({"episode": tau, **state}, ckpt)
+                self.client.log_artifact(self.run_id, str(ckpt), "checkpoint")
         ts = int(time.time() * 1000)
         self.client.log_batch(self.run_id, metrics=[
             mlflow.entities.Metric(k, float(v), ts, tau) for k, v in metrics.items()])

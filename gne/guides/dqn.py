@@ -20,6 +20,17 @@ from gne.models.model_env import ModelVecEnv
 from gne.systems import System
 
 
+def make_dqn(c: GuideConfig, env, seed: int) -> DQN:
+    """SB3 DQN with every knob from the guide config (Table 3 names)."""
+    return DQN("MlpPolicy", env, learning_rate=c.learning_rate, buffer_size=c.buffer_size,
+               learning_starts=c.learning_starts, batch_size=c.batch_size, tau=c.tau,
+               gamma=c.gamma, train_freq=c.train_freq, gradient_steps=c.gradient_steps,
+               target_update_interval=c.target_update_interval,
+               exploration_fraction=c.exploration_fraction,
+               exploration_final_eps=c.exploration_final_eps,
+               policy_kwargs={"net_arch": list(c.net_arch)}, seed=seed, device="cpu", verbose=0)
+
+
 class DQNGuide:
     def __init__(self, cfg: GuideConfig, system: System, seed: int):
         if not system.discrete:
@@ -36,23 +47,12 @@ class DQNGuide:
                            self.cfg.horizon, copy.deepcopy(sp.observation_space),
                            copy.deepcopy(sp.action_space), seed=seed)
 
-    def _new_agent(self, env: ModelVecEnv) -> DQN:
-        c = self.cfg
-        return DQN("MlpPolicy", env, learning_rate=c.learning_rate, buffer_size=c.buffer_size,
-                   learning_starts=c.learning_starts, batch_size=c.batch_size, tau=c.tau,
-                   gamma=c.gamma, train_freq=c.train_freq, gradient_steps=c.gradient_steps,
-                   target_update_interval=c.target_update_interval,
-                   exploration_fraction=c.exploration_fraction,
-                   exploration_final_eps=c.exploration_final_eps,
-                   policy_kwargs={"net_arch": list(c.net_arch)}, seed=self.seed, device="cpu",
-                   verbose=0)
-
     def learn(self, model, traces) -> None:
         """MFRL(ξ_prev, p̂, 𝒯): continue training on the newest model for one episode's steps."""
         t0 = time.perf_counter()
         env = self._env(model, traces, seed=int(torch.randint(2**31 - 1, ()).item()))
         if self.agent is None:
-            self.agent = self._new_agent(env)
+            self.agent = make_dqn(self.cfg, env, self.seed)
             reset = True
         else:
             self.agent.set_env(env)  # force_reset: the old env's last obs are not reused
