@@ -83,9 +83,30 @@ class PrepareStore(Callback):
         self._prepare(config)
 
 
+def relevant(cfg: Config) -> dict[str, Any]:
+    """The flattened config values that can change a run's numbers.
+
+    Dropped: tracking, threads, progress; the guide's knobs when there is no guide; the
+    explorer's when it is ``random`` or ``none``; α when the value is ``total``. So a knob
+    added to (or retuned in) a brick a run does not use does not orphan its finished runs.
+    """
+    unused = list(UNHASHED_PREFIXES)
+    if cfg.guide.kind == "none":
+        unused.append("guide.")
+    if cfg.explorer.kind in ("random", "none"):
+        unused.append("explorer.")
+    if cfg.value.kind == "total":
+        unused.append("value.alpha")
+    if cfg.guide.kind == "dqn_real":  # the model-free baseline uses no model or planner
+        unused += ["model.", "explorer.", "value.", "budget.n", "budget.L"]
+    keep = {k: v for k, v in flatten(cfg).items() if not k.startswith(tuple(unused))}
+    keep.update({k: getattr(getattr(cfg, k.split(".")[0]), "kind") for k in ("guide.kind", "explorer.kind", "value.kind")})
+    return keep
+
+
 def config_hash(cfg: Config) -> str:
-    """Hash of every result-relevant config value (not tracking, threads, progress) + seed."""
-    flat = {k: v for k, v in flatten(cfg).items() if not k.startswith(UNHASHED_PREFIXES)}
+    """Hash of every result-relevant config value (:func:`relevant`), seed included."""
+    flat = relevant(cfg)
     return hashlib.sha1(json.dumps(flat, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 

@@ -54,3 +54,15 @@ def test_cli_rejects_bad_budget_before_any_work(tmp_path):
                          cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert out.returncode != 0
     assert "budget.n must be >= 1" in out.stderr
+
+
+def test_config_hash_ignores_knobs_of_unused_bricks(make_cfg):
+    from gne.tracking import config_hash
+
+    rs = config_hash(validate(make_cfg("budget=smoke")))
+    assert rs == config_hash(validate(make_cfg("budget=smoke", "threads=2", "guide.batch_size=7",
+                                               "explorer.t_min=0.5", "tracking.experiment=x")))
+    assert rs != config_hash(validate(make_cfg("budget=smoke", "seed=1")))
+    assert rs != config_hash(validate(make_cfg("budget=smoke", "model.K=2")))
+    ge = config_hash(validate(make_cfg("budget=smoke", "explorer=heating")))
+    assert ge != config_hash(validate(make_cfg("budget=smoke", "explorer=heating", "explorer.t_min=0.001")))

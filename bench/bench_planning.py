@@ -1,0 +1,98 @@
+"""Decision time per real step: TRAJOPT with n rollouts of horizon L on a fitted DMDN.
+
+    .venv/bin/python bench/bench_planning.py [--threads 1] [--decisions 200]
+
+For each (n, L) and actor it prints the median ms per decision, and for RS the ratio to the
+same planner written as a Python loop over rollouts (what batching buys, same run).
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from gne.config import EnvConfig, ExplorerConfig, GuideConfig, ModelConfig
+from gne.explorers import make_explorer
+from gne.guides import DQNGuide
+from gne.loop import random_policy
+from gne.models import Model
+from gne.planning import trajopt
+from gne.systems import make_system
+from gne.traces import rollout, transitions
+
+
+def median_ms(fn, reps: int) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(times))
+
+
+def looped_rs(s, model, reward, n, L, n_actions):
+    """The same random shooting, one rollout at a time (the thing not to write)."""
+    best, best_v = None, -np.inf
+    for _ in range(n):
+        obs, total, first = s.reshape(1, -1), 0.0, None
+        for _t in range(L):
+            a = torch.randint(n_actions, (1,))
+            nxt = model.step(obs, a)
+            total += float(reward(obs, a, nxt))
+            first = a if first is None else first
+            obs = nxt
+        if total > best_v:
+            best, best_v = first, total
+    return best
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--decisions", type=int, default=200)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    env = EnvConfig(**OmegaConf.to_container(OmegaConf.load("conf/env/acrobot.yaml")))
+    system = make_system(env, 200)
+    traces = [rollout(random_policy(system, s), system, 200, seed=s) for s in range(5)]
+    mcfg = ModelConfig(**OmegaConf.to_container(OmegaConf.load("conf/model/acrobot.yaml")))
+    model = Model(mcfg, system.obs_dim, system.act_dim, system.n_actions)
+    model.fit(*transitions(traces))
+    gcfg = GuideConfig(**{**OmegaConf.to_container(OmegaConf.load("conf/guide/dqn.yaml")),
+                          "steps_per_episode": 2000})
+    guide = DQNGuide(gcfg, system, seed=0)
+    guide.learn(model, traces)
+    states = torch.as_tensor(np.concatenate([t.obs for t in traces]))
+    heat = ExplorerConfig(**OmegaConf.to_container(OmegaConf.load("conf/explorer/heating.yaml")))
+    print(f"torch threads={args.threads}; median over {args.decisions} decisions; model "
+          f"DMDN(1) {list(mcfg.hidden)}, guide DQN {list(gcfg.net_arch)}")
+    print(f"{'actor':38s} {'n':>6s} {'L':>3s} {'ms/decision':>12s}")
+    for n, L in [(100, 10), (500, 20)]:
+        rs = make_explorer(ExplorerConfig(kind="random"), system.env.action_space, n)
+        he = make_explorer(heat, system.env.action_space, n, guide)
+        k = [0]
+
+        def state():
+            k[0] = (k[0] + 1) % len(states)
+            return states[k[0]]
+
+        cases = {
+            f"RSActor(n={n},L={L})": lambda: trajopt(state(), model.step, system.reward, rs, n, L),
+            f"DQN(n={n},L={L})-Guide&Explore+bootstrap": lambda: trajopt(
+                state(), model.step, system.reward, he, n, L, value=guide.value, alpha=1.0),
+        }
+        for name, fn in cases.items():
+            print(f"{name:38s} {n:6d} {L:3d} {median_ms(fn, args.decisions):12.2f}")
+        batched = median_ms(cases[f"RSActor(n={n},L={L})"], 20)
+        looped = median_ms(lambda: looped_rs(state(), model, system.reward, n, L, 3), 3)
+        print(f"{'  RS as a Python loop over rollouts':38s} {n:6d} {L:3d} {looped:12.2f}"
+              f"   ({looped / batched:.0f}x the batched planner)")
+
+
+if __name__ == "__main__":
+    main()
