@@ -38,7 +38,7 @@ clean-store:
 #   make table1 SEEDS=0,1,2 QUICK=1 JOBS=2      GPU=1: also the rows marked as GPU work
 #   make table6 DRY=1                            print the plan and the table, run nothing
 #   URI=sqlite:////abs/m.db EXPERIMENT=name SET="budget=smoke" (extra overrides) OUT=prefix
-#   ROWS="RSActor,MBPO" (only the rows whose label contains one of these)
+#   ROWS="RSActor(n=100,L=10);MBPO" (only the rows whose label contains one of these, ;-separated)
 SEEDS ?=
 QUICK ?=
 JOBS ?= 1

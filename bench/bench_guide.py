@@ -29,6 +29,11 @@ SCHEDULES = {
     "16 envs, tf 1, gs 1": dict(train_freq=1),
     "16 envs, tf 1, gs 4": dict(train_freq=1, gradient_steps=4),
     "64 envs, tf 1, gs 4": dict(n_envs=64, train_freq=1, gradient_steps=4),
+    "16 envs, tf 1, gs 1, MLP(128,128)": dict(train_freq=1, net_arch=[128, 128]),
+    "16 envs, tf 1, gs 2, MLP(128,128)": dict(train_freq=1, gradient_steps=2, net_arch=[128, 128]),
+    "16 envs, tf 1, gs 1, MLP(64,64)": dict(train_freq=1, net_arch=[64, 64]),
+    "16 envs, tf 1, gs 1, batch 512": dict(train_freq=1, batch_size=512),
+    "16 envs, tf 1, gs 1, MLP(128,128), batch 512": dict(train_freq=1, batch_size=512, net_arch=[128, 128]),
 }
 
 
@@ -38,6 +43,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--paper-steps", type=int, default=100_000, help="model steps per episode, paper")
+    ap.add_argument("--only", nargs="*", help="schedules whose name contains one of these")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     env = EnvConfig(**OmegaConf.to_container(OmegaConf.load("conf/env/acrobot.yaml")))
@@ -48,15 +54,17 @@ def main() -> None:
     model.fit(*transitions(traces))
     base = OmegaConf.to_container(OmegaConf.load("conf/guide/dqn.yaml"))
     print(f"threads={args.threads}, {args.steps} model steps per measurement")
-    print(f"{'schedule':34s} {'env-steps/s':>11s} {'grad-steps/s':>12s} {'grad/step':>9s}")
-    for name, over in SCHEDULES.items():
+    print(f"{'schedule':36s} {'env-steps/s':>11s} {'grad-steps/s':>12s} {'grad/step':>9s}")
+    only = [k for k in SCHEDULES if not args.only or any(o in k for o in args.only)]
+    for name in only:
+        over = SCHEDULES[name]
         cfg = GuideConfig(**{**base, **over, "steps_per_episode": args.steps, "learning_starts": 1000})
         guide = DQNGuide(cfg, system, seed=0)
         t0 = time.perf_counter()
         guide.learn(model, traces)
         dt = time.perf_counter() - t0
         grads = guide.agent._n_updates
-        print(f"{name:34s} {args.steps / dt:11.0f} {grads / dt:12.0f} {grads / args.steps:9.3f}")
+        print(f"{name:36s} {args.steps / dt:11.0f} {grads / dt:12.0f} {grads / args.steps:9.3f}")
     print(f"(paper protocol: {args.paper_steps} model steps x {args.episodes} episodes per seed)")
 
 

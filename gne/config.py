@@ -59,21 +59,21 @@ class GuideConfig:
     # auto: dqn when the explorer or the value needs a guide, else none
     kind: str = "auto"  # auto | none | dqn | dqn_real
     # DQN (SB3) knobs; Table 3 of the paper is the `dqn_paper` preset.
-    steps_per_episode: int = 10_000  # model steps of guide training per episode
+    steps_per_episode: int = 40_000  # model steps of guide training per episode
     n_envs: int = 16  # model envs stepped in one forward
     horizon: int = 200  # model rollout length before truncation
     learning_rate: float = 1e-3
     buffer_size: int = 100_000
     learning_starts: int = 1000
-    batch_size: int = 128
+    batch_size: int = 256
     tau: float = 0.5
     gamma: float = 0.99
-    train_freq: int = 4
+    train_freq: int = 1  # in VecEnv steps (n_envs transitions each)
     gradient_steps: int = 1
     target_update_interval: int = 1000
     exploration_fraction: float = 0.1
     exploration_final_eps: float = 0.01
-    net_arch: list[int] = field(default_factory=lambda: [256, 256])
+    net_arch: list[int] = field(default_factory=lambda: [128, 128])
 
 
 @dataclass
@@ -81,7 +81,7 @@ class ExplorerConfig:
     kind: str = "random"  # random | none | heating | epsgreedy
     # heating: temperatures T_1 < ... < T_n
     schedule: str = "logistic"  # linear | log | exp | logistic
-    t_min: float = 1e-4
+    t_min: float = 1e-3
     t_max: float = 10.0
     knee: float = 0.9  # logistic: fraction of rollouts on the logistic part
     t_knee: float = 0.05  # logistic: temperature where the linear end starts

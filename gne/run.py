@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import os
 import re
+import signal
 import sys
 import time
 from typing import Optional
@@ -48,9 +49,17 @@ def expand_seed_ranges(argv: list[str]) -> list[str]:
     return out
 
 
+def _stop(signum, frame):
+    raise KeyboardInterrupt(f"stopped by signal {signum}")
+
+
 def run(cfg: DictConfig) -> float:
     """Validate, then run (or reuse, or resume) one seed; returns its MAR."""
     c: Config = validate(cfg)
+    try:  # a `kill` marks the run KILLED (resumable) instead of leaving it RUNNING
+        signal.signal(signal.SIGTERM, _stop)
+    except ValueError:  # not the main thread
+        pass
     torch.set_num_threads(c.threads)  # joblib reuses workers: set it every job
     if mlflow.active_run() is not None:  # likewise a stale active run from a previous job
         mlflow.end_run()

@@ -65,4 +65,4 @@ def test_config_hash_ignores_knobs_of_unused_bricks(make_cfg):
     assert rs != config_hash(validate(make_cfg("budget=smoke", "seed=1")))
     assert rs != config_hash(validate(make_cfg("budget=smoke", "model.K=2")))
     ge = config_hash(validate(make_cfg("budget=smoke", "explorer=heating")))
-    assert ge != config_hash(validate(make_cfg("budget=smoke", "explorer=heating", "explorer.t_min=0.001")))
+    assert ge != config_hash(validate(make_cfg("budget=smoke", "explorer=heating", "explorer.t_min=0.002")))

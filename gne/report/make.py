@@ -422,7 +422,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--gpu", action="store_true", help="also run the rows marked as GPU work")
     p.add_argument("--uri", default=None, help="MLflow tracking URI (default: sqlite mlflow.db at the project root)")
     p.add_argument("--experiment", default="gne", help="MLflow experiment (default: gne, as gne.run)")
-    p.add_argument("--rows", default=None, help="comma-separated row labels (or parts of them) to make")
+    p.add_argument("--rows", default=None, help="row labels (or parts of them) to make, separated by ';'")
     p.add_argument("--out", default=None, help="output prefix (default experiments/results/<name>[.quick])")
     p.add_argument("--dry-run", action="store_true", help="print the plan and the table; run nothing")
     p.add_argument("--list", action="store_true", help="list the experiments and their rows")
@@ -451,7 +451,8 @@ def main(argv=None) -> int:
     names = [n for name in a.names for n in (FIGURES if name == "figures" else (name,))]
     if a.out and len(names) > 1:
         raise SystemExit("error: --out takes one experiment")
-    only = [s.strip() for s in a.rows.split(",")] if a.rows else None
+    # labels hold commas ("RSActor(n=100,L=10)"): several selections are separated by ";"
+    only = [s.strip() for s in a.rows.split(";")] if a.rows else None
     for name in names:
         make(load_experiment(name), a.uri, a.experiment, a.seeds, a.quick, a.extra, a.jobs,
              a.gpu, a.dry_run, a.out, only)
