@@ -120,6 +120,23 @@ def find_runs(uri: str, experiment: str, chash: str) -> list[Run]:
                               order_by=["attributes.start_time DESC"])
 
 
+def has_checkpoint(client: MlflowClient, run_id: str) -> bool:
+    return any(f.path == CHECKPOINT for f in client.list_artifacts(run_id, "checkpoint"))
+
+
+def previous_runs(uri: str, experiment: str, chash: str) -> tuple[Optional[Run], Optional[Run]]:
+    """(the newest FINISHED run of this config and seed, the newest unfinished one with a
+    checkpoint): what ``gne.run`` reuses, and what it resumes."""
+    client = MlflowClient(tracking_uri=uri)
+    finished, resumable = None, None
+    for run in find_runs(uri, experiment, chash):
+        if run.info.status == "FINISHED":
+            finished = finished or run
+        elif resumable is None and has_checkpoint(client, run.info.run_id):
+            resumable = run
+    return finished, resumable
+
+
 class Recorder:
     """Writes one run: params, tags, per-episode metrics, traces and checkpoints."""
 
@@ -134,17 +151,7 @@ class Recorder:
 
     # -- finding earlier work -------------------------------------------------------------
     def previous(self) -> tuple[Optional[Run], Optional[Run]]:
-        """(a FINISHED run of this config and seed, the newest unfinished one with a checkpoint)."""
-        finished, resumable = None, None
-        for run in find_runs(self.uri, self.cfg.tracking.experiment, self.chash):
-            if run.info.status == "FINISHED" and finished is None:
-                finished = run
-            elif run.info.status != "FINISHED" and resumable is None and self._has_checkpoint(run):
-                resumable = run
-        return finished, resumable
-
-    def _has_checkpoint(self, run: Run) -> bool:
-        return any(f.path == CHECKPOINT for f in self.client.list_artifacts(run.info.run_id, "checkpoint"))
+        return previous_runs(self.uri, self.cfg.tracking.experiment, self.chash)
 
     def load(self, run: Run) -> tuple[dict, list[Trace]]:
         """The checkpoint of an unfinished run and its traces up to that episode."""

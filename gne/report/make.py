@@ -34,7 +34,8 @@ from gne.config import Config, register, validate
 from gne.report.aggregate import pool
 from gne.report.spec import Experiment, Row, available, load_experiment, parse_seeds, seeds_of
 from gne.report.table import TableRow, markdown, write
-from gne.tracking import CHECKPOINT, config_hash, find_runs, mean_rewards, project_root, resolve_uri
+from gne.tracking import (config_hash, find_runs, mean_rewards, previous_runs, project_root,
+                          resolve_uri)
 
 RESULTS = "experiments/results"
 RUN_ACTIONS = ("new", "resume", "rerun")  # what gne.run will do with a seed that is not reused
@@ -123,21 +124,14 @@ def probe(cfg: Config) -> None:
     make_actor(cfg, system)
 
 
-def _has_checkpoint(client: MlflowClient, run_id: str) -> bool:
-    return any(f.path == CHECKPOINT for f in client.list_artifacts(run_id, "checkpoint"))
-
-
 def classify(uri: str, experiment: str, chash: str) -> tuple[str, Optional[str]]:
     """What gne.run will do with this config + seed: reuse / resume / rerun / new."""
-    runs = find_runs(uri, experiment, chash)
-    for run in runs:
-        if run.info.status == "FINISHED":
-            return "reuse", run.info.run_id
-    client = MlflowClient(tracking_uri=uri)
-    for run in runs:
-        if _has_checkpoint(client, run.info.run_id):
-            return "resume", run.info.run_id
-    return ("rerun", None) if runs else ("new", None)
+    finished, resumable = previous_runs(uri, experiment, chash)
+    if finished is not None:
+        return "reuse", finished.info.run_id
+    if resumable is not None:
+        return "resume", resumable.info.run_id
+    return ("rerun", None) if find_runs(uri, experiment, chash) else ("new", None)
 
 
 def row_overrides(row: Row, exp: Experiment, quick: bool, extra: Sequence[str]) -> list[str]:
