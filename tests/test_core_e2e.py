@@ -2,12 +2,14 @@
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from mlflow.tracking import MlflowClient
 
 import gne.loop
 from gne.run import run
 from gne.tracking import mean_rewards
+from gne.traces import Trace
 from tests.conftest import ROOT
 
 
@@ -75,3 +77,53 @@ def test_cli_multirun_seed_range(tmp_path):
     client, runs = runs_of(uri)
     assert sorted(r.data.tags["gne.seed"] for r in runs) == ["0", "1", "2"]
     assert all(len(mean_rewards(client, r.info.run_id)) == 2 for r in runs)
+
+
+GE = ("budget=smoke", "explorer=heating", "value=bootstrap", "guide.steps_per_episode=600",
+      "guide.learning_starts=200", "guide.n_envs=4", "guide.horizon=20")
+
+
+def test_guide_and_explore_records_the_winning_temperature(make_cfg, store, tmp_path):
+    run(make_cfg(*GE, f"tracking.uri={store}"))
+    client, (r,) = runs_of(store)
+    assert r.data.tags["gne.agent"] == "DQN(n=16,L=4)-Guide&Explore"
+    assert r.data.tags["gne.value"] == "bootstrap" and r.data.params["guide.gamma"] == "0.95"
+    assert len(client.get_metric_history(r.info.run_id, "winner_param_median")) == 3
+    path = client.download_artifacts(r.info.run_id, "traces/episode_002.npz", str(tmp_path))
+    tr = Trace.load(path)
+    assert tr.info["winner"].shape == (40,) and tr.info["winner_param"].shape == (40,)
+    assert np.all(tr.info["winner_param"] > 0)
+
+
+def test_killed_guide_run_resumes_exactly(make_cfg, store, tmp_path, monkeypatch):
+    """The guide's SB3 state (weights, optimiser, replay buffer, counters) survives a kill."""
+    ref_store = f"sqlite:///{tmp_path / 'ref.db'}"
+    run(make_cfg(*GE, "seed=5", f"tracking.uri={ref_store}"))
+    client, (ref,) = runs_of(ref_store)
+    reference = mean_rewards(client, ref.info.run_id)
+    calls = {"n": 0}
+    real_rollout = gne.loop.rollout
+
+    def crash_on_third(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt("operator stopped the live test")
+        return real_rollout(*args, **kwargs)
+
+    monkeypatch.setattr(gne.loop, "rollout", crash_on_third)
+    with pytest.raises(KeyboardInterrupt):
+        run(make_cfg(*GE, "seed=5", f"tracking.uri={store}"))
+    monkeypatch.setattr(gne.loop, "rollout", real_rollout)
+    run(make_cfg(*GE, "seed=5", f"tracking.uri={store}"))
+    client, (resumed,) = runs_of(store)
+    assert resumed.info.status == "FINISHED"
+    assert mean_rewards(client, resumed.info.run_id) == pytest.approx(reference, abs=1e-7)
+
+
+def test_model_free_dqn_logs_every_real_episode(make_cfg, store):
+    run(make_cfg("budget=smoke", "guide=dqn_real", "guide.learning_starts=50", f"tracking.uri={store}"))
+    client, (r,) = runs_of(store)
+    assert r.data.tags["gne.agent"] == "DQN" and r.info.status == "FINISHED"
+    assert len(mean_rewards(client, r.info.run_id)) == 3 + 1
+    arts = {a.path for a in client.list_artifacts(r.info.run_id, "traces")}
+    assert len(arts) == 4 and not client.list_artifacts(r.info.run_id, "checkpoint")
