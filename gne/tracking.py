@@ -104,6 +104,12 @@ def relevant(cfg: Config) -> dict[str, Any]:
     return keep
 
 
+def group_hash(cfg: Config) -> str:
+    """:func:`config_hash` without the seed: the runs a table pools over seeds (tag ``gne.group``)."""
+    flat = {k: v for k, v in relevant(cfg).items() if k != "seed"}
+    return hashlib.sha1(json.dumps(flat, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
 def config_hash(cfg: Config) -> str:
     """Hash of every result-relevant config value (:func:`relevant`), seed included."""
     flat = relevant(cfg)
@@ -174,7 +180,7 @@ class Recorder:
             return self.run_id
         tags = {
             "gne.env": cfg.env.name, "gne.agent": self.agent, "gne.seed": str(cfg.seed),
-            "gne.config_hash": self.chash, "gne.value": cfg.value.kind,
+            "gne.config_hash": self.chash, "gne.group": group_hash(cfg), "gne.value": cfg.value.kind,
             "gne.sweep": os.environ.get("GNE_SWEEP", "single"),
             "mlflow.runName": f"{self.agent}-seed{cfg.seed}",
         }
@@ -208,6 +214,14 @@ class Recorder:
     def end(self, status: str = "FINISHED") -> None:
         if self.run_id is not None:
             self.client.set_terminated(self.run_id, status=status)
+
+
+def run_cost(client: MlflowClient, run: Run) -> tuple[float, float]:
+    """(wall minutes from start to end, mean ``decision_ms`` over the learning episodes)."""
+    info = run.info
+    wall = (info.end_time - info.start_time) / 60e3 if info.end_time else float("nan")
+    ms = [m.value for m in client.get_metric_history(info.run_id, "decision_ms") if m.step > 0]
+    return wall, (sum(ms) / len(ms) if ms else float("nan"))
 
 
 def mean_rewards(client: MlflowClient, run_id: str) -> list[float]:

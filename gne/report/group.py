@@ -9,10 +9,12 @@ from __future__ import annotations
 from typing import Optional, Sequence
 
 import pandas as pd
+from mlflow.tracking import MlflowClient
 
 from gne.report.aggregate import pool
 from gne.report.store import budget_of, col, fingerprint, histories
 from gne.report.table import TableRow
+from gne.tracking import resolve_uri, run_cost
 
 MAX_VARIANT_KEYS = 4
 
@@ -59,6 +61,7 @@ def group_runs(df: pd.DataFrame, uri: Optional[str], group: Sequence[str] = ("gn
     df["_budget"] = [str(budget_of(r)) for _, r in df.iterrows()]
     df["_fp"] = [fingerprint(r) for _, r in df.iterrows()]
     hist = histories(uri, list(df["run_id"]))
+    client = MlflowClient(tracking_uri=resolve_uri(uri))
 
     rows: list[TableRow] = []
     for (env, name, _budget), same in df.groupby(["_env", "_name", "_budget"], sort=False):
@@ -79,10 +82,12 @@ def group_runs(df: pd.DataFrame, uri: Optional[str], group: Sequence[str] = ("gn
                 seeds.append(s)
                 hs.append(hist[run["run_id"]])
                 ids[s] = run["run_id"]
+            costs = [run_cost(client, client.get_run(rid)) for rid in ids.values()]
             rows.append(TableRow(
                 env=env or "?", agent=name or "?", pooled=pool(hs, seeds, r_bar, T), rbar=r_bar,
                 budget=budget, variant=variants[fp],
                 histories={s: h for s, h in zip(seeds, hs) if h}, run_ids=ids,
+                wall_min=[c[0] for c in costs], decision_ms=[c[1] for c in costs],
                 status="" if all(h for h in hs) else "some runs have no mean_reward",
             ))
     return rows

@@ -35,7 +35,7 @@ from gne.report.aggregate import pool
 from gne.report.spec import Experiment, Row, available, load_experiment, parse_seeds, seeds_of
 from gne.report.table import TableRow, markdown, write
 from gne.tracking import (config_hash, find_runs, mean_rewards, previous_runs, project_root,
-                          resolve_uri)
+                          resolve_uri, run_cost)
 
 RESULTS = "experiments/results"
 RUN_ACTIONS = ("new", "resume", "rerun")  # what gne.run will do with a seed that is not reused
@@ -268,6 +268,9 @@ def collect(rp: RowPlan, uri: str, experiment: str, planned_seeds: int) -> Table
         seeds.append(sp.seed)
         hs.append(mean_rewards(client, run_id))
         tr.run_ids[sp.seed] = run_id
+        wall, ms = run_cost(client, client.get_run(run_id))
+        tr.wall_min.append(wall)
+        tr.decision_ms.append(ms)
     tr.histories = {s: h for s, h in zip(seeds, hs) if h}
     tr.pooled = pool(hs, seeds, c.env.rbar, c.budget.T)
     missing = planned_seeds - tr.pooled.m

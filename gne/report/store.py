@@ -62,7 +62,11 @@ def histories(uri: Optional[str], run_ids: Sequence[str]) -> dict[str, list[floa
 
 
 def fingerprint(row: pd.Series) -> str:
-    """Hash of a run's config params minus the seed and the knobs that do not change results."""
+    """The run's ``gne.group`` tag (its result-relevant config without the seed), else a hash
+    of its config params minus the seed and the knobs that do not change results."""
+    tag = row.get("tags.gne.group")
+    if tag is not None and pd.notna(tag) and tag:
+        return str(tag)
     items = {k: row[k] for k in row.index
              if k.startswith("params.") and not k.startswith(NOT_CONFIG) and pd.notna(row[k])}
     return hashlib.sha1(json.dumps(items, sort_keys=True, default=str).encode()).hexdigest()[:12]

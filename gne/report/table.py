@@ -24,6 +24,8 @@ class TableRow:
     variant: str = ""  # the params that tell apart rows with the same agent name
     histories: dict[int, list[float]] = field(default_factory=dict)  # seed -> MR(τ)
     run_ids: dict[int, str] = field(default_factory=dict)  # seed -> MLflow run id
+    wall_min: list[float] = field(default_factory=list)  # per seed, start to end
+    decision_ms: list[float] = field(default_factory=list)  # per seed, mean per real step
 
     @property
     def budget_str(self) -> str:
@@ -51,8 +53,16 @@ def cells(row: TableRow, with_paper: bool) -> dict[str, str]:
     if with_paper:
         out["paper MAR"], out["paper MRCP"] = _paper_cells(row.paper)
     out["budget (N,T,n,L)"] = row.budget_str
+    wall, ms = _median(row.wall_min), _median(row.decision_ms)
+    out["min/seed"] = DASH if wall is None else f"{wall:.1f}"
+    out["ms/step"] = DASH if ms is None else f"{ms:.2f}"
     out["status"] = row.status
     return out
+
+
+def _median(values: Sequence[float]) -> Optional[float]:
+    v = [x for x in values if x == x]  # drop NaN
+    return float(sorted(v)[len(v) // 2]) if v else None
 
 
 def _md_table(records: list[dict[str, str]]) -> list[str]:
@@ -93,7 +103,9 @@ def markdown(rows: Sequence[TableRow], title: str = "", notes: Sequence[str] = (
         lines += [f"- {n}" for n in notes] + [""]
     lines.append("MAR: mean reward over the last ⌊N/2⌋ episodes, per seed; MRCP(r̄): system-access "
                  "steps until the 5-episode moving average exceeds r̄, per seed (inf: never). "
-                 "Cells: mean ± 1.645·s/√m over the m seeds (– : one seed).")
+                 "Cells: mean ± 1.645·s/√m over the m seeds (– : one seed). min/seed: median wall "
+                 "minutes of a seed's run; ms/step: median over seeds of the mean decision time per "
+                 "real step.")
     return "\n".join(lines) + "\n"
 
 
@@ -120,6 +132,7 @@ def dataframe(rows: Sequence[TableRow]) -> pd.DataFrame:
             "paper_mrcp": ref.mrcp, "paper_mrcp_ci90": ref.mrcp_ci,
             "N": b.get("N"), "T": b.get("T"), "n": b.get("n"), "L": b.get("L"),
             "status": r.status,
+            "wall_min_median": _median(r.wall_min), "decision_ms_median": _median(r.decision_ms),
             "mar_per_seed": " ".join(f"{v:.6g}" for v in p.mar),
             "mrcp_per_seed": " ".join(f"{v:.6g}" for v in p.mrcp),
         })
