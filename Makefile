@@ -12,7 +12,6 @@ venv: .venv/.installed
 # its pinned-range dependencies, so nothing re-resolves torch.
 .venv/.installed: pyproject.toml
 	test -x $(PY) || python3 -m venv .venv
-	$(PIP) install -q --upgrade pip
 	$(PIP) install -q $(TORCH)
 	$(PIP) install -q -e '.[test]'
 	touch $@

@@ -15,8 +15,10 @@ ACROBOT = (
     # ≈ 3 s per decision on the 2-core CPU (≈ 17 h per seed): GPU work, `--gpu` to run it
     Row("RSActor(n=100K,L=20)", ["explorer=random", "budget.n=100000", "budget.L=20"],
         paper=Ref(2.474, 0.022, 2280, 580, T1), gpu=True),
-    # DQN trained on the real system; MRCP counts real steps
-    Row("model-free DQN", ["guide=dqn_real"],
+    # DQN trained on the real system (Table 3 settings); MRCP counts real steps. 250 episodes =
+    # 50k real steps (≈ 4 min per seed here); the paper trained 10M steps (MRCP 1.58M), ≈ 13 h
+    # per seed on this machine: raise budget.N to get closer to its asymptote.
+    Row("model-free DQN", ["guide=dqn_real", "budget.N=249"],
         paper=Ref(2.16, 0.018, 1.58e6, 0.20e6, T1)),
 )
 
