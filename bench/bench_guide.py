@@ -22,18 +22,16 @@ from gne.systems import make_system
 from gne.traces import rollout, transitions
 
 SCHEDULES = {
-    # name: overrides of conf/guide/dqn.yaml
-    "paper (1 env, tf 4, gs 10)": dict(n_envs=1, train_freq=4, gradient_steps=10, buffer_size=10000),
-    "paper, gs 1": dict(n_envs=1, train_freq=4, gradient_steps=1, buffer_size=10000),
-    "default (16 envs, tf 4, gs 1)": dict(),
-    "16 envs, tf 1, gs 1": dict(train_freq=1),
-    "16 envs, tf 1, gs 4": dict(train_freq=1, gradient_steps=4),
-    "64 envs, tf 1, gs 4": dict(n_envs=64, train_freq=1, gradient_steps=4),
-    "16 envs, tf 1, gs 1, MLP(128,128)": dict(train_freq=1, net_arch=[128, 128]),
-    "16 envs, tf 1, gs 2, MLP(128,128)": dict(train_freq=1, gradient_steps=2, net_arch=[128, 128]),
-    "16 envs, tf 1, gs 1, MLP(64,64)": dict(train_freq=1, net_arch=[64, 64]),
-    "16 envs, tf 1, gs 1, batch 512": dict(train_freq=1, batch_size=512),
-    "16 envs, tf 1, gs 1, MLP(128,128), batch 512": dict(train_freq=1, batch_size=512, net_arch=[128, 128]),
+    # name: overrides of conf/guide/dqn.yaml (our default: 16 envs, train_freq 1, 1 gradient
+    # step of batch 256 per VecEnv step, MLP(128,128))
+    "paper: Table 3 (1 env, tf 4, gs 10, MLP(256,256), batch 128)": dict(
+        n_envs=1, train_freq=4, gradient_steps=10, buffer_size=10000, net_arch=[256, 256],
+        batch_size=128),
+    "default (conf/guide/dqn.yaml)": dict(),
+    "default with MLP(256,256)": dict(net_arch=[256, 256]),
+    "default with batch 128": dict(batch_size=128),
+    "default with 64 envs, gs 4": dict(n_envs=64, gradient_steps=4),
+    "default with 1 env, tf 4": dict(n_envs=1, train_freq=4),
 }
 
 
@@ -54,7 +52,7 @@ def main() -> None:
     model.fit(*transitions(traces))
     base = OmegaConf.to_container(OmegaConf.load("conf/guide/dqn.yaml"))
     print(f"threads={args.threads}, {args.steps} model steps per measurement")
-    print(f"{'schedule':36s} {'env-steps/s':>11s} {'grad-steps/s':>12s} {'grad/step':>9s}")
+    print(f"{'schedule':62s} {'env-steps/s':>11s} {'grad-steps/s':>12s} {'grad/step':>9s} {'h/seed':>7s}")
     only = [k for k in SCHEDULES if not args.only or any(o in k for o in args.only)]
     for name in only:
         over = SCHEDULES[name]
@@ -64,8 +62,11 @@ def main() -> None:
         guide.learn(model, traces)
         dt = time.perf_counter() - t0
         grads = guide.agent._n_updates
-        print(f"{name:36s} {args.steps / dt:11.0f} {grads / dt:12.0f} {grads / args.steps:9.3f}")
-    print(f"(paper protocol: {args.paper_steps} model steps x {args.episodes} episodes per seed)")
+        per_episode = base["steps_per_episode"] if not name.startswith("paper") else args.paper_steps
+        hours = per_episode * args.episodes / (args.steps / dt) / 3600
+        print(f"{name:62s} {args.steps / dt:11.0f} {grads / dt:12.0f} {grads / args.steps:9.3f} {hours:7.2f}")
+    print(f"h/seed: guide training alone for {args.episodes} episodes of {base['steps_per_episode']} "
+          f"model steps (paper: {args.paper_steps})")
 
 
 if __name__ == "__main__":
