@@ -38,28 +38,34 @@ def test_smoke_run_records_every_episode(make_cfg, store):
     assert len(runs_of(store)[1]) == 1
 
 
+def kill_live_test(monkeypatch, at_call: int = 3):
+    """Fault injection: the ``at_call``-th live test (episode at_call − 1) is stopped."""
+    calls = {"n": 0}
+    real_rollout = gne.loop.rollout
+
+    def crash(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == at_call:
+            raise KeyboardInterrupt("operator stopped the live test")
+        return real_rollout(*args, **kwargs)
+
+    monkeypatch.setattr(gne.loop, "rollout", crash)
+    return lambda: monkeypatch.setattr(gne.loop, "rollout", real_rollout)
+
+
 def test_killed_run_resumes_and_matches_uninterrupted(make_cfg, store, tmp_path, monkeypatch):
     ref_store = f"sqlite:///{tmp_path / 'ref.db'}"
     run(make_cfg("budget=smoke", "seed=3", f"tracking.uri={ref_store}"))
     client, (ref,) = runs_of(ref_store)
     reference = mean_rewards(client, ref.info.run_id)
 
-    calls = {"n": 0}
-    real_rollout = gne.loop.rollout
-
-    def crash_on_third(*args, **kwargs):  # fault injection: the live test of episode 2 dies
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise KeyboardInterrupt("operator stopped the live test")
-        return real_rollout(*args, **kwargs)
-
-    monkeypatch.setattr(gne.loop, "rollout", crash_on_third)
+    restore = kill_live_test(monkeypatch)
     with pytest.raises(KeyboardInterrupt):
         run(make_cfg("budget=smoke", "seed=3", f"tracking.uri={store}"))
     client, (killed,) = runs_of(store)
     assert killed.info.status == "KILLED"
     assert len(mean_rewards(client, killed.info.run_id)) == 2
-    monkeypatch.setattr(gne.loop, "rollout", real_rollout)
+    restore()
 
     run(make_cfg("budget=smoke", "seed=3", f"tracking.uri={store}"))
     client, (resumed,) = runs_of(store)
@@ -101,19 +107,10 @@ def test_killed_guide_run_resumes_exactly(make_cfg, store, tmp_path, monkeypatch
     run(make_cfg(*GE, "seed=5", f"tracking.uri={ref_store}"))
     client, (ref,) = runs_of(ref_store)
     reference = mean_rewards(client, ref.info.run_id)
-    calls = {"n": 0}
-    real_rollout = gne.loop.rollout
-
-    def crash_on_third(*args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise KeyboardInterrupt("operator stopped the live test")
-        return real_rollout(*args, **kwargs)
-
-    monkeypatch.setattr(gne.loop, "rollout", crash_on_third)
+    restore = kill_live_test(monkeypatch)
     with pytest.raises(KeyboardInterrupt):
         run(make_cfg(*GE, "seed=5", f"tracking.uri={store}"))
-    monkeypatch.setattr(gne.loop, "rollout", real_rollout)
+    restore()
     run(make_cfg(*GE, "seed=5", f"tracking.uri={store}"))
     client, (resumed,) = runs_of(store)
     assert resumed.info.status == "FINISHED"
