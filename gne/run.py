@@ -7,7 +7,6 @@ an interrupted one resumes from its last finished episode.
 from __future__ import annotations
 
 import logging
-import os
 import re
 import signal
 import sys
@@ -49,6 +48,15 @@ def expand_seed_ranges(argv: list[str]) -> list[str]:
     return out
 
 
+def _sweep() -> str:
+    """The Hydra sweep folder of a multirun job (tag ``gne.sweep``), else "single"."""
+    try:
+        hc = HydraConfig.get()
+    except ValueError:  # not under Hydra (tests call run() directly)
+        return "single"
+    return str(hc.sweep.dir) if hc.mode.name == "MULTIRUN" else "single"
+
+
 def _stop(signum, frame):
     raise KeyboardInterrupt(f"stopped by signal {signum}")
 
@@ -63,15 +71,11 @@ def run(cfg: DictConfig) -> float:
     torch.set_num_threads(c.threads)  # joblib reuses workers: set it every job
     if mlflow.active_run() is not None:  # likewise a stale active run from a previous job
         mlflow.end_run()
-    try:
-        os.environ.setdefault("GNE_SWEEP", HydraConfig.get().sweep.dir if HydraConfig.get().mode.name == "MULTIRUN" else "single")
-    except ValueError:  # not under Hydra (tests call run() directly)
-        pass
     system = make_system(c.env, c.budget.T)
     n_actions = system.n_actions if system.discrete else None
     model = Model(c.model, system.obs_dim, system.act_dim, n_actions)
     actor = make_actor(c, system)
-    rec = Recorder(c, actor.name, OmegaConf.to_yaml(OmegaConf.structured(c)))
+    rec = Recorder(c, actor.name, OmegaConf.to_yaml(OmegaConf.structured(c)), sweep=_sweep())
     tag = f"[{c.env.name} {actor.name} seed={c.seed}]"
 
     finished, resumable = rec.previous()

@@ -10,7 +10,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
 import tempfile
 import time
 from pathlib import Path
@@ -22,7 +21,7 @@ import torch
 from hydra.experimental.callback import Callback
 from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from gne.config import Config, flatten
 from gne.traces import Trace
@@ -100,7 +99,8 @@ def relevant(cfg: Config) -> dict[str, Any]:
     if cfg.guide.kind == "dqn_real":  # the model-free baseline uses no model or planner
         unused += ["model.", "explorer.", "value.", "budget.n", "budget.L"]
     keep = {k: v for k, v in flatten(cfg).items() if not k.startswith(tuple(unused))}
-    keep.update({k: getattr(getattr(cfg, k.split(".")[0]), "kind") for k in ("guide.kind", "explorer.kind", "value.kind")})
+    keep.update({"guide.kind": cfg.guide.kind, "explorer.kind": cfg.explorer.kind,
+                 "value.kind": cfg.value.kind})  # the brick choices always count
     return keep
 
 
@@ -146,8 +146,8 @@ def previous_runs(uri: str, experiment: str, chash: str) -> tuple[Optional[Run],
 class Recorder:
     """Writes one run: params, tags, per-episode metrics, traces and checkpoints."""
 
-    def __init__(self, cfg: Config, agent: str, resolved_yaml: str):
-        self.cfg, self.agent = cfg, agent
+    def __init__(self, cfg: Config, agent: str, resolved_yaml: str, sweep: str = "single"):
+        self.cfg, self.agent, self.sweep = cfg, agent, sweep
         self.uri = resolve_uri(cfg.tracking.uri)
         self.experiment_id = prepare_store(self.uri, cfg.tracking.experiment)
         self.client = MlflowClient(tracking_uri=self.uri)
@@ -181,7 +181,7 @@ class Recorder:
         tags = {
             "gne.env": cfg.env.name, "gne.agent": self.agent, "gne.seed": str(cfg.seed),
             "gne.config_hash": self.chash, "gne.group": group_hash(cfg), "gne.value": cfg.value.kind,
-            "gne.sweep": os.environ.get("GNE_SWEEP", "single"),
+            "gne.sweep": self.sweep,
             "mlflow.runName": f"{self.agent}-seed{cfg.seed}",
         }
         run = self.client.create_run(self.experiment_id, tags=tags)

@@ -3,7 +3,6 @@ import sys
 
 import pytest
 from hydra.errors import ConfigCompositionException
-from omegaconf.errors import ValidationError
 
 from gne.config import ConfigError, validate
 from gne.run import expand_seed_ranges, normalize_argv

@@ -98,12 +98,11 @@ class DMDN(nn.Module):
         logits, mu, log_sigma = self.params(x)
         if not beta:
             return mixture_nll(logits, mu, log_sigma, y)
-        if self.K == 1:
-            per_dim = mixture_nll(logits.unsqueeze(1).expand(-1, self.D, -1).reshape(-1, 1),
-                                  mu.transpose(1, 2).reshape(-1, 1, 1),
-                                  log_sigma.transpose(1, 2).reshape(-1, 1, 1),
-                                  y.reshape(-1, 1)).reshape(-1, self.D)
-            return (per_dim * beta_weight(torch.exp(2 * log_sigma[:, 0]), beta)).sum(-1)
+        if self.K == 1:  # one Gaussian: the NLL factors over dimensions, weight each
+            ls = log_sigma[:, 0]
+            z = (y - mu[:, 0]) * torch.exp(-ls)
+            per_dim = 0.5 * (z * z + _LOG_2PI) + ls
+            return (per_dim * beta_weight(torch.exp(2 * ls), beta)).sum(-1)
         w = beta_weight(mixture_var(logits, mu, log_sigma).mean(-1), beta)
         return mixture_nll(logits, mu, log_sigma, y) * w
 
