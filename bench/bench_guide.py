@@ -11,14 +11,14 @@ import argparse
 import time
 
 import torch
-from omegaconf import OmegaConf
+from dataclasses import asdict, replace
 
-from gne.config import EnvConfig, GuideConfig, ModelConfig
+from gne.config import compose
+from gne.explorers import Pi0
 from gne.guides import DQNGuide
-from gne.loop import random_policy
-from gne.models import Model
+from gne.models import MDNConfig, Model
 from gne.systems import make_system
-from gne.traces import rollout, transitions
+from gne.traces import rollout
 
 SCHEDULES = {
     # name: overrides of conf/guide/dqn.yaml (our default: 16 envs, train_freq 1, 1 gradient
@@ -43,19 +43,19 @@ def main() -> None:
     ap.add_argument("--only", nargs="*", help="schedules whose name contains one of these")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    env = EnvConfig(**OmegaConf.to_container(OmegaConf.load("conf/env/acrobot.yaml")))
-    system = make_system(env, 200)
-    traces = [rollout(random_policy(system, s), system, 200, seed=s) for s in range(5)]
+    cfg0 = compose("env=acrobot", "guide=dqn")
+    system = make_system(cfg0.env, 200)
+    traces = [rollout(Pi0(system.env.action_space).on_system(s), system, 200, seed=s) for s in range(5)]
     torch.manual_seed(0)
-    model = Model(ModelConfig(), system.obs_dim, system.act_dim, system.n_actions)
-    model.fit(*transitions(traces))
-    base = OmegaConf.to_container(OmegaConf.load("conf/guide/dqn.yaml"))
+    model = Model(MDNConfig(), system)
+    model.fit(traces)
+    base = asdict(cfg0.guide)
     print(f"threads={args.threads}, {args.steps} model steps per measurement")
     print(f"{'schedule':62s} {'env-steps/s':>11s} {'grad-steps/s':>12s} {'grad/step':>9s} {'h/seed':>7s}")
     only = [k for k in SCHEDULES if not args.only or any(o in k for o in args.only)]
     for name in only:
         over = SCHEDULES[name]
-        cfg = GuideConfig(**{**base, **over, "steps_per_episode": args.steps, "learning_starts": 1000})
+        cfg = replace(cfg0.guide, **{**over, "steps_per_episode": args.steps, "learning_starts": 1000})
         guide = DQNGuide(cfg, system, seed=0)
         t0 = time.perf_counter()
         guide.learn(model, traces)

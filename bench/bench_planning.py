@@ -12,16 +12,14 @@ import time
 
 import numpy as np
 import torch
-from omegaconf import OmegaConf
+from dataclasses import replace
 
-from gne.config import EnvConfig, ExplorerConfig, GuideConfig, ModelConfig
-from gne.explorers import make_explorer
-from gne.guides import DQNGuide
-from gne.loop import random_policy
-from gne.models import Model
+from gne.bricks import EXPLORERS, GUIDES, MODELS, VALUES
+from gne.config import compose
+from gne.explorers import Pi0
 from gne.planning import trajopt
 from gne.systems import make_system
-from gne.traces import rollout, transitions
+from gne.traces import rollout
 
 
 def median_ms(fn, reps: int) -> float:
@@ -57,24 +55,23 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    env = EnvConfig(**OmegaConf.to_container(OmegaConf.load("conf/env/acrobot.yaml")))
-    system = make_system(env, 200)
-    traces = [rollout(random_policy(system, s), system, 200, seed=s) for s in range(5)]
-    mcfg = ModelConfig(**OmegaConf.to_container(OmegaConf.load("conf/model/acrobot.yaml")))
-    model = Model(mcfg, system.obs_dim, system.act_dim, system.n_actions)
-    model.fit(*transitions(traces))
-    gcfg = GuideConfig(**{**OmegaConf.to_container(OmegaConf.load("conf/guide/dqn.yaml")),
-                          "steps_per_episode": 2000})
-    guide = DQNGuide(gcfg, system, seed=0)
+    rs_cfg = compose("env=acrobot")
+    ge_cfg = compose("env=acrobot", "explorer=heating", "value=bootstrap")
+    system = make_system(rs_cfg.env, 200)
+    traces = [rollout(Pi0(system.env.action_space).on_system(s), system, 200, seed=s) for s in range(5)]
+    model = MODELS.make(rs_cfg.model, system)
+    model.fit(traces)
+    gcfg = replace(ge_cfg.guide, steps_per_episode=2000)
+    guide = GUIDES.make(gcfg, system, seed=0)
     guide.learn(model, traces)
     states = torch.as_tensor(np.concatenate([t.obs for t in traces]))
-    heat = ExplorerConfig(**OmegaConf.to_container(OmegaConf.load("conf/explorer/heating.yaml")))
+    total, boot = VALUES.make(rs_cfg.value), VALUES.make(ge_cfg.value, guide=guide)
     print(f"torch threads={args.threads}; median over {args.decisions} decisions; model "
-          f"DMDN(1) {list(mcfg.hidden)}, guide DQN {list(gcfg.net_arch)}")
+          f"DMDN(1) {list(rs_cfg.model.hidden)}, guide DQN {list(gcfg.net_arch)}")
     print(f"{'actor':38s} {'n':>6s} {'L':>3s} {'ms/decision':>12s}")
     for n, L in [(100, 10), (500, 20)]:
-        rs = make_explorer(ExplorerConfig(kind="random"), system.env.action_space, n)
-        he = make_explorer(heat, system.env.action_space, n, guide)
+        rs = EXPLORERS.make(rs_cfg.explorer, system.env.action_space, n)
+        he = EXPLORERS.make(ge_cfg.explorer, system.env.action_space, n, guide)
         k = [0]
 
         def state():
@@ -82,9 +79,9 @@ def main() -> None:
             return states[k[0]]
 
         cases = {
-            f"RSActor(n={n},L={L})": lambda: trajopt(state(), model.step, system.reward, rs, n, L),
+            f"RSActor(n={n},L={L})": lambda: trajopt(state(), model.step, system.reward, rs, n, L, total),
             f"DQN(n={n},L={L})-Guide&Explore+bootstrap": lambda: trajopt(
-                state(), model.step, system.reward, he, n, L, value=guide.value, alpha=1.0),
+                state(), model.step, system.reward, he, n, L, boot),
         }
         for name, fn in cases.items():
             print(f"{name:38s} {n:6d} {L:3d} {median_ms(fn, args.decisions):12.2f}")

@@ -4,9 +4,11 @@ defaults:
   - env: acrobot
   - budget: ${env}
   - model: ${env}
-  - guide: auto
+  - guide: ${env}
   - explorer: random
+  - planner: rs
   - value: total
+  - runner: iterated
   - _self_
 
 seed: 0

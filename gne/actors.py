@@ -1,73 +1,64 @@
 """ACTOR (paper Fig. 4): builds the policy deployed on the real system for the next episode.
 
-``PlanningActor`` is RSACTOR when the explorer is ``random`` and GUIDE&EXPLOREACTOR when a
-guide is trained and decorated by an explorer; with explorer ``none`` the greedy guide acts
-alone (MBPO(guide)).
+``PlanningActor`` runs the planner over the explorer's shooting policies: RSACTOR when the
+explorer is π0, GUIDE&EXPLOREACTOR when a guide is trained and decorated by an explorer.
+``GreedyGuideActor`` deploys the guide alone (MBPO(guide)). Which one, which guide and which
+score follow from the bricks' own declarations (``PLANS``, ``NEEDS_GUIDE``), never from
+their kind.
 """
 from __future__ import annotations
-
-from typing import Optional
 
 import numpy as np
 import torch
 
+from gne.bricks import EXPLORERS, GUIDES, PLANNERS, VALUES, Policy
 from gne.config import Config
-from gne.explorers import make_explorer
-from gne.models import Model
-from gne.planning import trajopt
 from gne.systems import System
-from gne.traces import Trace
+
+
+def needs_guide(cfg: Config) -> bool:
+    return EXPLORERS.get(cfg.explorer).NEEDS_GUIDE or VALUES.get(cfg.value).NEEDS_GUIDE
+
+
+def plans(cfg: Config) -> bool:
+    return EXPLORERS.get(cfg.explorer).PLANS
+
+
+def used_groups(cfg: Config) -> list[str]:
+    """The config groups whose knobs can change what the actor does."""
+    groups = ["explorer"]
+    if plans(cfg):
+        groups += ["planner", "value"]
+    if needs_guide(cfg):
+        groups.append("guide")
+    return groups
 
 
 def agent_name(cfg: Config) -> str:
-    """The paper-style name of the agent a config runs (tag ``gne.agent``)."""
-    n, L = cfg.budget.n, cfg.budget.L
-    guide = cfg.guide.kind.upper().replace("_REAL", "")
-    ex = cfg.explorer
-    if cfg.guide.kind == "dqn_real":
-        return "DQN"
-    if ex.kind == "random":
-        name = f"RSActor(n={n},L={L})"
-    elif ex.kind == "none":
+    """The paper-style name of the actor a config runs (tag ``gne.agent``); each brick
+    names its own part."""
+    guide = GUIDES.get(cfg.guide).NAME if needs_guide(cfg) else None
+    if not plans(cfg):
         return f"MBPO({guide})"
-    elif ex.kind == "heating":
-        name = f"{guide}(n={n},L={L})-Guide&Explore"
-    else:
-        fixed = f"(ε={ex.epsilon:g})" if ex.epsilon is not None else ""
-        name = f"{guide}(n={n},L={L})-EpsGreedyExplore{fixed}"
-    return name
+    label = EXPLORERS.get(cfg.explorer).label(cfg.explorer)
+    return PLANNERS.get(cfg.planner).agent_name(cfg.planner, cfg.budget.n, cfg.budget.L, label, guide)
 
 
-class PlanningActor:
-    """TRAJOPT over n shooting policies from the explorer; optional guide and bootstrap."""
+def _to_system(a: torch.Tensor, system: System):
+    a = a.numpy()
+    return int(a) if system.discrete else a
 
-    def __init__(self, cfg: Config, system: System, guide=None):
-        self.cfg, self.system, self.guide = cfg, system, guide
+
+class GuideActor:
+    """What both actors share: the guide (if any), trained on the newest model each episode."""
+
+    def __init__(self, cfg: Config, system: System):
+        self.cfg, self.system = cfg, system
         self.name = agent_name(cfg)
+        self.guide = GUIDES.make(cfg.guide, system, seed=cfg.seed) if needs_guide(cfg) else None
 
-    def update(self, model: Model, traces: list[Trace]):
-        """Train/continue the guide on the newest model, then return the real-system policy."""
-        if self.guide is not None:
-            self.guide.learn(model, traces)
-        b, system = self.cfg.budget, self.system
-        if self.cfg.explorer.kind == "none":  # MBPO(guide): the greedy guide, no planning
-            guide = self.guide
-            return lambda s: int(guide.act(torch.from_numpy(s).reshape(1, -1))[0])
-        explorer = make_explorer(self.cfg.explorer, system.env.action_space, b.n, self.guide)
-        value = self.guide.value if self.cfg.value.kind == "bootstrap" else None
-        alpha = self.cfg.value.alpha
-        params: Optional[np.ndarray] = getattr(explorer, "params", None)
-
-        def policy(s: np.ndarray):
-            plan = trajopt(torch.from_numpy(s), model.step, system.reward, explorer, b.n, b.L,
-                           value=value, alpha=alpha)
-            a = plan.action.numpy()
-            info = {"winner": plan.best}
-            if params is not None:
-                info["winner_param"] = float(params[plan.best])
-            return (int(a) if system.discrete else a), info
-
-        return policy
+    def _learn(self, model, traces) -> dict[str, float]:
+        return self.guide.learn(model, traces) if self.guide is not None else {}
 
     def state_dict(self) -> dict:
         return {"guide": self.guide.state_dict() if self.guide is not None else None}
@@ -77,12 +68,41 @@ class PlanningActor:
             self.guide.load_state_dict(state["guide"])
 
 
-def make_actor(cfg: Config, system: System):
-    guide = None
-    if cfg.guide.kind == "dqn":
-        from gne.guides import DQNGuide
+class GreedyGuideActor(GuideActor):
+    """MBPO(guide): the greedy guide on the real system, no planning."""
 
-        guide = DQNGuide(cfg.guide, system, seed=cfg.seed)
-    elif cfg.guide.kind not in ("none", "dqn_real"):
-        raise ValueError(f"guide={cfg.guide.kind!r} cannot be used in a planning actor")
-    return PlanningActor(cfg, system, guide=guide)
+    def update(self, model, traces) -> tuple[Policy, dict[str, float]]:
+        stats = self._learn(model, traces)
+        guide, system = self.guide, self.system
+        return (lambda s: _to_system(guide.act(torch.from_numpy(s).reshape(1, -1))[0], system)), stats
+
+
+class PlanningActor(GuideActor):
+    """TRAJOPT over n shooting policies from the explorer; optional guide and bootstrap."""
+
+    def __init__(self, cfg: Config, system: System):
+        super().__init__(cfg, system)
+        self.score = VALUES.make(cfg.value, guide=self.guide)
+
+    def update(self, model, traces) -> tuple[Policy, dict[str, float]]:
+        """Train/continue the guide on the newest model, then return the real-system policy."""
+        stats = self._learn(model, traces)
+        b, system, cfg = self.cfg.budget, self.system, self.cfg
+        explorer = EXPLORERS.make(cfg.explorer, system.env.action_space, b.n, self.guide)
+        planner = PLANNERS.make(cfg.planner, b.n, b.L, explorer, system.env.action_space)
+        score, reward = self.score, system.reward
+
+        def policy(s: np.ndarray):
+            plan = planner.plan(torch.from_numpy(s), model.step, reward, score)
+            return _to_system(plan.action, system), plan.info
+
+        return policy, stats
+
+
+def make_actor(cfg: Config, system: System) -> GuideActor:
+    """The actor of a config, with its guide built (and checked against the system)."""
+    return PlanningActor(cfg, system) if plans(cfg) else GreedyGuideActor(cfg, system)
+
+
+__all__ = ["GreedyGuideActor", "PlanningActor", "agent_name", "make_actor", "needs_guide",
+           "plans", "used_groups"]

@@ -54,11 +54,17 @@ class ModelConfig:
         """Range checks of this brick's knobs (raise ConfigError naming the key)."""
 
 
+# field metadata of a guide knob that only the Dyna schedule on the model uses
+DYNA = {"dyna": True}
+
+
 @dataclass
 class GuideConfig:
-    """The guide ξ (implementations: gne/guides/)."""
+    """The guide ξ (implementations: gne/guides/). Every guide has a discount, which
+    ``value=bootstrap`` sets (the paper's 0.95)."""
 
     kind: str = MISSING
+    gamma: float = 0.99
 
     def check(self) -> None:
         """Range checks of this brick's knobs (raise ConfigError naming the key)."""
@@ -177,6 +183,20 @@ def validate(cfg: DictConfig) -> Config:
         if check is not None:
             check()
     return obj
+
+
+def compose(*overrides: str) -> Config:
+    """The validated config that ``python -m gne.run <overrides>`` would run (for
+    benchmarks, scripts and notebooks)."""
+    from pathlib import Path
+
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+
+    register()
+    conf = Path(__file__).resolve().parents[1] / "conf"
+    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+        return validate(hydra_compose("config", overrides=list(overrides)))
 
 
 def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:

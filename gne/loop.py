@@ -11,12 +11,12 @@ from typing import Callable, Optional
 import numpy as np
 import torch
 
-from gne.models import Model
-from gne.models.mdn import FitReport
+from gne.explorers.random import Pi0
 from gne.systems import System
-from gne.traces import Trace, rollout, transitions
+from gne.traces import Trace, rollout
 
-OnEpisode = Callable[[int, Trace, Optional[FitReport]], None]
+# (τ, trace, stats of the episode's LEARN and ACTOR updates)
+OnEpisode = Callable[[int, Trace, dict], None]
 
 
 def episode_seed(seed: int, tau: int) -> int:
@@ -30,34 +30,27 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def random_policy(system: System, seed: int):
-    """π0 on the real system: a uniform draw from the action space."""
-    space = system.env.action_space
-    space.seed(seed)
-    return lambda s: space.sample()
-
-
-def iterated_mbrl(system: System, model: Model, actor, N: int, T: int, seed: int,
+def iterated_mbrl(system: System, model, actor, N: int, T: int, seed: int,
                   traces: Optional[list[Trace]] = None,
-                  on_episode: Optional[OnEpisode] = None,
-                  first: Optional[int] = None, last: Optional[int] = None) -> list[Trace]:
+                  on_episode: Optional[OnEpisode] = None) -> list[Trace]:
     """Run episodes len(traces)..N; episode 0 is π0, each later one learns p̂ then acts.
 
     ``traces`` (with ``model`` and ``actor`` restored to the matching checkpoint) resumes a
-    run; ``on_episode(τ, trace, fit_report)`` is called after each live test.
+    run; ``on_episode(τ, trace, stats)`` is called after each live test. A model that does
+    not learn (``LEARNS`` False: the true dynamics) skips LEARN.
     """
     traces = list(traces or [])
-    on_episode = on_episode or (lambda tau, trace, report: None)
+    on_episode = on_episode or (lambda tau, trace, stats: None)
     if not traces:
         s0 = episode_seed(seed, 0)
         seed_everything(s0)
-        traces.append(rollout(random_policy(system, s0), system, T, seed=s0))  # random trace
-        on_episode(0, traces[-1], None)
+        traces.append(rollout(Pi0(system.env.action_space).on_system(s0), system, T, seed=s0))
+        on_episode(0, traces[-1], {})
     for tau in range(len(traces), N + 1):
         s_tau = episode_seed(seed, tau)
         seed_everything(s_tau)
-        report = model.fit(*transitions(traces, first, last))  # p̂(τ) = LEARN(traces)
-        policy = actor.update(model, traces)  # π(τ) = ACTOR(..., p̂(τ), traces, L, n)
+        stats = model.fit(traces) if model.LEARNS else {}  # p̂(τ) = LEARN(traces)
+        policy, actor_stats = actor.update(model, traces)  # π(τ) = ACTOR(..., p̂(τ), traces, L, n)
         traces.append(rollout(policy, system, T, seed=s_tau))  # live test, s_1 ~ S_0
-        on_episode(tau, traces[-1], report)
+        on_episode(tau, traces[-1], {**(stats or {}), **actor_stats})
     return traces

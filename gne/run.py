@@ -1,17 +1,18 @@
-"""``python -m gne.run [overrides]``: one ITERATEDMBRL run per (config, seed), tracked in MLflow.
+"""``python -m gne.run [overrides]``: one run per (config, seed), tracked in MLflow.
 
-``-m seed=0-4`` sweeps seeds 0..4 (rewritten to Hydra's ``range(0,5)``; ``seed=range(5)``
-and ``seed=0,1,2`` work as usual). A FINISHED run with the same config and seed is reused;
-an interrupted one resumes from its last finished episode.
+The runner group says what a run executes (``iterated``: ITERATEDMBRL; ``model_free``: the
+guide's algorithm on the real system). ``-m seed=0-4`` sweeps seeds 0..4 (rewritten to
+Hydra's ``range(0,5)``; ``seed=range(5)`` and ``seed=0,1,2`` work as usual). A FINISHED run
+with the same config and seed is reused; an interrupted one resumes from its last finished
+episode.
 """
 from __future__ import annotations
 
+import contextlib
 import logging
-import re
 import signal
 import sys
-import time
-from typing import Optional
+from typing import Iterator, Optional
 
 import hydra
 import mlflow
@@ -21,31 +22,15 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from gne import metrics
-from gne.actors import make_actor
+from gne.bricks import RUNNERS
 from gne.config import Config, register, validate
-from gne.models import Model
+from gne.runners.common import EpisodeLog
+from gne.seeds import expand_seed_ranges
 from gne.systems import make_system
 from gne.tracking import Recorder, mean_rewards
-from gne.loop import iterated_mbrl
 
 log = logging.getLogger("gne")
 register()
-
-_SEED_RANGE = re.compile(r"^(?P<key>[+~]{0,2}seed)=(?P<a>\d+)-(?P<b>\d+)$")
-
-
-def expand_seed_ranges(argv: list[str]) -> list[str]:
-    """Rewrite ``seed=A-B`` (inclusive) to Hydra's ``seed=range(A,B+1)``."""
-    out = []
-    for arg in argv:
-        m = _SEED_RANGE.match(arg)
-        if m:
-            a, b = int(m["a"]), int(m["b"])
-            if b < a:
-                raise SystemExit(f"error: seed range {a}-{b} is empty (write low-high)")
-            arg = f"{m['key']}=range({a},{b + 1})"
-        out.append(arg)
-    return out
 
 
 def _sweep() -> str:
@@ -61,6 +46,16 @@ def _stop(signum, frame):
     raise KeyboardInterrupt(f"stopped by signal {signum}")
 
 
+@contextlib.contextmanager
+def _running(rec: Recorder) -> Iterator[None]:
+    """A run that stops early is marked KILLED (resumable) or FAILED, never left RUNNING."""
+    try:
+        yield
+    except BaseException:
+        rec.end("KILLED" if sys.exc_info()[0] is KeyboardInterrupt else "FAILED")
+        raise
+
+
 def run(cfg: DictConfig) -> float:
     """Validate, then run (or reuse, or resume) one seed; returns its MAR."""
     c: Config = validate(cfg)
@@ -72,11 +67,9 @@ def run(cfg: DictConfig) -> float:
     if mlflow.active_run() is not None:  # likewise a stale active run from a previous job
         mlflow.end_run()
     system = make_system(c.env, c.budget.T)
-    n_actions = system.n_actions if system.discrete else None
-    model = Model(c.model, system.obs_dim, system.act_dim, n_actions)
-    actor = make_actor(c, system)
-    rec = Recorder(c, actor.name, OmegaConf.to_yaml(OmegaConf.structured(c)), sweep=_sweep())
-    tag = f"[{c.env.name} {actor.name} seed={c.seed}]"
+    runner = RUNNERS.get(c.runner)(c, system)  # builds every brick: a misfit fails here
+    rec = Recorder(c, runner.name, OmegaConf.to_yaml(OmegaConf.structured(c)), sweep=_sweep())
+    tag = f"[{c.env.name} {runner.name} seed={c.seed}]"
 
     finished, resumable = rec.previous()
     if finished is not None and not c.tracking.rerun:
@@ -85,62 +78,16 @@ def run(cfg: DictConfig) -> float:
         return metrics.mar(mr)
 
     traces = None
-    if resumable is not None:
+    if resumable is not None and getattr(runner, "RESUMES", True):
         state, traces = rec.load(resumable)
-        model.load_state_dict(state["model"])
-        actor.load_state_dict(state["actor"])
+        runner.restore(state)
         log.info("%s resuming run %s after episode %d", tag, resumable.info.run_id, state["episode"])
+    else:
+        resumable = None
     rec.start(resume=resumable)
     log.info("%s MLflow run %s in %s", tag, rec.run_id, rec.uri)
-    b = c.budget
-    clock = [time.perf_counter()]
-
-    def on_episode(tau, trace, report):
-        now = time.perf_counter()
-        m = {"mean_reward": trace.mean_reward, "episode_seconds": now - clock[0],
-             "decision_ms": 1e3 * trace.decision_time / trace.T}
-        if report is not None:
-            m.update(fit_seconds=report.seconds, fit_epochs=report.epochs, valid_nll=report.valid_nll)
-        if getattr(actor, "guide", None) is not None:
-            m["guide_seconds"] = actor.guide.train_seconds
-        if "winner_param" in trace.info:
-            m["winner_param_median"] = float(np.median(trace.info["winner_param"]))
-        state = None if c.guide.kind == "dqn_real" else {"model": model.state_dict(), "actor": actor.state_dict()}
-        rec.episode(tau, trace, m, state)
-        clock[0] = time.perf_counter()
-        if c.progress:
-            fit = f" fit {report.seconds:.1f}s/{report.epochs}ep" if report else ""
-            if "guide_seconds" in m and report:
-                fit += f" guide {m['guide_seconds']:.1f}s"
-            log.info("%s episode %d/%d mean reward %.3f%s decide %.2f ms/step  %.1fs",
-                     tag, tau, b.N, trace.mean_reward, fit, m["decision_ms"], m["episode_seconds"])
-
-    if c.guide.kind == "dqn_real":  # the model-free baseline: DQN on the real system
-        return _model_free(c, system, rec, on_episode)
-    try:
-        traces = iterated_mbrl(system, model, actor, b.N, b.T, c.seed, traces=traces,
-                               on_episode=on_episode, first=c.model.first, last=c.model.last)
-    except BaseException:
-        rec.end("KILLED" if sys.exc_info()[0] is KeyboardInterrupt else "FAILED")
-        raise
-    return _finish(c, rec, [tr.mean_reward for tr in traces])
-
-
-def _model_free(c: Config, system, rec: Recorder, on_episode) -> float:
-    """guide=dqn_real: N + 1 episodes of SB3 DQN on the real system (no resume: rerun)."""
-    from gne.guides.model_free import train_on_real
-
-    mr: list[float] = []
-
-    def record(tau, trace):
-        mr.append(trace.mean_reward)
-        on_episode(tau, trace, None)
-
-    try:
-        train_on_real(c.guide, system, c.budget.T, c.budget.N + 1, c.seed, record)
-    except BaseException:
-        rec.end("KILLED" if sys.exc_info()[0] is KeyboardInterrupt else "FAILED")
-        raise
+    with _running(rec):
+        mr = runner.run(EpisodeLog(rec, tag, c.budget.N, c.progress), traces)
     return _finish(c, rec, mr)
 
 

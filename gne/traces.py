@@ -77,25 +77,49 @@ def transitions(traces: Iterable[Trace], first: Optional[int] = None,
     return s, a, s2
 
 
+class TraceRecorder:
+    """Builds the trace of one live test step by step: what ``rollout`` records, and what
+    the model-free runner records from inside SB3's own interaction loop."""
+
+    def __init__(self, system: System, s0: np.ndarray):
+        self.system = system
+        self.obs: list[np.ndarray] = [np.asarray(s0, dtype=np.float32)]
+        self.actions: list = []
+        self.info_steps: list[dict] = []
+        self.decision_time = 0.0
+
+    def add(self, action, next_obs: np.ndarray, info: Optional[dict] = None, seconds: float = 0.0) -> None:
+        self.actions.append(action)
+        self.obs.append(np.asarray(next_obs, dtype=np.float32))
+        if info:
+            self.info_steps.append(info)
+        self.decision_time += seconds
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+    def trace(self) -> Trace:
+        """R(𝒯) comes from the system's batched reward, computed once for the whole trace."""
+        obs_arr = np.stack(self.obs).astype(np.float32)
+        act_arr = np.asarray(self.actions)
+        rewards = self.system.reward_np(obs_arr[:-1], act_arr, obs_arr[1:])
+        steps = self.info_steps
+        info = {k: np.asarray([d[k] for d in steps]) for k in (steps[0] if steps else {})}
+        return Trace(obs=obs_arr, actions=act_arr, rewards=rewards, info=info,
+                     decision_time=self.decision_time)
+
+
 def rollout(policy: Policy, system: System, T: int, seed: int) -> Trace:
     """ROLLOUT(π, p_real, s_1 ~ S_0, T): run the policy for exactly T steps."""
     s = system.reset(seed=seed)
-    obs, actions, spent = [s], [], 0.0
-    info_steps: list[dict] = []
+    rec = TraceRecorder(system, s)
     for _ in range(T):
         t0 = time.perf_counter()
         out = policy(s)
-        spent += time.perf_counter() - t0
+        spent = time.perf_counter() - t0
         a, step_info = out if isinstance(out, tuple) else (out, None)
-        if step_info:
-            info_steps.append(step_info)
         s, terminated = system.step(a)
         if terminated and not system.ignore_termination:
             raise RuntimeError(f"{system.name} terminated before T={T}; set env.ignore_termination")
-        obs.append(s)
-        actions.append(a)
-    obs_arr = np.stack(obs).astype(np.float32)
-    act_arr = np.asarray(actions)
-    rewards = system.reward_np(obs_arr[:-1], act_arr, obs_arr[1:])
-    info = {k: np.asarray([d[k] for d in info_steps]) for k in (info_steps[0] if info_steps else {})}
-    return Trace(obs=obs_arr, actions=act_arr, rewards=rewards, info=info, decision_time=spent)
+        rec.add(a, s, step_info, spent)
+    return rec.trace()

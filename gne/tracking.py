@@ -23,6 +23,7 @@ from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig
 
+from gne.bricks import RUNNERS
 from gne.config import Config, flatten
 from gne.traces import Trace
 
@@ -83,24 +84,13 @@ class PrepareStore(Callback):
 
 
 def relevant(cfg: Config) -> dict[str, Any]:
-    """The flattened config values that can change a run's numbers.
-
-    Dropped: tracking, threads, progress; the guide's knobs when there is no guide; the
-    explorer's when it is ``random`` or ``none``; α when the value is ``total``. So a knob
-    added to (or retuned in) a brick a run does not use does not orphan its finished runs.
-    """
-    unused = list(UNHASHED_PREFIXES)
-    if cfg.guide.kind == "none":
-        unused.append("guide.")
-    if cfg.explorer.kind in ("random", "none"):
-        unused.append("explorer.")
-    if cfg.value.kind == "total":
-        unused.append("value.alpha")
-    if cfg.guide.kind == "dqn_real":  # the model-free baseline uses no model or planner
-        unused += ["model.", "explorer.", "value.", "budget.n", "budget.L"]
-    keep = {k: v for k, v in flatten(cfg).items() if not k.startswith(tuple(unused))}
-    keep.update({"guide.kind": cfg.guide.kind, "explorer.kind": cfg.explorer.kind,
-                 "value.kind": cfg.value.kind})  # the brick choices always count
+    """The flattened config values that can change a run's numbers: the seed and the knobs
+    of exactly the bricks the run uses, as its runner declares them (``uses``). So a knob
+    added to (or retuned in) a brick a run does not use does not orphan its finished runs,
+    and tracking, threads and progress never count."""
+    keep: dict[str, Any] = {"seed": cfg.seed}
+    for group, obj in RUNNERS.get(cfg.runner).uses(cfg).items():
+        keep.update(flatten(obj, group))
     return keep
 
 

@@ -5,14 +5,16 @@ import pytest
 from hydra.errors import ConfigCompositionException
 
 from gne.config import ConfigError, validate
-from gne.run import expand_seed_ranges, normalize_argv
+from gne.run import normalize_argv
+from gne.seeds import expand_seed_ranges
 from tests.conftest import ROOT
 
 
 def test_defaults_compose_to_the_paper_acrobot_budget(make_cfg):
     c = validate(make_cfg())
     assert (c.budget.N, c.budget.T, c.budget.n, c.budget.L) == (100, 200, 100, 10)
-    assert c.env.id == "Acrobot-v1" and c.guide.kind == "none"
+    assert c.env.id == "Acrobot-v1" and c.guide.kind == "dqn"  # the env's guide, unused by RS
+    assert (c.explorer.kind, c.planner.kind, c.value.kind, c.runner.kind) == ("random", "rs", "total", "iterated")
     assert (c.model.kind, c.model.first, c.model.last) == ("dmdn", 2000, 3000)
 
 
@@ -34,8 +36,18 @@ def test_unknown_group_option_lists_valid_ones(make_cfg):
 
 
 def test_explorer_needing_a_guide_is_refused_without_one(make_cfg):
+    from gne.actors import make_actor
+    from gne.systems import make_system
+
+    c = validate(make_cfg("guide=none", "value=bootstrap"))
     with pytest.raises(ConfigError, match="needs a guide"):
-        validate(make_cfg("guide=none", "value=bootstrap"))
+        make_actor(c, make_system(c.env, c.budget.T))
+
+
+def test_unknown_brick_key_is_refused(make_cfg):
+    # each brick has its own schema: a heating knob does not exist on the random explorer
+    with pytest.raises(ConfigCompositionException):
+        make_cfg("explorer=random", "explorer.t_min=0.5")
 
 
 def test_seed_range_expansion():
@@ -60,7 +72,7 @@ def test_config_hash_ignores_knobs_of_unused_bricks(make_cfg):
 
     rs = config_hash(validate(make_cfg("budget=smoke")))
     assert rs == config_hash(validate(make_cfg("budget=smoke", "threads=2", "guide.batch_size=7",
-                                               "explorer.t_min=0.5", "tracking.experiment=x")))
+                                               "tracking.experiment=x")))
     assert rs != config_hash(validate(make_cfg("budget=smoke", "seed=1")))
     assert rs != config_hash(validate(make_cfg("budget=smoke", "model.K=2")))
     ge = config_hash(validate(make_cfg("budget=smoke", "explorer=heating")))

@@ -118,7 +118,8 @@ def test_killed_guide_run_resumes_exactly(make_cfg, store, tmp_path, monkeypatch
 
 
 def test_model_free_dqn_logs_every_real_episode(make_cfg, store):
-    run(make_cfg("budget=smoke", "guide=dqn_real", "guide.learning_starts=50", f"tracking.uri={store}"))
+    run(make_cfg("budget=smoke", "runner=model_free", "guide=dqn_paper", "guide.learning_starts=50",
+                 f"tracking.uri={store}"))
     client, (r,) = runs_of(store)
     assert r.data.tags["gne.agent"] == "DQN" and r.info.status == "FINISHED"
     assert len(mean_rewards(client, r.info.run_id)) == 3 + 1

@@ -2,9 +2,8 @@ import numpy as np
 import pytest
 import torch
 
-from gne.config import ModelConfig
-from gne.models import Model
-from gne.planning import bootstrap_value, trajopt
+from gne.models import MDNConfig, Model
+from gne.planning import bootstrap_value, total_reward, trajopt
 
 
 def linear_system(n, seed=0):
@@ -22,13 +21,13 @@ def linear_system(n, seed=0):
 def test_fit_drives_nll_down_and_predicts(kind, K):
     torch.manual_seed(0)
     s, a, s2 = linear_system(1500)
-    cfg = ModelConfig(kind=kind, K=K, hidden=[32, 32], max_epochs=60, patience=60)
-    model = Model(cfg, obs_dim=2, act_dim=3, n_actions=3)
-    short = Model(ModelConfig(kind=kind, K=K, hidden=[32, 32], max_epochs=1, patience=1), 2, 3, 3)
+    cfg = MDNConfig(kind=kind, K=K, hidden=[32, 32], max_epochs=60, patience=60)
+    model = Model.for_dims(cfg, obs_dim=2, act_dim=3, n_actions=3)
+    short = Model.for_dims(MDNConfig(kind=kind, K=K, hidden=[32, 32], max_epochs=1, patience=1), 2, 3, 3)
     torch.manual_seed(0)
-    first = short.fit(s, a, s2)
+    first = short.fit_transitions(s, a, s2)
     torch.manual_seed(0)
-    report = model.fit(s, a, s2)
+    report = model.fit_transitions(s, a, s2)
     assert report.valid_nll < first.valid_nll - 1.0
     st, at, s2t = linear_system(200, seed=1)
     pred = model.step(torch.as_tensor(st), torch.as_tensor(at))
@@ -39,12 +38,12 @@ def test_fit_drives_nll_down_and_predicts(kind, K):
 def test_step_is_batched_and_stochastic_sampling_differs():
     s, a, s2 = linear_system(300)
     torch.manual_seed(0)
-    det = Model(ModelConfig(hidden=[16], max_epochs=3), 2, 3, 3)
-    det.fit(s, a, s2)
+    det = Model.for_dims(MDNConfig(hidden=[16], max_epochs=3), 2, 3, 3)
+    det.fit_transitions(s, a, s2)
     obs, act = torch.as_tensor(s[:5]), torch.as_tensor(a[:5])
     one = torch.cat([det.step(obs[i:i + 1], act[i:i + 1]) for i in range(5)])
     assert torch.allclose(det.step(obs, act), one, atol=1e-6)
-    sto = Model(ModelConfig(hidden=[16], max_epochs=3, sampling="stochastic"), 2, 3, 3)
+    sto = Model.for_dims(MDNConfig(hidden=[16], max_epochs=3, sampling="stochastic"), 2, 3, 3)
     sto.load_state_dict(det.state_dict())
     assert not torch.allclose(sto.step(obs, act), sto.step(obs, act))
 
@@ -53,7 +52,10 @@ def test_nan_in_training_names_the_cause():
     s, a, s2 = linear_system(100)
     s2[3, 0] = np.nan
     with pytest.raises(FloatingPointError, match="model NLL"):
-        Model(ModelConfig(hidden=[8], max_epochs=2), 2, 3, 3).fit(s, a, s2)
+        Model.for_dims(MDNConfig(hidden=[8], max_epochs=2), 2, 3, 3).fit_transitions(s, a, s2)
+
+
+TOTAL = lambda rewards, last: total_reward(rewards)  # noqa: E731
 
 
 def toy_step(obs, act):
@@ -69,7 +71,7 @@ def test_trajopt_picks_the_known_best_rollout():
     # row i always plays action i % 3: the rows playing +1 (i = 2, 5, ...) are best; ties -> lowest
     n = 7
     policies = lambda obs: torch.arange(obs.shape[0]) % 3
-    plan = trajopt(torch.zeros(1), toy_step, toy_reward, policies, n=n, L=4)
+    plan = trajopt(torch.zeros(1), toy_step, toy_reward, policies, n=n, L=4, score=TOTAL)
     assert plan.best == 2 and int(plan.action) == 2
     assert plan.values.tolist() == pytest.approx([-10, 0, 10, -10, 0, 10, -10])
 
@@ -77,8 +79,9 @@ def test_trajopt_picks_the_known_best_rollout():
 def test_bootstrap_adds_alpha_times_last_value():
     policies = lambda obs: torch.arange(obs.shape[0]) % 3
     V = lambda obs: -5.0 * obs[:, 0]  # prefers rollouts that end low
-    plain = trajopt(torch.zeros(1), toy_step, toy_reward, policies, n=3, L=2)
-    boot = trajopt(torch.zeros(1), toy_step, toy_reward, policies, n=3, L=2, value=V, alpha=0.5)
+    plain = trajopt(torch.zeros(1), toy_step, toy_reward, policies, n=3, L=2, score=TOTAL)
+    boot = trajopt(torch.zeros(1), toy_step, toy_reward, policies, n=3, L=2,
+                   score=lambda r, last: bootstrap_value(r, V(last), 0.5))
     last = torch.tensor([-2.0, 0.0, 2.0])
     assert torch.allclose(boot.values, plain.values + 0.5 * V(last.reshape(-1, 1)))
     assert boot.best == 0

@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 import torch
 
-from gne.config import GuideConfig
 from gne.explorers import EpsGreedyExplorer, HeatingExplorer, eps_for, heated_probs, temperatures
-from gne.explorers.epsgreedy import PAPER_EPS
-from gne.guides import DQNGuide
+from gne.explorers.epsgreedy import EpsGreedyConfig, PAPER_EPS
+from gne.explorers.heating import HeatingConfig
+from gne.guides import DQNConfig, DQNGuide
+from gne.guides.dqn import q_tilde
 from gne.models.model_env import ModelVecEnv
 from gne.systems import System
 from gne.traces import Trace
@@ -22,26 +23,37 @@ class FixedQ:
     def q_values(self, obs):
         return self.q.expand(obs.shape[0], -1)
 
+    def dist(self, obs):
+        return torch.distributions.Categorical(logits=q_tilde(self.q_values(obs)))
+
     def act(self, obs):
         return self.q_values(obs).argmax(-1)
 
 
+def heating(guide, temps, n_actions=3):
+    """A discrete HeatingExplorer at the given temperatures (the schedule bypassed)."""
+    ex = HeatingExplorer(HeatingConfig(), gym.spaces.Discrete(n_actions), len(temps), guide)
+    ex.params = np.asarray(temps, dtype=np.float64)
+    ex.temps = torch.as_tensor(ex.params, dtype=torch.float32)
+    return ex
+
+
 def test_heating_limits():
     q = torch.tensor([[1.0, 2.0, 1.5]]).expand(3, -1)
-    p = heated_probs(q, torch.tensor([1e-4, 1.0, 1e4]))
+    p = heated_probs(q_tilde(q), torch.tensor([1e-4, 1.0, 1e4]))
     assert torch.allclose(p[0], torch.tensor([0.0, 1.0, 0.0]), atol=1e-6)  # T -> 0: argmax
     assert torch.allclose(p[2], torch.full((3,), 1 / 3), atol=1e-4)  # T -> inf: uniform
     # T = 1 on Q̃ = Q / max Q = [0.5, 1, 0.75]
     assert torch.allclose(p[1], torch.softmax(torch.tensor([0.5, 1.0, 0.75]), 0), atol=1e-6)
     # all-negative Q keeps the action order
-    neg = heated_probs(torch.tensor([[-3.0, -1.0, -2.0]]), torch.tensor([1e-3]))
+    neg = heated_probs(q_tilde(torch.tensor([[-3.0, -1.0, -2.0]])), torch.tensor([1e-3]))
     assert int(neg.argmax()) == 1
 
 
 def test_each_row_samples_at_its_own_temperature():
     torch.manual_seed(0)
     n, draws = 2, 4000
-    ex = HeatingExplorer(FixedQ([1.0, 2.0, 1.5]), np.array([1e-4, 1e4]))
+    ex = heating(FixedQ([1.0, 2.0, 1.5]), [1e-4, 1e4])
     obs = torch.zeros(n, 1)
     acts = torch.stack([ex(obs) for _ in range(draws)])  # [draws, n]
     assert (acts[:, 0] == 1).all()  # the cold row is greedy
@@ -67,7 +79,7 @@ def test_logistic_has_a_linear_end():
 def test_epsgreedy_frequencies():
     torch.manual_seed(0)
     eps = np.array([0.0, 0.3, 1.0])
-    ex = EpsGreedyExplorer(FixedQ([0.0, 5.0, 1.0]), eps, n_actions=3)
+    ex = EpsGreedyExplorer(EpsGreedyConfig(eps=list(eps)), gym.spaces.Discrete(3), 3, FixedQ([0.0, 5.0, 1.0]))
     acts = torch.stack([ex(torch.zeros(3, 1)) for _ in range(6000)])
     assert (acts[:, 0] == 1).all()
     # row 1: greedy w.p. 0.7 + 0.3/3, each other action 0.1
@@ -128,7 +140,7 @@ def test_dqn_guide_learns_the_known_optimal_action():
     system = System(env=ToyEnv(), reward=toy_reward, name="toy")
     starts = np.linspace(-1, 1, 41, dtype=np.float32).reshape(-1, 1)
     traces = [Trace(obs=starts, actions=np.zeros(40, dtype=np.int64), rewards=np.zeros(40, np.float32))]
-    cfg = GuideConfig(kind="dqn", steps_per_episode=12000, n_envs=8, horizon=20, learning_starts=500,
+    cfg = DQNConfig(steps_per_episode=12000, n_envs=8, horizon=20, learning_starts=500,
                       train_freq=1, gradient_steps=1, gamma=0.9, target_update_interval=200,
                       exploration_fraction=0.3, net_arch=[32, 32], batch_size=64)
     guide = DQNGuide(cfg, system, seed=0)

@@ -1,4 +1,6 @@
 # one ε per rollout (null: the paper's {0.001, 0.01, ..., 0.99}); set `epsilon` for a fixed ε
-kind: epsgreedy
+defaults:
+  - base_epsgreedy
+  - _self_
 eps: null
 epsilon: null

@@ -1,2 +1,4 @@
 # the greedy guide, no planning: the agent is MBPO(guide)
-kind: none
+defaults:
+  - base_none
+  - _self_

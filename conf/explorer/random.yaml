@@ -1,2 +1,4 @@
 # π0 for every rollout: with it the planner is RSActor
-kind: random
+defaults:
+  - base_random
+  - _self_

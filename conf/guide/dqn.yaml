@@ -1,6 +1,8 @@
 # DQN guide trained on the model, continued every episode: our default schedule, ~6 s of
 # guide training per episode on one core (see README "Compute"); dqn_paper is Table 3's
-kind: dqn
+defaults:
+  - base_dqn
+  - _self_
 steps_per_episode: 40000
 n_envs: 16
 horizon: 200

@@ -1,5 +1,7 @@
 # the paper's setting: Table 3 hyperparameters, 100 000 model steps per episode (~13 h/seed here)
-kind: dqn
+defaults:
+  - base_dqn
+  - _self_
 steps_per_episode: 100000
 n_envs: 1
 horizon: 200

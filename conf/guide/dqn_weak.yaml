@@ -1,6 +1,8 @@
 # a deliberately weak guide (paper App. B, a DQN whose asymptote is about 1.6): a small
 # network and few gradient steps per episode, so that Table 6's ε ablation can be run
-kind: dqn
+defaults:
+  - base_dqn
+  - _self_
 steps_per_episode: 4000
 n_envs: 16
 horizon: 200

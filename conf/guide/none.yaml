@@ -1,1 +1,4 @@
-kind: none
+# no guide: RSActor (explorer=random) and value=total need none
+defaults:
+  - base_none
+  - _self_

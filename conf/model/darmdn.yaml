@@ -1,2 +1,5 @@
+defaults:
+  - base_mdn
+  - _self_
 kind: darmdn
 K: 1

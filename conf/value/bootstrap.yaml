@@ -1,7 +1,9 @@
 # @package _global_
-# total reward + alpha * V(s_L), V = max_a Q of the guide; the paper's guide discount 0.95
+# total reward + alpha * V(s_L), V the guide's value; the paper's guide discount 0.95
+defaults:
+  - base_bootstrap@value
+  - _self_
 value:
-  kind: bootstrap
   alpha: 1.0
 guide:
   gamma: 0.95

@@ -1,1 +1,4 @@
-kind: total
+# Σ r over the rollout
+defaults:
+  - base_total
+  - _self_

@@ -1,8 +1,19 @@
-"""EPSGREEDYEXPLORE (paper Fig. 7): row i plays the greedy guide, or π0 with probability ε_i."""
+"""EPSGREEDYEXPLORE (paper Fig. 7): row i plays the greedy guide, or π0 with probability ε_i.
+
+Discrete or continuous: the greedy action is argmax_a Q or μ(s), the random one π0's.
+"""
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Optional
+
+import gymnasium as gym
 import numpy as np
 import torch
+
+from gne.bricks import EXPLORERS
+from gne.config import ExplorerConfig, require
+from gne.explorers.random import Pi0
 
 # the paper's n = 100 list: {0.001, 0.01, 0.02, ..., 0.99}
 PAPER_EPS = np.r_[0.001, np.round(np.arange(1, 100) / 100, 2)]
@@ -19,13 +30,39 @@ def eps_for(n: int, eps=None, epsilon=None) -> np.ndarray:
     return np.interp(np.linspace(0, 1, n), np.linspace(0, 1, len(base)), np.sort(base))
 
 
+@dataclass
+class EpsGreedyConfig(ExplorerConfig):
+    kind: str = "epsgreedy"
+    # one ε per rollout (`eps` list, None = the paper's list) or a fixed `epsilon`
+    eps: Optional[list[float]] = None
+    epsilon: Optional[float] = None
+
+    def check(self) -> None:
+        require(self.epsilon is None or 0.0 <= self.epsilon <= 1.0,
+                f"explorer.epsilon must be in [0, 1], got {self.epsilon}")
+        require(self.eps is None or all(0.0 <= e <= 1.0 for e in self.eps),
+                "explorer.eps values must be in [0, 1]")
+
+
+@EXPLORERS.register(EpsGreedyConfig, name="epsgreedy")
 class EpsGreedyExplorer:
-    def __init__(self, guide, eps: np.ndarray, n_actions: int):
-        self.guide, self.n_actions = guide, n_actions
-        self.params = np.asarray(eps, dtype=np.float64)  # recorded: which ε won
+    NEEDS_GUIDE = True
+    PLANS = True
+
+    def __init__(self, cfg: EpsGreedyConfig, action_space: gym.Space, n: int, guide):
+        self.guide, self.pi0 = guide, Pi0(action_space)
+        self.params = eps_for(n, cfg.eps, cfg.epsilon)  # recorded: which ε won
         self.eps = torch.as_tensor(self.params, dtype=torch.float32)
+
+    @classmethod
+    def label(cls, cfg: EpsGreedyConfig) -> Optional[str]:
+        fixed = f"(ε={cfg.epsilon:g})" if cfg.epsilon is not None else ""
+        return f"EpsGreedyExplore{fixed}"
 
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
         greedy = self.guide.act(obs)
-        random = torch.randint(self.n_actions, greedy.shape)
-        return torch.where(torch.rand(greedy.shape) < self.eps, random, greedy)
+        random = self.pi0(obs)
+        explore = torch.rand(greedy.shape[0]) < self.eps
+        if greedy.dim() > 1:  # continuous: one draw per row, not per action dimension
+            explore = explore.unsqueeze(-1)
+        return torch.where(explore, random, greedy)

@@ -1,8 +1,21 @@
-"""HEATINGEXPLORE (paper Fig. 3, App. A.3): the guide's Q-softmax at n temperatures."""
+"""HEATINGEXPLORE (paper Fig. 3, App. A.3): the guide's distribution at n temperatures.
+
+Discrete guides (Categorical over Q̃): ρ_i = softmax(Q̃/T_i). Continuous guides (a Gaussian
+policy): ρ_i = N(μ(s), T_i²·h²) clipped to the action box, h the half-range of the box,
+i.e. T_i is the standard deviation in units of the half-range. One guide forward serves
+all n rows.
+"""
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Optional
+
+import gymnasium as gym
 import numpy as np
 import torch
+
+from gne.bricks import EXPLORERS
+from gne.config import ExplorerConfig, require
 
 _SCHEDULES = ("linear", "log", "exp", "logistic")
 
@@ -40,24 +53,72 @@ def temperatures(n: int, schedule: str, t_min: float, t_max: float,
     return np.concatenate([head, tail])
 
 
-def heated_probs(q: torch.Tensor, temps: torch.Tensor) -> torch.Tensor:
-    """ρ_i(a|s) = softmax_a(Q̃(s_i, a)/T_i), Q̃ = Q/|max_a' Q| (App. A.3); q [n, A], temps [n].
-
-    The paper divides by max Q; dividing by its absolute value keeps the order of the
-    actions when all Q-values are negative.
-    """
-    qmax = q.max(-1, keepdim=True).values.abs().clamp_min(1e-8)
-    return torch.softmax(q / qmax / temps.unsqueeze(-1), dim=-1)
+def heated_probs(logits: torch.Tensor, temps: torch.Tensor) -> torch.Tensor:
+    """ρ_i(a|s) = softmax_a(logits_i(a)/T_i); logits [n, A] (Q̃ for DQN), temps [n]."""
+    return torch.softmax(logits / temps.unsqueeze(-1), dim=-1)
 
 
+@dataclass
+class HeatingConfig(ExplorerConfig):
+    kind: str = "heating"
+    schedule: str = "logistic"  # linear | log | exp | logistic
+    # discrete guides: temperatures of the Q̃-softmax (max-normalised Q gaps are ~0.005 on
+    # Acrobot, so T >= 0.1 is about uniform)
+    t_min: float = 1e-3
+    t_max: float = 10.0
+    t_knee: float = 0.05  # logistic: temperature where the linear end starts
+    knee: float = 0.9  # logistic: fraction of rollouts on the logistic part
+    # continuous guides: standard deviations in units of the action half-range; at 1 the
+    # clipped Gaussian spreads over the whole box (≈ 1/3 of the draws at the bounds)
+    gauss_t_min: float = 0.01
+    gauss_t_knee: float = 0.3
+    gauss_t_max: float = 1.0
+
+    def check(self) -> None:
+        require(self.schedule in _SCHEDULES,
+                f"explorer.schedule={self.schedule!r} is not one of {', '.join(_SCHEDULES)}")
+        require(0 < self.t_min < self.t_max,
+                f"explorer needs 0 < t_min < t_max, got {self.t_min}, {self.t_max}")
+        require(0 < self.gauss_t_min < self.gauss_t_max,
+                f"explorer needs 0 < gauss_t_min < gauss_t_max, got {self.gauss_t_min}, {self.gauss_t_max}")
+        require(0.0 < self.knee <= 1.0, f"explorer.knee must be in (0, 1], got {self.knee}")
+        if self.schedule == "logistic":
+            require(self.t_min < self.t_knee < self.t_max,
+                    f"explorer needs t_min < t_knee < t_max, got {self.t_min}, {self.t_knee}, {self.t_max}")
+            require(self.gauss_t_min < self.gauss_t_knee < self.gauss_t_max,
+                    "explorer needs gauss_t_min < gauss_t_knee < gauss_t_max, got "
+                    f"{self.gauss_t_min}, {self.gauss_t_knee}, {self.gauss_t_max}")
+
+
+@EXPLORERS.register(HeatingConfig, name="heating")
 class HeatingExplorer:
-    """Row i of the n rollouts samples from the guide's Q-softmax at temperature T_i."""
+    """Row i of the n rollouts samples from the guide's distribution at temperature T_i."""
 
-    def __init__(self, guide, temps: np.ndarray):
+    NEEDS_GUIDE = True
+    PLANS = True
+
+    def __init__(self, cfg: HeatingConfig, action_space: gym.Space, n: int, guide):
         self.guide = guide
+        self.discrete = isinstance(action_space, gym.spaces.Discrete)
+        c = cfg
+        if self.discrete:
+            temps = temperatures(n, c.schedule, c.t_min, c.t_max, c.knee, c.t_knee)
+        else:
+            temps = temperatures(n, c.schedule, c.gauss_t_min, c.gauss_t_max, c.knee, c.gauss_t_knee)
+            self.low = torch.as_tensor(action_space.low, dtype=torch.float32)
+            self.high = torch.as_tensor(action_space.high, dtype=torch.float32)
+            self.half = (self.high - self.low) / 2
         self.params = np.asarray(temps, dtype=np.float64)  # recorded: which T won
         self.temps = torch.as_tensor(self.params, dtype=torch.float32)
 
+    @classmethod
+    def label(cls, cfg: HeatingConfig) -> Optional[str]:
+        return "Guide&Explore"
+
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
-        probs = heated_probs(self.guide.q_values(obs), self.temps)
-        return torch.multinomial(probs, 1).squeeze(-1)
+        dist = self.guide.dist(obs)
+        if self.discrete:
+            return torch.multinomial(heated_probs(dist.logits, self.temps), 1).squeeze(-1)
+        mu = dist.mean
+        std = self.temps.unsqueeze(-1) * self.half
+        return torch.maximum(torch.minimum(mu + std * torch.randn_like(mu), self.high), self.low)

@@ -1,4 +1,7 @@
-"""Guides ξ: model-free policies trained on the model (Dyna-style) that steer the planner."""
-from gne.guides.dqn import DQNGuide
+"""Guides ξ: model-free policies trained on the model (Dyna-style) that steer the planner.
 
-__all__ = ["DQNGuide"]
+Each module registers its guide (``gne.bricks.GUIDES``) with its config schema.
+"""
+from gne.guides.dqn import DQNConfig, DQNGuide
+
+__all__ = ["DQNConfig", "DQNGuide"]

@@ -2,42 +2,84 @@
 
 The same SB3 DQN (network, replay buffer, step counter) is continued every episode for
 ``steps_per_episode`` model steps on a ``ModelVecEnv`` around the newest model. The guide
-exposes its Q-values (the action distribution the explorers heat) and V(s) = max_a Q(s, a).
+exposes Categorical(Q̃) — the action distribution the explorers heat — and V(s) = max_a Q.
 """
 from __future__ import annotations
 
 import copy
 import io
 import time
+from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
 import torch
 from stable_baselines3 import DQN
 
-from gne.config import GuideConfig
+from gne.bricks import GUIDES
+from gne.config import DYNA, GuideConfig, positive, require
 from gne.models.model_env import ModelVecEnv
 from gne.systems import System
 
 
-def make_dqn(c: GuideConfig, env, seed: int) -> DQN:
-    """SB3 DQN with every knob from the guide config (Table 3 names)."""
-    return DQN("MlpPolicy", env, learning_rate=c.learning_rate, buffer_size=c.buffer_size,
-               learning_starts=c.learning_starts, batch_size=c.batch_size, tau=c.tau,
-               gamma=c.gamma, train_freq=c.train_freq, gradient_steps=c.gradient_steps,
-               target_update_interval=c.target_update_interval,
-               exploration_fraction=c.exploration_fraction,
-               exploration_final_eps=c.exploration_final_eps,
-               policy_kwargs={"net_arch": list(c.net_arch)}, seed=seed, device="cpu", verbose=0)
+@dataclass
+class DQNConfig(GuideConfig):
+    """SB3 DQN knobs (Table 3 names) and the Dyna schedule on the model."""
+
+    kind: str = "dqn"
+    # Dyna knobs (DYNA: the model-free runner, which trains on the real system, has none)
+    steps_per_episode: int = field(default=40_000, metadata=DYNA)  # model steps per episode
+    n_envs: int = field(default=16, metadata=DYNA)  # model envs stepped in one forward
+    horizon: int = field(default=200, metadata=DYNA)  # model rollout length before truncation
+    learning_rate: float = 1e-3
+    buffer_size: int = 100_000
+    learning_starts: int = 1000
+    batch_size: int = 256
+    tau: float = 0.5
+    gamma: float = 0.99
+    train_freq: int = 1  # in VecEnv steps (n_envs transitions each)
+    gradient_steps: int = 1
+    target_update_interval: int = 1000
+    exploration_fraction: float = 0.1
+    exploration_final_eps: float = 0.01
+    net_arch: list[int] = field(default_factory=lambda: [128, 128])
+
+    def check(self) -> None:
+        positive(self, "guide", "n_envs", "horizon", "batch_size", "train_freq",
+                 "target_update_interval", "buffer_size")
+        require(self.steps_per_episode >= 0, f"guide.steps_per_episode must be >= 0, got {self.steps_per_episode}")
+        require(0.0 <= self.gamma <= 1.0, f"guide.gamma must be in [0, 1], got {self.gamma}")
+        require(all(h >= 1 for h in self.net_arch), f"guide.net_arch must be positive layer sizes, got {self.net_arch}")
 
 
+def q_tilde(q: torch.Tensor) -> torch.Tensor:
+    """Q̃ = Q/|max_a' Q| (App. A.3); q [n, A]. The paper divides by max Q; dividing by its
+    absolute value keeps the order of the actions when all Q-values are negative."""
+    return q / q.max(-1, keepdim=True).values.abs().clamp_min(1e-8)
+
+
+@GUIDES.register(DQNConfig, name="dqn")
 class DQNGuide:
-    def __init__(self, cfg: GuideConfig, system: System, seed: int):
-        if not system.discrete:
-            raise ValueError(f"guide=dqn needs discrete actions; {system.name} is continuous")
+    NAME = "DQN"
+    DISCRETE = True
+
+    def __init__(self, cfg: DQNConfig, system: System, seed: int):
+        require(system.discrete, f"guide=dqn needs discrete actions; {system.name} is continuous "
+                                 "(use guide=sac)")
         self.cfg, self.system, self.seed = cfg, system, seed
         self.agent: Optional[DQN] = None
         self.train_seconds = 0.0
+
+    @staticmethod
+    def sb3(c: DQNConfig, env, seed: int) -> DQN:
+        """SB3 DQN with every knob from the guide config (Table 3 names)."""
+        return DQN("MlpPolicy", env, learning_rate=c.learning_rate, buffer_size=c.buffer_size,
+                   learning_starts=c.learning_starts, batch_size=c.batch_size, tau=c.tau,
+                   gamma=c.gamma, train_freq=c.train_freq, gradient_steps=c.gradient_steps,
+                   target_update_interval=c.target_update_interval,
+                   exploration_fraction=c.exploration_fraction,
+                   exploration_final_eps=c.exploration_final_eps,
+                   policy_kwargs={"net_arch": list(c.net_arch)}, seed=seed, device="cpu", verbose=0)
 
     def _env(self, model, traces, seed: int) -> ModelVecEnv:
         starts = np.concatenate([tr.obs for tr in traces])
@@ -47,12 +89,12 @@ class DQNGuide:
                            self.cfg.horizon, copy.deepcopy(sp.observation_space),
                            copy.deepcopy(sp.action_space), seed=seed)
 
-    def learn(self, model, traces) -> None:
+    def learn(self, model, traces) -> dict[str, float]:
         """MFRL(ξ_prev, p̂, 𝒯): continue training on the newest model for one episode's steps."""
         t0 = time.perf_counter()
         env = self._env(model, traces, seed=int(torch.randint(2**31 - 1, ()).item()))
         if self.agent is None:
-            self.agent = make_dqn(self.cfg, env, self.seed)
+            self.agent = self.sb3(self.cfg, env, self.seed)
             reset = True
         else:
             self.agent.set_env(env)  # force_reset: the old env's last obs are not reused
@@ -62,11 +104,17 @@ class DQNGuide:
         self.agent.action_space.seed(int(torch.randint(2**31 - 1, ()).item()))
         self.agent.learn(self.cfg.steps_per_episode, reset_num_timesteps=reset, progress_bar=False)
         self.train_seconds = time.perf_counter() - t0
+        return {"guide_seconds": self.train_seconds}
 
     @torch.inference_mode()
     def q_values(self, obs: torch.Tensor) -> torch.Tensor:
         """Q(s, ·) for a batch: [n, d_s] -> [n, |A|], one forward."""
+        assert self.agent is not None, "the guide has not learned yet"
         return self.agent.q_net(obs)
+
+    def dist(self, obs: torch.Tensor) -> torch.distributions.Categorical:
+        """Categorical(softmax(Q̃)): heating it to T gives softmax(Q̃/T) (paper App. A.3)."""
+        return torch.distributions.Categorical(logits=q_tilde(self.q_values(obs)))
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         """V(s) = max_a Q(s, a), for BOOTSTRAP."""

@@ -15,7 +15,7 @@ from __future__ import annotations
 import copy
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
@@ -23,7 +23,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from gne.config import ModelConfig
+from gne.bricks import MODELS
+from gne.config import ModelConfig, positive, require
 
 LOG_SIGMA_MIN, LOG_SIGMA_MAX = -7.0, 2.0
 _LOG_2PI = math.log(2 * math.pi)
@@ -150,14 +151,64 @@ class FitReport:
     seconds: float
 
 
+@dataclass
+class MDNConfig(ModelConfig):
+    """DMDN(K) / DARMDN(K) and how they are fit (β-NLL, early stopping, warm start)."""
+
+    kind: str = "dmdn"  # dmdn | darmdn
+    K: int = 1  # mixture components
+    hidden: list[int] = field(default_factory=lambda: [128, 128])
+    sampling: str = "det"  # det (mixture mean) | stochastic
+    lr: float = 1e-3
+    beta: float = 0.5  # β-NLL exponent (0 = plain NLL); validation/early stopping use plain NLL
+    batch_size: int = 256
+    max_epochs: int = 300
+    patience: int = 10  # epochs without validation improvement before the lr drops / stop
+    lr_drops: int = 0  # on a plateau multiply lr by lr_factor, this many times, then stop
+    lr_factor: float = 0.3
+    valid_frac: float = 0.1
+    # Which transitions a fit uses: the first `first` and the last `last` (None, None = all).
+    first: Optional[int] = None
+    last: Optional[int] = None
+    warm_start: bool = True  # start each fit from the previous episode's model
+
+    def check(self) -> None:
+        require(self.kind in ("dmdn", "darmdn"), f"model.kind={self.kind!r} is not one of dmdn, darmdn")
+        require(self.sampling in ("det", "stochastic"),
+                f"model.sampling={self.sampling!r} is not one of det, stochastic")
+        positive(self, "model", "K", "batch_size", "max_epochs", "patience")
+        require(all(h >= 1 for h in self.hidden), f"model.hidden must be positive layer sizes, got {self.hidden}")
+        require(0.0 < self.valid_frac < 1.0, f"model.valid_frac must be in (0, 1), got {self.valid_frac}")
+        for key in ("first", "last"):
+            value = getattr(self, key)
+            require(value is None or value >= 0, f"model.{key} must be >= 0 or null, got {value}")
+
+
+@MODELS.register(MDNConfig, name="mdn")
 class Model:
     """p̂: a mixture density network with its input/output normalisation.
 
-    ``fit(s, a, s2)`` learns from transitions; ``step(obs, act)`` returns the next
-    observations for a whole batch (det: the mixture mean; stochastic: a draw).
+    ``fit(traces)`` learns from the transitions it selects (``first`` / ``last``);
+    ``step(obs, act)`` returns the next observations for a whole batch (det: the mixture
+    mean; stochastic: a draw).
     """
 
-    def __init__(self, cfg: ModelConfig, obs_dim: int, act_dim: int, n_actions: Optional[int]):
+    LEARNS = True  # the loop runs LEARN before every episode
+
+    def __init__(self, cfg: MDNConfig, system):
+        obs_dim, act_dim = system.obs_dim, system.act_dim
+        n_actions = system.n_actions if system.discrete else None
+        self._init(cfg, obs_dim, act_dim, n_actions)
+
+    @classmethod
+    def for_dims(cls, cfg: MDNConfig, obs_dim: int, act_dim: int, n_actions: Optional[int]) -> "Model":
+        """A model for observations of ``obs_dim`` and actions of ``act_dim`` (one-hot width
+        for ``n_actions`` discrete actions), without a system (tests, benchmarks)."""
+        model = cls.__new__(cls)
+        model._init(cfg, obs_dim, act_dim, n_actions)
+        return model
+
+    def _init(self, cfg: MDNConfig, obs_dim: int, act_dim: int, n_actions: Optional[int]) -> None:
         self.cfg = cfg
         self.obs_dim, self.act_dim, self.n_actions = obs_dim, act_dim, n_actions
         cls = {"dmdn": DMDN, "darmdn": DARMDN}[cfg.kind]
@@ -178,8 +229,16 @@ class Model:
         return torch.cat([(obs - self.s_mean) / self.s_std, self._encode_action(act)], -1)
 
     # -- learning ---------------------------------------------------------------------------
-    def fit(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray) -> FitReport:
-        """LEARN: minimise the NLL of the increments; early-stop on a random validation split."""
+    def fit(self, traces) -> dict[str, float]:
+        """LEARN(𝒯): fit on the transitions of the traces this model's config selects;
+        returns the fit's stats (logged per episode)."""
+        from gne.traces import transitions
+
+        r = self.fit_transitions(*transitions(traces, self.cfg.first, self.cfg.last))
+        return {"fit_seconds": r.seconds, "fit_epochs": r.epochs, "valid_nll": r.valid_nll}
+
+    def fit_transitions(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray) -> FitReport:
+        """Minimise the NLL of the increments; early-stop on a random validation split."""
         cfg, t0 = self.cfg, time.perf_counter()
         s_t, s2_t = torch.as_tensor(s, dtype=torch.float32), torch.as_tensor(s2, dtype=torch.float32)
         a_t = torch.as_tensor(a)

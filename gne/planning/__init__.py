@@ -1,4 +1,6 @@
-"""Decision-time planning: TRAJOPT random shooting with per-rollout shooting policies."""
-from gne.planning.shooting import Plan, bootstrap_value, total_reward, trajopt
+"""Decision-time planning (TRAJOPT): planners and rollout scores, each registered with its
+config schema (``gne.bricks.PLANNERS`` / ``VALUES``)."""
+from gne.planning.shooting import RandomShooting, trajopt
+from gne.planning.values import Bootstrap, TotalReward, bootstrap_value, total_reward
 
-__all__ = ["Plan", "bootstrap_value", "total_reward", "trajopt"]
+__all__ = ["Bootstrap", "RandomShooting", "TotalReward", "bootstrap_value", "total_reward", "trajopt"]

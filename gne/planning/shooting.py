@@ -1,4 +1,5 @@
-"""TRAJOPT (paper Fig. 5): n rollouts of horizon L from s, one shooting policy per rollout.
+"""TRAJOPT (paper Fig. 5) by random shooting: n rollouts of horizon L from s, one shooting
+policy per rollout (the explorer's rows).
 
 All n rollouts advance together: each of the L steps is one batched policy call, one batched
 model step and one batched reward; nothing loops over rollouts.
@@ -6,40 +7,29 @@ model step and one batched reward; nothing loops over rollouts.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Callable, NamedTuple, Optional
 
+import gymnasium as gym
 import torch
+
+from gne.bricks import PLANNERS, Plan, Reward, Score, Step
+from gne.config import PlannerConfig
 
 # (obs [n, d_s]) -> actions [n] or [n, d_a]; row i is the shooting policy ρ_i
 ShootingPolicies = Callable[[torch.Tensor], torch.Tensor]
-Step = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
-Reward = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
-ValueFn = Callable[[torch.Tensor], torch.Tensor]
 
 
-def total_reward(rewards: torch.Tensor) -> torch.Tensor:
-    """TOTALREWARD: V^(i) = Σ_{t=1..L} r_t^(i) = L·R(𝒯^(i)); rewards [n, L] -> [n]."""
-    return rewards.sum(-1)
-
-
-def bootstrap_value(rewards: torch.Tensor, last_value: torch.Tensor, alpha: float) -> torch.Tensor:
-    """BOOTSTRAP(V, α): V^(i) = Σ_t r_t^(i) + α·V(s_L^(i)); rewards [n, L], last_value [n]."""
-    return rewards.sum(-1) + alpha * last_value
-
-
-@dataclass
-class Plan:
-    action: torch.Tensor  # a_1* of the best rollout
+class Shot(NamedTuple):
+    action: torch.Tensor  # a_1 of the best rollout
     best: int  # i*, the index of the best rollout (which temperature / ε won)
-    values: torch.Tensor  # [n] value of every rollout
+    values: torch.Tensor  # [n] score of every rollout
 
 
 @torch.inference_mode()
 def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolicies, n: int,
-            L: int, value: Optional[ValueFn] = None, alpha: float = 1.0) -> Plan:
-    """Random shooting from state ``s`` [d_s]: returns the first action of the best rollout.
+            L: int, score: Score) -> Shot:
+    """Random shooting from state ``s`` [d_s]: the first action of the best-scored rollout.
 
-    ``value`` None scores rollouts by TOTALREWARD; otherwise by BOOTSTRAP with α = ``alpha``.
     Ties go to the lowest index (torch.argmax).
     """
     obs = s.reshape(1, -1).expand(n, -1)
@@ -52,6 +42,34 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
         if first is None:
             first = act
         obs = nxt
-    scores = total_reward(rewards) if value is None else bootstrap_value(rewards, value(obs), alpha)
-    best = int(torch.argmax(scores))
-    return Plan(action=first[best], best=best, values=scores)
+    values = score(rewards, obs)
+    best = int(torch.argmax(values))
+    return Shot(first[best], best, values)
+
+
+@dataclass
+class RSConfig(PlannerConfig):
+    kind: str = "rs"
+
+
+@PLANNERS.register(RSConfig, name="rs")
+class RandomShooting:
+    """TRAJOPT over the explorer's n shooting policies; records which row won."""
+
+    def __init__(self, cfg: RSConfig, n: int, L: int, explorer, action_space: gym.Space):
+        self.n, self.L, self.explorer = n, L, explorer
+        self.params: Optional[object] = getattr(explorer, "params", None)
+
+    @classmethod
+    def agent_name(cls, cfg: RSConfig, n: int, L: int, explorer_label: Optional[str],
+                   guide_name: Optional[str]) -> str:
+        if explorer_label is None:  # π0 in every rollout
+            return f"RSActor(n={n},L={L})"
+        return f"{guide_name}(n={n},L={L})-{explorer_label}"
+
+    def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score) -> Plan:
+        shot = trajopt(s, step, reward, self.explorer, self.n, self.L, score)
+        info = {"winner": shot.best}
+        if self.params is not None:
+            info["winner_param"] = float(self.params[shot.best])
+        return Plan(shot.action, info)

@@ -1,0 +1,4 @@
+# the guide that follows the system (discrete actions): DQN, our default schedule
+defaults:
+  - dqn
+  - _self_

@@ -1,2 +1,0 @@
-# dqn when the explorer or the value needs a guide, none otherwise (RSActor)
-kind: auto

@@ -1,0 +1,84 @@
+"""π0, the uniform random policy — the one place it is written — and the explorers that
+use it alone: ``random`` (π0 in every rollout: with it TRAJOPT is RSACTOR) and ``none``
+(no shooting policies: the greedy guide acts alone, MBPO)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from gne.bricks import EXPLORERS
+from gne.config import ExplorerConfig
+
+
+class Pi0:
+    """π0: uniform over the discrete actions or the action box.
+
+    ``pi0(obs)`` draws one action per row of obs [n, d_s] from torch's RNG (the planner's
+    rollouts); ``pi0.on_system(seed)`` is the same policy on the real system, drawn by the
+    action space's own seeded sampler (episode 0 of every run).
+    """
+
+    def __init__(self, action_space: gym.Space):
+        self.space = action_space
+        if isinstance(action_space, gym.spaces.Discrete):
+            self.n_actions: Optional[int] = int(action_space.n)
+        else:
+            self.n_actions = None
+            self.low = torch.as_tensor(action_space.low, dtype=torch.float32)
+            self.high = torch.as_tensor(action_space.high, dtype=torch.float32)
+
+    def __call__(self, obs: torch.Tensor) -> torch.Tensor:
+        n = obs.shape[0]
+        if self.n_actions is not None:
+            return torch.randint(self.n_actions, (n,))
+        return self.low + (self.high - self.low) * torch.rand(n, *self.low.shape)
+
+    def on_system(self, seed: int):
+        self.space.seed(seed)
+        return lambda s: self.space.sample()
+
+
+@dataclass
+class RandomConfig(ExplorerConfig):
+    kind: str = "random"
+
+
+@EXPLORERS.register(RandomConfig, name="random")
+class RandomExplorer(Pi0):
+    """π0 for every rollout."""
+
+    NEEDS_GUIDE = False
+    PLANS = True
+    params: Optional[np.ndarray] = None  # no per-row temperature / ε to record
+
+    def __init__(self, cfg: RandomConfig, action_space: gym.Space, n: int, guide=None):
+        super().__init__(action_space)
+
+    @classmethod
+    def label(cls, cfg: RandomConfig) -> Optional[str]:
+        return None
+
+
+@dataclass
+class NoExplorerConfig(ExplorerConfig):
+    kind: str = "none"
+
+
+@EXPLORERS.register(NoExplorerConfig, name="none")
+class NoExplorer:
+    """No planning: the actor deploys the greedy guide (MBPO(guide))."""
+
+    NEEDS_GUIDE = True
+    PLANS = False
+    params: Optional[np.ndarray] = None
+
+    def __init__(self, cfg: NoExplorerConfig, action_space: gym.Space, n: int, guide=None):
+        raise TypeError("explorer=none has no shooting policies: the greedy guide acts alone")
+
+    @classmethod
+    def label(cls, cfg: NoExplorerConfig) -> Optional[str]:
+        return None
