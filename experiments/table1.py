@@ -18,12 +18,10 @@ ACROBOT = (
     # DQN trained on the real system (Table 3 settings); MRCP counts real steps. 250 episodes =
     # 50k real steps (≈ 4 min per seed here); the paper trained 10M steps (MRCP 1.58M), ≈ 13 h
     # per seed on this machine: raise budget.N to get closer to its asymptote.
-    Row("model-free DQN", ["guide=dqn_real", "budget.N=249"],
+    Row("model-free DQN", ["runner=model_free", "guide=dqn_paper", "budget.N=249"],
         paper=Ref(2.16, 0.018, 1.58e6, 0.20e6, T1)),
 )
 
-# SAC guides are not implemented yet: those rows do not compose and are reported
-# "unavailable: ... Could not find 'guide/sac'" (with the paper's figures) until they are.
 CARTPOLE = (
     Row("MBPO(SAC)", ["guide=sac", "explorer=none"], env="cartpole",
         paper=Ref(0.566, 0.055, 17750, 7430, T1)),
@@ -31,7 +29,7 @@ CARTPOLE = (
         paper=Ref(0.304, 0.01, math.inf, math.inf, T1)),
     Row("SAC(n=500,L=20)-Guide&Explore", ["guide=sac", "explorer=heating", "value=bootstrap"],
         env="cartpole", paper=Ref(0.732, 0.021, 10500, 5020, T1)),
-    Row("model-free SAC", ["guide=sac_real"], env="cartpole",
+    Row("model-free SAC", ["runner=model_free", "guide=sac_paper"], env="cartpole",
         paper=Ref(0.701, 0.05, 72250, 11000, T1)),
 )
 

@@ -10,7 +10,11 @@ for that schema::
     @GUIDES.register(DQNConfig)
     class DQNGuide: ...
 
-and ``GUIDES.make(cfg.guide, ...)`` builds whatever the composed config names. Nothing in
+and ``GUIDES.make(cfg.guide, ...)`` builds whatever the composed config names. An
+implementation may declare ``SMOKE``: the overrides under which a smoke run
+(``budget=smoke``) uses it, quickly — the contract tests (tests/test_contracts.py) run every
+registered implementation that way: records N+1 points, the paper-style name, same seed ->
+same numbers, a killed run resumes to the numbers of an uninterrupted one. Nothing in
 ``run.py`` or ``actors.py`` tests a brick's ``kind``. Every module of the brick packages is
 imported by :func:`load_bricks`, so a new brick is one new file plus one yaml.
 """
@@ -143,6 +147,7 @@ class Registry(Generic[T]):
     def __init__(self, brick: str):
         self.brick = brick
         self._impl: dict[type, type] = {}
+        self.names: dict[type, str] = {}  # schema -> its option name in conf/<brick>/
 
     def register(self, schema: type, name: Optional[str] = None) -> Callable[[type[T]], type[T]]:
         """Class decorator: ``cls`` implements ``schema``; with ``name``, the schema is also
@@ -153,6 +158,7 @@ class Registry(Generic[T]):
                 raise BrickError(f"{self.brick} schema {schema.__name__} registered twice")
             self._impl[schema] = cls
             if name is not None:
+                self.names[schema] = name
                 from hydra.core.config_store import ConfigStore
 
                 ConfigStore.instance().store(group=self.brick, name=f"base_{name}", node=schema)
@@ -169,6 +175,10 @@ class Registry(Generic[T]):
 
     def make(self, cfg: Any, *args: Any, **kwargs: Any) -> T:
         return self.get(cfg)(cfg, *args, **kwargs)
+
+    def options(self) -> list[tuple[str, type]]:
+        """(option name, implementation) of every schema registered with a name."""
+        return [(self.names[s], c) for s, c in self._impl.items() if s in self.names]
 
     def schemas(self) -> list[type]:
         return list(self._impl)

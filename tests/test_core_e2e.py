@@ -1,4 +1,6 @@
-"""A tiny end-to-end run into a real temporary MLflow store: record, reuse, resume."""
+"""A tiny end-to-end run into a real temporary MLflow store: record, reuse, the CLI.
+
+Resume and determinism are checked for every brick in tests/test_contracts.py."""
 import subprocess
 import sys
 
@@ -6,7 +8,6 @@ import numpy as np
 import pytest
 from mlflow.tracking import MlflowClient
 
-import gne.loop
 from gne.run import run
 from gne.tracking import mean_rewards
 from gne.traces import Trace
@@ -38,41 +39,6 @@ def test_smoke_run_records_every_episode(make_cfg, store):
     assert len(runs_of(store)[1]) == 1
 
 
-def kill_live_test(monkeypatch, at_call: int = 3):
-    """Fault injection: the ``at_call``-th live test (episode at_call − 1) is stopped."""
-    calls = {"n": 0}
-    real_rollout = gne.loop.rollout
-
-    def crash(*args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == at_call:
-            raise KeyboardInterrupt("operator stopped the live test")
-        return real_rollout(*args, **kwargs)
-
-    monkeypatch.setattr(gne.loop, "rollout", crash)
-    return lambda: monkeypatch.setattr(gne.loop, "rollout", real_rollout)
-
-
-def test_killed_run_resumes_and_matches_uninterrupted(make_cfg, store, tmp_path, monkeypatch):
-    ref_store = f"sqlite:///{tmp_path / 'ref.db'}"
-    run(make_cfg("budget=smoke", "seed=3", f"tracking.uri={ref_store}"))
-    client, (ref,) = runs_of(ref_store)
-    reference = mean_rewards(client, ref.info.run_id)
-
-    restore = kill_live_test(monkeypatch)
-    with pytest.raises(KeyboardInterrupt):
-        run(make_cfg("budget=smoke", "seed=3", f"tracking.uri={store}"))
-    client, (killed,) = runs_of(store)
-    assert killed.info.status == "KILLED"
-    assert len(mean_rewards(client, killed.info.run_id)) == 2
-    restore()
-
-    run(make_cfg("budget=smoke", "seed=3", f"tracking.uri={store}"))
-    client, (resumed,) = runs_of(store)
-    assert resumed.info.run_id == killed.info.run_id and resumed.info.status == "FINISHED"
-    assert mean_rewards(client, resumed.info.run_id) == pytest.approx(reference, abs=1e-7)
-
-
 def test_cli_multirun_seed_range(tmp_path):
     uri = f"sqlite:///{tmp_path / 'm.db'}"
     out = subprocess.run(
@@ -99,22 +65,6 @@ def test_guide_and_explore_records_the_winning_temperature(make_cfg, store, tmp_
     tr = Trace.load(path)
     assert tr.info["winner"].shape == (40,) and tr.info["winner_param"].shape == (40,)
     assert np.all(tr.info["winner_param"] > 0)
-
-
-def test_killed_guide_run_resumes_exactly(make_cfg, store, tmp_path, monkeypatch):
-    """The guide's SB3 state (weights, optimiser, replay buffer, counters) survives a kill."""
-    ref_store = f"sqlite:///{tmp_path / 'ref.db'}"
-    run(make_cfg(*GE, "seed=5", f"tracking.uri={ref_store}"))
-    client, (ref,) = runs_of(ref_store)
-    reference = mean_rewards(client, ref.info.run_id)
-    restore = kill_live_test(monkeypatch)
-    with pytest.raises(KeyboardInterrupt):
-        run(make_cfg(*GE, "seed=5", f"tracking.uri={store}"))
-    restore()
-    run(make_cfg(*GE, "seed=5", f"tracking.uri={store}"))
-    client, (resumed,) = runs_of(store)
-    assert resumed.info.status == "FINISHED"
-    assert mean_rewards(client, resumed.info.run_id) == pytest.approx(reference, abs=1e-7)
 
 
 def test_model_free_dqn_logs_every_real_episode(make_cfg, store):

@@ -48,6 +48,7 @@ class EpsGreedyConfig(ExplorerConfig):
 class EpsGreedyExplorer:
     NEEDS_GUIDE = True
     PLANS = True
+    SMOKE = ("explorer.epsilon=0.4",)  # the multi-ε row runs in the test of defaults
 
     def __init__(self, cfg: EpsGreedyConfig, action_space: gym.Space, n: int, guide):
         self.guide, self.pi0 = guide, Pi0(action_space)

@@ -62,6 +62,8 @@ def q_tilde(q: torch.Tensor) -> torch.Tensor:
 class DQNGuide:
     NAME = "DQN"
     DISCRETE = True
+    SMOKE = ("explorer=heating", "value=bootstrap", "guide.steps_per_episode=600",
+             "guide.learning_starts=200", "guide.n_envs=4", "guide.horizon=20")
 
     def __init__(self, cfg: DQNConfig, system: System, seed: int):
         require(system.discrete, f"guide=dqn needs discrete actions; {system.name} is continuous "

@@ -70,6 +70,7 @@ class ModelFreeConfig(RunnerConfig):
 
 @RUNNERS.register(ModelFreeConfig, name="model_free")
 class ModelFreeRunner:
+    SMOKE = ("guide=dqn_paper", "guide.learning_starts=50")
     RESUMES = False  # no checkpoint: a killed run restarts (and ends with the same numbers)
 
     def __init__(self, cfg: Config, system: System):

@@ -1,0 +1,127 @@
+"""Contract tests, parametrized over every registered brick implementation (as SB3
+parametrizes its save/load tests over all algorithms): a new brick inherits them by
+registering (with ``SMOKE`` overrides if it needs any).
+
+Each unique smoke config: records N+1 `mean_reward` points and a FINISHED run under a
+paper-style agent name; a run killed in its third episode resumes (or, for a runner that
+keeps no checkpoint, restarts) and ends with exactly the numbers of an uninterrupted run
+of the same seed, which is also the determinism check.
+"""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+from mlflow.tracking import MlflowClient
+
+from gne.bricks import EXPLORERS, GUIDES, MODELS, PLANNERS, RUNNERS, VALUES
+from gne.config import compose, register
+from gne.run import run
+from gne.tracking import Recorder, config_hash, mean_rewards
+
+register()
+REGISTRIES = {"model": MODELS, "guide": GUIDES, "explorer": EXPLORERS, "planner": PLANNERS,
+              "value": VALUES, "runner": RUNNERS}
+SMOKE = ("budget=smoke", "progress=false")
+
+PAPER_NAME = re.compile(
+    r"^(RSActor\(n=\d+,L=\d+\)|CEMActor\(n=\d+,L=\d+,i=\d+\)|MBPO\([A-Z]+\)|[A-Z]+|"
+    r"[A-Z]+\(n=\d+,L=\d+\)-(Guide&Explore|EpsGreedyExplore(\(ε=[0-9.e-]+\))?))$")
+
+
+def _overrides(group: str, name: str, impl: type) -> tuple[str, ...]:
+    ov = (*SMOKE, f"{group}={name}", *getattr(impl, "SMOKE", ()))
+    cfg = compose(*ov)
+    # a brick that needs the system's guide gets that guide's quick knobs too
+    guide_knobs = tuple(o for o in getattr(GUIDES.get(cfg.guide), "SMOKE", ()) if o.startswith("guide."))
+    return ov + tuple(o for o in guide_knobs if o.split("=")[0] not in {x.split("=")[0] for x in ov})
+
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+
+def options_of(group: str, schema_name: str) -> list[str]:
+    """The conf/<group>/*.yaml options composed on schema ``base_<schema_name>``."""
+    return sorted(y.stem for y in (CONF / group).glob("*.yaml")
+                  if re.search(rf"\bbase_{schema_name}\b", y.read_text()))
+
+
+def _option(group: str, schema_name: str) -> str:
+    opts = options_of(group, schema_name)
+    return schema_name if schema_name in opts else opts[0]
+
+
+def _cases() -> list:
+    seen, cases = {}, []
+    for group, registry in REGISTRIES.items():
+        for schema_name, impl in registry.options():
+            name = _option(group, schema_name)
+            ov = _overrides(group, name, impl)
+            h = config_hash(compose(*ov))
+            if h in seen:  # e.g. value=total is the RS default: run each config once
+                continue
+            seen[h] = True
+            cases.append(pytest.param(ov, id=f"{group}={name}"))
+    return cases
+
+
+def _runs(uri):
+    client = MlflowClient(tracking_uri=uri)
+    exp = client.get_experiment_by_name("gne")
+    return client, client.search_runs([exp.experiment_id])
+
+
+@pytest.mark.parametrize("overrides", _cases())
+def test_brick_contract(overrides, make_cfg, tmp_path, monkeypatch):
+    ref_uri, uri = f"sqlite:///{tmp_path / 'ref.db'}", f"sqlite:///{tmp_path / 'k.db'}"
+    run(make_cfg(*overrides, f"tracking.uri={ref_uri}"))
+    client, (ref,) = _runs(ref_uri)
+    reference = mean_rewards(client, ref.info.run_id)
+    assert ref.info.status == "FINISHED" and len(reference) == 3 + 1
+    assert PAPER_NAME.match(ref.data.tags["gne.agent"]), ref.data.tags["gne.agent"]
+
+    real_episode, calls = Recorder.episode, {"n": 0}
+
+    def killed_in_third_episode(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt("operator stopped the live test")
+        return real_episode(self, *args, **kwargs)
+
+    monkeypatch.setattr(Recorder, "episode", killed_in_third_episode)
+    with pytest.raises(KeyboardInterrupt):
+        run(make_cfg(*overrides, f"tracking.uri={uri}"))
+    client, (killed,) = _runs(uri)
+    assert killed.info.status == "KILLED"
+    monkeypatch.setattr(Recorder, "episode", real_episode)
+
+    run(make_cfg(*overrides, f"tracking.uri={uri}"))
+    client, runs = _runs(uri)
+    done = [r for r in runs if r.info.status == "FINISHED"]
+    assert len(done) == 1
+    assert mean_rewards(client, done[0].info.run_id) == pytest.approx(reference, abs=1e-7)
+
+
+def test_every_brick_has_a_yaml_and_every_yaml_a_brick():
+    for group, registry in REGISTRIES.items():
+        names = {n for n, _ in registry.options()}
+        for yaml in (CONF / group).glob("*.yaml"):
+            bases = set(re.findall(r"base_(\w+)", yaml.read_text()))
+            assert bases <= names, f"{yaml} names an unregistered schema"
+        for name in names:
+            assert options_of(group, name), f"no conf/{group}/*.yaml is composed on base_{name}"
+
+
+@pytest.mark.parametrize("overrides,name", [
+    ((), "RSActor(n=100,L=10)"),
+    (("explorer=none",), "MBPO(DQN)"),
+    (("explorer=heating", "value=bootstrap"), "DQN(n=100,L=10)-Guide&Explore"),
+    (("explorer=epsgreedy",), "DQN(n=100,L=10)-EpsGreedyExplore"),
+    (("explorer=epsgreedy", "explorer.epsilon=0.4"), "DQN(n=100,L=10)-EpsGreedyExplore(ε=0.4)"),
+    (("runner=model_free", "guide=dqn_paper"), "DQN"),
+    (("env=cartpole",), "RSActor(n=500,L=20)"),
+])
+def test_agent_names_are_the_papers(overrides, name):
+    cfg = compose(*overrides)
+    assert RUNNERS.get(cfg.runner).agent_name(cfg) == name
