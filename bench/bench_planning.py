@@ -1,33 +1,38 @@
 """Decision time per real step: TRAJOPT with n rollouts of horizon L on a fitted DMDN.
 
-    .venv/bin/python bench/bench_planning.py [--threads 1] [--decisions 200]
+    .venv/bin/python bench/bench_planning.py [--threads 1] [--decisions 200] [--device cpu]
+        [--grid 100x10 500x20] [--no-loop]
 
 For each (n, L) and actor it prints the median ms per decision, and for RS the ratio to the
 same planner written as a Python loop over rollouts (what batching buys, same run).
+``--device cuda`` runs the model, the guide and the rollouts on the GPU (bench/gpu.sh).
 """
 from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 
 import numpy as np
 import torch
-from dataclasses import replace
 
 from gne.bricks import EXPLORERS, GUIDES, MODELS, VALUES
 from gne.config import compose
+from gne.device import resolve_device
 from gne.explorers import Pi0
 from gne.planning import trajopt
 from gne.systems import make_system
 from gne.traces import rollout
 
 
-def median_ms(fn, reps: int) -> float:
+def median_ms(fn, reps: int, device: torch.device = torch.device("cpu")) -> float:
     fn()  # warm-up
     times = []
     for _ in range(reps):
         t0 = time.perf_counter()
         fn()
+        if device.type == "cuda":  # the planner's int(argmax) syncs already; be explicit
+            torch.cuda.synchronize()
         times.append(time.perf_counter() - t0)
     return 1e3 * float(np.median(times))
 
@@ -52,24 +57,28 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--decisions", type=int, default=200)
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--grid", nargs="*", default=["100x10", "500x20"], help="n x L cells")
+    ap.add_argument("--no-loop", action="store_true", help="skip the Python-loop baseline")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    rs_cfg = compose("env=acrobot")
-    ge_cfg = compose("env=acrobot", "explorer=heating", "value=bootstrap")
+    rs_cfg = compose("env=acrobot", f"device={args.device}")
+    ge_cfg = compose("env=acrobot", "explorer=heating", "value=bootstrap", f"device={args.device}")
+    dev = resolve_device(args.device)
     system = make_system(rs_cfg.env, 200)
     traces = [rollout(Pi0(system.env.action_space).on_system(s), system, 200, seed=s) for s in range(5)]
-    model = MODELS.make(rs_cfg.model, system)
+    model = MODELS.make(rs_cfg.model, system, device=dev)
     model.fit(traces)
     gcfg = replace(ge_cfg.guide, steps_per_episode=2000)
-    guide = GUIDES.make(gcfg, system, seed=0)
+    guide = GUIDES.make(gcfg, system, seed=0, device=dev)
     guide.learn(model, traces)
-    states = torch.as_tensor(np.concatenate([t.obs for t in traces]))
+    states = torch.as_tensor(np.concatenate([t.obs for t in traces]), device=dev)
     total, boot = VALUES.make(rs_cfg.value), VALUES.make(ge_cfg.value, guide=guide)
     print(f"torch threads={args.threads}; median over {args.decisions} decisions; model "
-          f"DMDN(1) {list(rs_cfg.model.hidden)}, guide DQN {list(gcfg.net_arch)}")
+          f"DMDN(1) {list(rs_cfg.model.hidden)}, guide DQN {list(gcfg.net_arch)}; device {dev}")
     print(f"{'actor':38s} {'n':>6s} {'L':>3s} {'ms/decision':>12s}")
-    for n, L in [(100, 10), (500, 20)]:
+    for n, L in (tuple(int(v) for v in cell.split("x")) for cell in args.grid):
         rs = EXPLORERS.make(rs_cfg.explorer, system.env.action_space, n)
         he = EXPLORERS.make(ge_cfg.explorer, system.env.action_space, n, guide)
         k = [0]
@@ -84,7 +93,9 @@ def main() -> None:
                 state(), model.step, system.reward, he, n, L, boot),
         }
         for name, fn in cases.items():
-            print(f"{name:38s} {n:6d} {L:3d} {median_ms(fn, args.decisions):12.2f}")
+            print(f"{name:38s} {n:6d} {L:3d} {median_ms(fn, args.decisions, dev):12.2f}")
+        if args.no_loop or n * L > 20_000:  # the loop baseline would take minutes
+            continue
         batched = median_ms(cases[f"RSActor(n={n},L={L})"], 20)
         looped = median_ms(lambda: looped_rs(state(), model, system.reward, n, L, 3), 3)
         print(f"{'  RS as a Python loop over rollouts':38s} {n:6d} {L:3d} {looped:12.2f}"

@@ -45,17 +45,21 @@ def agent_name(cfg: Config) -> str:
 
 
 def _to_system(a: torch.Tensor, system: System):
-    a = a.numpy()
+    a = a.cpu().numpy()
     return int(a) if system.discrete else a
 
 
 class GuideActor:
     """What both actors share: the guide (if any), trained on the newest model each episode."""
 
-    def __init__(self, cfg: Config, system: System):
-        self.cfg, self.system = cfg, system
+    def __init__(self, cfg: Config, system: System, device: torch.device = torch.device("cpu")):
+        self.cfg, self.system, self.device = cfg, system, device
         self.name = agent_name(cfg)
-        self.guide = GUIDES.make(cfg.guide, system, seed=cfg.seed) if needs_guide(cfg) else None
+        self.guide = (GUIDES.make(cfg.guide, system, seed=cfg.seed, device=device)
+                      if needs_guide(cfg) else None)
+
+    def _obs(self, s: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(s).to(self.device)
 
     def _learn(self, model, traces) -> dict[str, float]:
         return self.guide.learn(model, traces) if self.guide is not None else {}
@@ -73,15 +77,15 @@ class GreedyGuideActor(GuideActor):
 
     def update(self, model, traces) -> tuple[Policy, dict[str, float]]:
         stats = self._learn(model, traces)
-        guide, system = self.guide, self.system
-        return (lambda s: _to_system(guide.act(torch.from_numpy(s).reshape(1, -1))[0], system)), stats
+        guide, system, obs = self.guide, self.system, self._obs
+        return (lambda s: _to_system(guide.act(obs(s).reshape(1, -1))[0], system)), stats
 
 
 class PlanningActor(GuideActor):
     """TRAJOPT over n shooting policies from the explorer; optional guide and bootstrap."""
 
-    def __init__(self, cfg: Config, system: System):
-        super().__init__(cfg, system)
+    def __init__(self, cfg: Config, system: System, device: torch.device = torch.device("cpu")):
+        super().__init__(cfg, system, device)
         self.score = VALUES.make(cfg.value, guide=self.guide)
 
     def update(self, model, traces) -> tuple[Policy, dict[str, float]]:
@@ -90,18 +94,18 @@ class PlanningActor(GuideActor):
         b, system, cfg = self.cfg.budget, self.system, self.cfg
         explorer = EXPLORERS.make(cfg.explorer, system.env.action_space, b.n, self.guide)
         planner = PLANNERS.make(cfg.planner, b.n, b.L, explorer, system.env.action_space)
-        score, reward = self.score, system.reward
+        score, reward, obs = self.score, system.reward, self._obs
 
         def policy(s: np.ndarray):
-            plan = planner.plan(torch.from_numpy(s), model.step, reward, score)
+            plan = planner.plan(obs(s), model.step, reward, score)
             return _to_system(plan.action, system), plan.info
 
         return policy, stats
 
 
-def make_actor(cfg: Config, system: System) -> GuideActor:
+def make_actor(cfg: Config, system: System, device: torch.device = torch.device("cpu")) -> GuideActor:
     """The actor of a config, with its guide built (and checked against the system)."""
-    return PlanningActor(cfg, system) if plans(cfg) else GreedyGuideActor(cfg, system)
+    return (PlanningActor if plans(cfg) else GreedyGuideActor)(cfg, system, device)
 
 
 __all__ = ["GreedyGuideActor", "PlanningActor", "agent_name", "make_actor", "needs_guide",

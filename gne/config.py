@@ -131,6 +131,7 @@ class Config:
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     seed: int = 0
     threads: int = 1  # torch threads per job (jobs x threads <= cores)
+    device: str = "cpu"  # cpu | cuda | cuda:N | auto (CUDA when present); not in the config hash
     progress: bool = True
 
 
@@ -178,6 +179,9 @@ def validate(cfg: DictConfig) -> Config:
     positive(obj.budget, "budget", "N", "T", "n", "L")
     require(obj.threads >= 1, f"threads must be >= 1, got {obj.threads}")
     require(obj.seed >= 0, f"seed must be >= 0, got {obj.seed}")
+    from gne.device import resolve_device
+
+    resolve_device(obj.device)  # cuda where there is none fails here, before any work
     for group in BRICKS:
         check = getattr(getattr(obj, group), "check", None)
         if check is not None:

@@ -77,3 +77,22 @@ def test_config_hash_ignores_knobs_of_unused_bricks(make_cfg):
     assert rs != config_hash(validate(make_cfg("budget=smoke", "model.K=2")))
     ge = config_hash(validate(make_cfg("budget=smoke", "explorer=heating")))
     assert ge != config_hash(validate(make_cfg("budget=smoke", "explorer=heating", "explorer.t_min=0.002")))
+
+
+@pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="this machine has CUDA")
+def test_device_cuda_without_cuda_fails_before_any_work(make_cfg):
+    with pytest.raises(ConfigError, match="CUDA is not available"):
+        validate(make_cfg("device=cuda"))
+    from gne.device import resolve_device
+
+    assert resolve_device(validate(make_cfg("device=auto")).device).type == "cpu"
+    out = subprocess.run(["bash", str(ROOT / "bench" / "gpu.sh")], cwd=ROOT, capture_output=True,
+                         text=True, timeout=120, env={"PATH": "/usr/bin:/bin", "PY": sys.executable})
+    assert out.returncode != 0 and "no CUDA device" in out.stderr
+
+
+def test_config_hash_ignores_the_device(make_cfg):
+    from gne.tracking import config_hash
+
+    assert config_hash(validate(make_cfg("budget=smoke"))) == config_hash(
+        validate(make_cfg("budget=smoke", "device=auto")))

@@ -117,6 +117,10 @@ class HeatingExplorer:
 
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
         dist = self.guide.dist(obs)
+        if self.temps.device != obs.device:  # once: the explorer follows the rollouts' device
+            self.temps = self.temps.to(obs.device)
+            if not self.discrete:
+                self.low, self.high, self.half = (t.to(obs.device) for t in (self.low, self.high, self.half))
         if self.discrete:
             return torch.multinomial(heated_probs(dist.logits, self.temps), 1).squeeze(-1)
         mu = dist.mean

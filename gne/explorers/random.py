@@ -32,10 +32,11 @@ class Pi0:
             self.high = torch.as_tensor(action_space.high, dtype=torch.float32)
 
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
-        n = obs.shape[0]
+        n, dev = obs.shape[0], obs.device
         if self.n_actions is not None:
-            return torch.randint(self.n_actions, (n,))
-        return self.low + (self.high - self.low) * torch.rand(n, *self.low.shape)
+            return torch.randint(self.n_actions, (n,), device=dev)
+        low, high = self.low.to(dev), self.high.to(dev)
+        return low + (high - low) * torch.rand(n, *low.shape, device=dev)
 
     def on_system(self, seed: int):
         self.space.seed(seed)

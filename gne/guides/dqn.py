@@ -65,15 +65,15 @@ class DQNGuide:
     SMOKE = ("explorer=heating", "value=bootstrap", "guide.steps_per_episode=600",
              "guide.learning_starts=200", "guide.n_envs=4", "guide.horizon=20")
 
-    def __init__(self, cfg: DQNConfig, system: System, seed: int):
+    def __init__(self, cfg: DQNConfig, system: System, seed: int, device: torch.device | str = "cpu"):
         require(system.discrete, f"guide=dqn needs discrete actions; {system.name} is continuous "
                                  "(use guide=sac)")
-        self.cfg, self.system, self.seed = cfg, system, seed
+        self.cfg, self.system, self.seed, self.device = cfg, system, seed, torch.device(device)
         self.agent: Optional[DQN] = None
         self.train_seconds = 0.0
 
     @staticmethod
-    def sb3(c: DQNConfig, env, seed: int) -> DQN:
+    def sb3(c: DQNConfig, env, seed: int, device: torch.device | str = "cpu") -> DQN:
         """SB3 DQN with every knob from the guide config (Table 3 names)."""
         return DQN("MlpPolicy", env, learning_rate=c.learning_rate, buffer_size=c.buffer_size,
                    learning_starts=c.learning_starts, batch_size=c.batch_size, tau=c.tau,
@@ -81,7 +81,7 @@ class DQNGuide:
                    target_update_interval=c.target_update_interval,
                    exploration_fraction=c.exploration_fraction,
                    exploration_final_eps=c.exploration_final_eps,
-                   policy_kwargs={"net_arch": list(c.net_arch)}, seed=seed, device="cpu", verbose=0)
+                   policy_kwargs={"net_arch": list(c.net_arch)}, seed=seed, device=device, verbose=0)
 
     def _env(self, model, traces, seed: int) -> ModelVecEnv:
         starts = np.concatenate([tr.obs for tr in traces])
@@ -89,14 +89,14 @@ class DQNGuide:
         # copies: the agent must not share (and reseed) the real system's action space
         return ModelVecEnv(model.step, self.system.reward, starts, self.cfg.n_envs,
                            self.cfg.horizon, copy.deepcopy(sp.observation_space),
-                           copy.deepcopy(sp.action_space), seed=seed)
+                           copy.deepcopy(sp.action_space), seed=seed, device=self.device)
 
     def learn(self, model, traces) -> dict[str, float]:
         """MFRL(ξ_prev, p̂, 𝒯): continue training on the newest model for one episode's steps."""
         t0 = time.perf_counter()
         env = self._env(model, traces, seed=int(torch.randint(2**31 - 1, ()).item()))
         if self.agent is None:
-            self.agent = self.sb3(self.cfg, env, self.seed)
+            self.agent = self.sb3(self.cfg, env, self.seed, self.device)
             reset = True
         else:
             self.agent.set_env(env)  # force_reset: the old env's last obs are not reused
@@ -138,5 +138,5 @@ class DQNGuide:
     def load_state_dict(self, state: Optional[dict]) -> None:
         if state is None:
             return
-        self.agent = DQN.load(io.BytesIO(state["sb3"]), device="cpu")
+        self.agent = DQN.load(io.BytesIO(state["sb3"]), device=self.device)
         self.agent.load_replay_buffer(io.BytesIO(state["buffer"]))

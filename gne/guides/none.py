@@ -17,10 +17,10 @@ class NoGuide:
     NAME = "none"
     DISCRETE = True
 
-    def __init__(self, cfg: NoGuideConfig, system, seed: int):
+    def __init__(self, cfg: NoGuideConfig, system, seed: int, device=None):
         raise ConfigError("this explorer or value needs a guide, and guide=none: "
                           "set guide=dqn (discrete actions) or guide=sac (continuous)")
 
     @staticmethod
-    def sb3(cfg, env, seed):
+    def sb3(cfg, env, seed, device=None):
         raise ConfigError("runner=model_free trains a guide's algorithm: set guide=dqn_paper or guide=sac_paper")

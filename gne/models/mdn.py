@@ -127,7 +127,7 @@ class DARMDN(nn.Module):
 
     def nll(self, x: torch.Tensor, y: torch.Tensor, beta: float = 0.0) -> torch.Tensor:
         """Per-sample Σ_j (β-weighted) NLL of y_j; teacher forcing: dimension j sees the true y_{<j}."""
-        total = torch.zeros(x.shape[0])
+        total = torch.zeros(x.shape[0], device=x.device)
         for j in range(self.D):
             params = self._params_j(j, torch.cat([x, y[:, :j]], -1))
             w = beta_weight(mixture_var(*params)[:, 0], beta)
@@ -195,10 +195,10 @@ class Model:
 
     LEARNS = True  # the loop runs LEARN before every episode
 
-    def __init__(self, cfg: MDNConfig, system):
+    def __init__(self, cfg: MDNConfig, system, device: torch.device | str = "cpu"):
         obs_dim, act_dim = system.obs_dim, system.act_dim
         n_actions = system.n_actions if system.discrete else None
-        self._init(cfg, obs_dim, act_dim, n_actions)
+        self._init(cfg, obs_dim, act_dim, n_actions, torch.device(device))
 
     @classmethod
     def for_dims(cls, cfg: MDNConfig, obs_dim: int, act_dim: int, n_actions: Optional[int]) -> "Model":
@@ -208,15 +208,17 @@ class Model:
         model._init(cfg, obs_dim, act_dim, n_actions)
         return model
 
-    def _init(self, cfg: MDNConfig, obs_dim: int, act_dim: int, n_actions: Optional[int]) -> None:
-        self.cfg = cfg
+    def _init(self, cfg: MDNConfig, obs_dim: int, act_dim: int, n_actions: Optional[int],
+              device: torch.device = torch.device("cpu")) -> None:
+        self.cfg, self.device = cfg, device
         self.obs_dim, self.act_dim, self.n_actions = obs_dim, act_dim, n_actions
         cls = {"dmdn": DMDN, "darmdn": DARMDN}[cfg.kind]
-        self._new_net = lambda: cls(obs_dim + act_dim, obs_dim, cfg.K, list(cfg.hidden))
+        # built on the CPU (the same initial weights whatever the device), then moved
+        self._new_net = lambda: cls(obs_dim + act_dim, obs_dim, cfg.K, list(cfg.hidden)).to(device)
         self.net: nn.Module = self._new_net()
         self.det = cfg.sampling == "det"
         self.fitted = False
-        zeros, ones = torch.zeros(obs_dim), torch.ones(obs_dim)
+        zeros, ones = torch.zeros(obs_dim, device=device), torch.ones(obs_dim, device=device)
         self.s_mean, self.s_std, self.d_mean, self.d_std = zeros, ones, zeros.clone(), ones.clone()
 
     # -- encoding -------------------------------------------------------------------------
@@ -240,8 +242,10 @@ class Model:
     def fit_transitions(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray) -> FitReport:
         """Minimise the NLL of the increments; early-stop on a random validation split."""
         cfg, t0 = self.cfg, time.perf_counter()
-        s_t, s2_t = torch.as_tensor(s, dtype=torch.float32), torch.as_tensor(s2, dtype=torch.float32)
-        a_t = torch.as_tensor(a)
+        dev = self.device
+        s_t = torch.as_tensor(s, dtype=torch.float32, device=dev)
+        s2_t = torch.as_tensor(s2, dtype=torch.float32, device=dev)
+        a_t = torch.as_tensor(a, device=dev)
         d = s2_t - s_t
         self.s_mean, self.s_std = s_t.mean(0), s_t.std(0).clamp_min(1e-6)
         self.d_mean, self.d_std = d.mean(0), d.std(0).clamp_min(1e-6)
@@ -249,7 +253,7 @@ class Model:
         n = len(x)
         if n < 2:
             raise ValueError(f"need at least 2 transitions to fit a model, got {n}")
-        perm = torch.randperm(n)
+        perm = torch.randperm(n).to(dev)  # drawn on the CPU: the same split on any device
         n_valid = max(1, int(round(cfg.valid_frac * n)))
         vi, ti = perm[:n_valid], perm[n_valid:]
         if not cfg.warm_start or not self.fitted:
@@ -259,7 +263,7 @@ class Model:
         drops = 0
         for epoch in range(1, cfg.max_epochs + 1):
             self.net.train()
-            order = ti[torch.randperm(len(ti))]
+            order = ti[torch.randperm(len(ti)).to(dev)]
             total = 0.0
             for start in range(0, len(order), cfg.batch_size):
                 idx = order[start:start + cfg.batch_size]
@@ -309,5 +313,5 @@ class Model:
     def load_state_dict(self, state: dict) -> None:
         self.net.load_state_dict(state["net"])
         self.fitted = state["fitted"]
-        self.s_mean, self.s_std, self.d_mean, self.d_std = state["norm"]
+        self.s_mean, self.s_std, self.d_mean, self.d_std = (t.to(self.device) for t in state["norm"])
         self.net.eval()

@@ -22,49 +22,51 @@ class ModelVecEnv(VecEnv):
     def __init__(self, step: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
                  reward: Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor],
                  start_states: np.ndarray, num_envs: int, horizon: int,
-                 observation_space: gym.Space, action_space: gym.Space, seed: int = 0):
+                 observation_space: gym.Space, action_space: gym.Space, seed: int = 0,
+                 device: torch.device | str = "cpu"):
         self.render_mode = None  # nothing to render; SB3 warns when the attribute is missing
         super().__init__(num_envs, observation_space, action_space)
         if len(start_states) == 0:
             raise ValueError("ModelVecEnv needs at least one start state")
         self.model_step, self.reward_fn = step, reward
-        self.starts = torch.as_tensor(np.asarray(start_states, dtype=np.float32))
+        self.device = torch.device(device)
+        self.starts = torch.as_tensor(np.asarray(start_states, dtype=np.float32), device=self.device)
         self.horizon = horizon
         self.rng = np.random.default_rng(seed)
-        self.obs = torch.zeros(num_envs, self.starts.shape[1])
+        self.obs = torch.zeros(num_envs, self.starts.shape[1], device=self.device)
         self.t = np.zeros(num_envs, dtype=np.int64)
         self._actions: Optional[np.ndarray] = None
 
     def _draw(self, k: int) -> torch.Tensor:
-        return self.starts[self.rng.integers(len(self.starts), size=k)]
+        return self.starts[torch.as_tensor(self.rng.integers(len(self.starts), size=k), device=self.device)]
 
     def reset(self) -> np.ndarray:
         self.obs = self._draw(self.num_envs)
         self.t[:] = 0
-        return self.obs.numpy().copy()
+        return self.obs.cpu().numpy().copy()
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
 
     def step_wait(self) -> VecEnvStepReturn:
-        act = torch.as_tensor(self._actions)
+        act = torch.as_tensor(self._actions, device=self.device)
         with torch.inference_mode():
             nxt = self.model_step(self.obs, act)
             rew = self.reward_fn(self.obs, act, nxt)
         self.t += 1
         done = self.t >= self.horizon
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-        nxt_np = nxt.numpy().copy()
+        nxt_np = nxt.cpu().numpy().copy()
         out = nxt.clone()
         if done.any():
             idx = np.flatnonzero(done)
             for i in idx:  # SB3's info protocol is a list of dicts, one per env
                 infos[i]["TimeLimit.truncated"] = True
                 infos[i]["terminal_observation"] = nxt_np[i]
-            out[idx] = self._draw(len(idx))
+            out[torch.as_tensor(idx, device=self.device)] = self._draw(len(idx))
             self.t[idx] = 0
         self.obs = out
-        return out.numpy().copy(), rew.numpy().astype(np.float32), done, infos
+        return out.cpu().numpy().copy(), rew.cpu().numpy().astype(np.float32), done, infos
 
     def close(self) -> None:
         pass

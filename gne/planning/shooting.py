@@ -33,7 +33,7 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
     Ties go to the lowest index (torch.argmax).
     """
     obs = s.reshape(1, -1).expand(n, -1)
-    rewards = torch.empty(n, L)
+    rewards = torch.empty(n, L, device=obs.device)
     first = None
     for t in range(L):
         act = policies(obs)

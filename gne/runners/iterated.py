@@ -8,6 +8,7 @@ from typing import Any, Optional
 from gne.actors import agent_name, make_actor, used_groups
 from gne.bricks import MODELS, RUNNERS
 from gne.config import Config, RunnerConfig
+from gne.device import resolve_device
 from gne.loop import iterated_mbrl
 from gne.runners.common import EpisodeLog
 from gne.traces import Trace
@@ -22,8 +23,10 @@ class IteratedConfig(RunnerConfig):
 class IteratedRunner:
     def __init__(self, cfg: Config, system):
         self.cfg, self.system = cfg, system
-        self.model = MODELS.make(cfg.model, system)
-        self.actor = make_actor(cfg, system)  # builds the guide: refuses a misfit before any work
+        self.device = resolve_device(cfg.device)
+        self.model = MODELS.make(cfg.model, system, device=self.device)
+        # builds the guide: refuses a misfit (e.g. guide=dqn on a continuous system) before any work
+        self.actor = make_actor(cfg, system, self.device)
         self.name = self.actor.name
 
     @staticmethod

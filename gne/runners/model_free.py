@@ -19,6 +19,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from gne.bricks import GUIDES, RUNNERS
 from gne.config import Config, RunnerConfig
+from gne.device import resolve_device
 from gne.runners.common import EpisodeLog
 from gne.systems import System
 from gne.traces import Trace, TraceRecorder
@@ -97,7 +98,7 @@ class ModelFreeRunner:
         c, system = self.cfg, self.system
         env = FixedLengthEpisodes(system, c.budget.T)
         env.reset(seed=c.seed)
-        agent = self.guide_cls.sb3(c.guide, env, c.seed)
+        agent = self.guide_cls.sb3(c.guide, env, c.seed, resolve_device(c.device))
         torch.manual_seed(c.seed)
         agent.learn((c.budget.N + 1) * c.budget.T, progress_bar=False,
                     callback=_EpisodeEnd(env, lambda tau, trace: log(tau, trace, {})))
