@@ -4,3 +4,4 @@ id: Acrobot-v1
 reward: gne.systems.acrobot:reward
 ignore_termination: true
 rbar: 1.8
+dynamics: gne.systems.acrobot:dynamics  # gymnasium's equations, batched torch (model=oracle)

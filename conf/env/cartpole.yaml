@@ -5,3 +5,4 @@ id: gne.systems.cartpole:CartpoleSwingup-v0
 reward: gne.systems.cartpole:reward
 ignore_termination: true
 rbar: 0.5
+dynamics: gne.systems.cartpole:dynamics  # MuJoCo's physics on dm_control's model (model=oracle)
