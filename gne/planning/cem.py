@@ -1,0 +1,172 @@
+"""planner=cem: the cross-entropy method over open-loop action sequences (CEM-MPC; de Boer
+et al. 2004, as in PETS / Appendix C.2 of the paper: 5 iterations of n rollouts of
+horizon L, a total budget of 5·n·L model steps per decision).
+
+Each iteration samples n sequences [L, ...] from the current distribution, rolls all n out
+together (one batched ``step`` and ``reward`` per time step), scores them, and refits the
+distribution to the top-k (the elites):
+
+* continuous (Box): a diagonal Gaussian per step and action dimension, samples clipped to
+  the bounds; mean and std are the elites', smoothed by ``momentum``, std floored at
+  ``min_std``;
+* discrete: per-step categorical probabilities, refit to the elites' action frequencies,
+  smoothed by ``momentum``, every action kept at probability >= ``min_prob``.
+
+The action played is the first of the best sequence evaluated in any iteration (not of the
+final mean): it is the only sequence whose score is known, on the true dynamics it is a
+realised return, and it makes CEM never worse than its own first iteration, which is RS.
+With ``warm_start`` the next decision starts from this decision's final mean shifted by one
+step (the new last step at the centre of the range, or uniform), as CEM-MPC does; the
+spread restarts at ``init_std`` every decision so it never collapses across decisions.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Optional
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from gne.bricks import PLANNERS, Plan, Reward, Score, Step
+from gne.config import ConfigError, PlannerConfig, require
+
+
+@dataclass
+class CEMConfig(PlannerConfig):
+    kind: str = "cem"
+    iterations: int = 5  # the paper's 5 (Appendix C.2)
+    elites: float = 0.1  # a fraction of n in (0, 1), or a count >= 1
+    init_std: float = 0.5  # initial std, in units of the action half-range (PETS: range/4)
+    momentum: float = 0.1  # α: new = α·old + (1 − α)·elite fit (PETS' 0.1); 0 = none
+    warm_start: bool = True  # start from the previous decision's mean shifted one step
+    min_std: float = 0.0  # std floor, in units of the half-range (continuous)
+    min_prob: float = 0.0  # probability floor of every action at every step (discrete)
+
+    def check(self) -> None:
+        require(self.iterations >= 1, f"planner.iterations must be >= 1, got {self.iterations}")
+        e = self.elites
+        require(0 < e < 1 or (e >= 1 and float(e).is_integer()),
+                f"planner.elites must be a fraction in (0, 1) or a whole count >= 1, got {e}")
+        require(self.init_std > 0, f"planner.init_std must be > 0, got {self.init_std}")
+        require(0 <= self.momentum < 1, f"planner.momentum must be in [0, 1), got {self.momentum}")
+        require(self.min_std >= 0, f"planner.min_std must be >= 0, got {self.min_std}")
+        require(0 <= self.min_prob < 1, f"planner.min_prob must be in [0, 1), got {self.min_prob}")
+
+
+def n_elites(elites: float, n: int) -> int:
+    """The number k of elites among n samples (``elites`` a fraction or a count)."""
+    k = max(1, int(round(elites * n))) if elites < 1 else int(elites)
+    require(k <= n, f"planner.elites={elites:g} asks for {k} elites out of n={n} rollouts")
+    return k
+
+
+@PLANNERS.register(CEMConfig, name="cem")
+class CEMPlanner:
+    """CEM-MPC from state s: ``plan`` returns a_1 of the best sequence (module docstring)."""
+
+    def __init__(self, cfg: CEMConfig, n: int, L: int, explorer: Any, action_space: gym.Space):
+        cfg.check()
+        if explorer is not None and getattr(explorer, "NEEDS_GUIDE", False):
+            raise ConfigError(f"planner=cem samples its own action sequences and uses no "
+                              f"shooting policies: it takes explorer=random, got "
+                              f"{type(explorer).__name__}")
+        require(n >= 1 and L >= 1, f"planner=cem needs n >= 1 and L >= 1, got n={n}, L={L}")
+        self.cfg, self.n, self.L = cfg, n, L
+        self.k = n_elites(cfg.elites, n)
+        self.discrete = isinstance(action_space, gym.spaces.Discrete)
+        if self.discrete:
+            self.n_actions = int(action_space.n)
+            require(self.n_actions * cfg.min_prob < 1,
+                    f"planner.min_prob={cfg.min_prob:g} x {self.n_actions} actions must be < 1")
+        elif isinstance(action_space, gym.spaces.Box):
+            lo = np.asarray(action_space.low, dtype=np.float64)
+            hi = np.asarray(action_space.high, dtype=np.float64)
+            require(bool(np.isfinite(lo).all() and np.isfinite(hi).all()),
+                    "planner=cem needs a bounded action space (finite Box low/high)")
+            self.dtype = torch.float32 if action_space.dtype == np.float32 else torch.float64
+            self.lo = torch.as_tensor(lo, dtype=self.dtype)
+            self.hi = torch.as_tensor(hi, dtype=self.dtype)
+            self.mid, self.half = (self.hi + self.lo) / 2, (self.hi - self.lo) / 2
+            self.shape = tuple(action_space.shape)
+        else:
+            raise ConfigError(f"planner=cem supports Box and Discrete action spaces, got "
+                              f"{type(action_space).__name__}")
+        self._mean: Optional[torch.Tensor] = None  # last decision's final mean (warm start)
+
+    @classmethod
+    def agent_name(cls, cfg: CEMConfig, n: int, L: int, explorer_label: Optional[str],
+                   guide_name: Optional[str]) -> str:
+        return f"CEMActor(n={n},L={L},i={cfg.iterations})"
+
+    def reset(self) -> None:
+        """Forget the warm start (a new episode)."""
+        self._mean = None
+
+    # -- the sampling distribution ----------------------------------------------------------
+    def _initial(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """This decision's starting distribution: (mean, std) [L, *shape] (continuous), or
+        (probs [L, K], uniform [L, K]) (discrete; the second is carried along unused)."""
+        cfg, L = self.cfg, self.L
+        if self.discrete:
+            uniform = torch.full((L, self.n_actions), 1.0 / self.n_actions)
+            probs = uniform
+            if cfg.warm_start and self._mean is not None:
+                probs = torch.cat([self._mean[1:], uniform[:1]], 0)
+            return probs, uniform  # second: the floor target of min_prob
+        centre = self.mid.expand(L, *self.shape)
+        mean = centre.clone()
+        if cfg.warm_start and self._mean is not None:
+            mean = torch.cat([self._mean[1:], centre[:1]], 0)
+        std = (cfg.init_std * self.half).expand(L, *self.shape).clone()
+        return mean, std
+
+    def _sample(self, mean: torch.Tensor, spread: torch.Tensor) -> torch.Tensor:
+        """n sequences: [n, L] long (discrete) or [n, L, *shape] clipped to the bounds."""
+        if self.discrete:
+            return torch.multinomial(mean, self.n, replacement=True).T  # probs [L, K]
+        eps = torch.randn((self.n, *mean.shape), dtype=self.dtype)
+        return torch.maximum(torch.minimum(mean + spread * eps, self.hi), self.lo)
+
+    def _refit(self, mean: torch.Tensor, spread: torch.Tensor,
+               elite: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        cfg, a = self.cfg, self.cfg.momentum
+        if self.discrete:
+            freq = F.one_hot(elite, self.n_actions).to(mean.dtype).mean(0)  # [L, K]
+            probs = a * mean + (1 - a) * freq
+            probs = (1 - self.n_actions * cfg.min_prob) * probs + cfg.min_prob
+            return probs, spread
+        new_mean = a * mean + (1 - a) * elite.mean(0)
+        new_std = a * spread + (1 - a) * elite.std(0, unbiased=False)
+        return new_mean, torch.maximum(new_std, cfg.min_std * self.half)
+
+    # -- TRAJOPT ------------------------------------------------------------------------------
+    @torch.inference_mode()
+    def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score) -> Plan:
+        n, L = self.n, self.L
+        mean, spread = self._initial()
+        start = s.reshape(1, -1)
+        best_score, best_seq, best_it, best_i = -math.inf, None, 0, 0
+        for it in range(self.cfg.iterations):
+            seqs = self._sample(mean, spread)
+            obs = start.expand(n, -1)
+            rewards = torch.empty(n, L, dtype=s.dtype)
+            for t in range(L):  # all n candidates advance together
+                act = seqs[:, t]
+                nxt = step(obs, act)
+                rewards[:, t] = reward(obs, act, nxt)
+                obs = nxt
+            scores = score(rewards, obs)
+            top = torch.topk(scores, self.k, sorted=True).indices  # top[0]: the argmax
+            if float(scores[top[0]]) > best_score:  # strictly better: ties keep the earliest
+                best_score, best_seq = float(scores[top[0]]), seqs[top[0]]
+                best_it, best_i = it, int(top[0])
+            mean, spread = self._refit(mean, spread, seqs[top])
+        self._mean = mean
+        info = {"winner": float(best_i), "winner_iteration": float(best_it),
+                "best_score": best_score}
+        if not self.discrete:
+            info["final_std"] = float((spread / self.half).mean())  # in half-ranges
+        return Plan(action=best_seq[0], info=info)
