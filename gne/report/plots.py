@@ -1,5 +1,5 @@
 """Figures (matplotlib, Agg): learning curves (Fig. 6), selected ε per timestep (Fig. 8),
-RSActor (n, L) grid (Fig. 9)."""
+RSActor / CEM (n, L) grids (Figs. 9-10)."""
 from __future__ import annotations
 
 import math
@@ -88,22 +88,31 @@ def selected_param(series: dict[str, np.ndarray], path: Path, window: int, title
 
 
 def grid(rows: Sequence[TableRow], path: Path, title: str = "") -> Optional[Path]:
-    """MAR ± 90 % CI against n (log axis), one line per horizon L."""
+    """MAR ± 90 % CI against n (log axis), one line per horizon L (a colour) and planner
+    (a line style: the agent name before its budget, RSActor solid, CEMActor dashed: Fig. 10)."""
     pts = [r for r in rows if r.pooled.m and r.budget]
     if not pts:
         return None
+    families = list(dict.fromkeys(r.agent.split("(")[0] for r in pts))
+    styles = ("-", "--", ":", "-.")
+    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colour = {L: cycle[i % len(cycle)] for i, L in enumerate(sorted({r.budget["L"] for r in pts}))}
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    for L in sorted({r.budget["L"] for r in pts}):
-        sel = sorted((r for r in pts if r.budget["L"] == L), key=lambda r: r.budget["n"])
-        n = [r.budget["n"] for r in sel]
-        mean = np.array([r.pooled.mar_mean_ci[0] for r in sel])
-        ci = np.array([r.pooled.mar_mean_ci[1] for r in sel])
-        ax.errorbar(n, mean, yerr=np.where(np.isnan(ci), 0.0, ci), marker="o", capsize=3, label=f"L={L}")
+    for k, family in enumerate(families):
+        for L in sorted({r.budget["L"] for r in pts if r.agent.split("(")[0] == family}):
+            sel = sorted((r for r in pts if r.budget["L"] == L and r.agent.split("(")[0] == family),
+                         key=lambda r: r.budget["n"])
+            n = [r.budget["n"] for r in sel]
+            mean = np.array([r.pooled.mar_mean_ci[0] for r in sel])
+            ci = np.array([r.pooled.mar_mean_ci[1] for r in sel])
+            label = f"L={L}" if len(families) == 1 else f"{family} L={L}"
+            ax.errorbar(n, mean, yerr=np.where(np.isnan(ci), 0.0, ci), marker="o", capsize=3,
+                        ls=styles[k % len(styles)], color=colour[L], label=label)
     ax.set_xscale("log")
     ax.set_xlabel("rollouts per decision n")
     ax.set_ylabel("MAR")
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8 if len(families) > 1 else None)
     if title:
         ax.set_title(title)
     return _save(fig, path)
