@@ -30,8 +30,8 @@ class OracleModel:
 
     LEARNS = False  # the loop skips LEARN: nothing to fit, no traces needed
 
-    def __init__(self, cfg: OracleConfig, system: Any):
-        self.cfg = cfg
+    def __init__(self, cfg: OracleConfig, system: Any, device: torch.device | str = "cpu"):
+        self.cfg, self.device = cfg, torch.device(device)
         path = getattr(system, "dynamics", None)
         name = getattr(system, "name", "?")
         if path is None:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Optional
 
 import gymnasium as gym
 import numpy as np
@@ -40,6 +40,7 @@ class System:
     reward: RewardFn
     name: str
     ignore_termination: bool = True
+    dynamics: Optional[str] = None  # "module:function" of the true batched dynamics (model=oracle)
 
     @property
     def discrete(self) -> bool:
@@ -85,4 +86,4 @@ def make_system(cfg: EnvConfig, T: int) -> System:
     if not cfg.reward:
         raise ValueError(f"env {cfg.name!r} has no reward: set env.reward='module:function'")
     return System(env=env, reward=load_callable(cfg.reward), name=cfg.name,
-                  ignore_termination=cfg.ignore_termination)
+                  ignore_termination=cfg.ignore_termination, dynamics=cfg.dynamics)
