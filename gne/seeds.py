@@ -1,0 +1,65 @@
+"""Seed lists as users write them, one parser for the whole package.
+
+``parse_seeds`` reads a seed list (``--seeds`` of ``gne.report.make``); ``expand_seed_ranges``
+rewrites ``seed=A-B`` on a ``gne.run`` command line to the ``seed=range(A,B+1)`` that Hydra's
+sweeper understands (Hydra itself reads ``seed=0,1,2`` and ``seed=range(5)``).
+"""
+from __future__ import annotations
+
+import re
+
+_RANGE_CALL = re.compile(r"^range\(\s*(\d+)\s*(?:,\s*(\d+)\s*)?(?:,\s*(\d+)\s*)?\)$")
+_SEED_RANGE_ARG = re.compile(r"^(?P<key>[+~]{0,2}seed)=(?P<a>\d+)-(?P<b>\d+)$")
+
+
+def _inclusive(a: int, b: int, text: str) -> range:
+    if b < a:
+        raise ValueError(f"seed range {text} is empty (write low-high)")
+    return range(a, b + 1)
+
+
+def parse_seeds(text: str) -> list[int]:
+    """Sorted unique seeds of ``"3"``, ``"0,1,2"``, ``"0-4"`` (inclusive), ``"range(5)"``,
+    ``"range(0,5)"`` (Hydra's, end excluded) or a comma-separated mix (``"0-2,7"``).
+
+    Raises ValueError on an empty range, a negative or non-integer seed, or no seed at all.
+    """
+    text = text.strip()
+    seeds: set[int] = set()
+    m = _RANGE_CALL.match(text)
+    if m:  # a whole range(...) call: its commas are its arguments, not a list
+        args = [int(x) for x in m.groups() if x is not None]
+        r = range(*args)
+        if len(r) == 0:
+            raise ValueError(f"seed range {text} is empty")
+        seeds.update(r)
+    else:
+        for part in (p.strip() for p in text.split(",")):
+            if not part:
+                continue
+            if "-" in part[1:]:  # "A-B"; a leading "-" is a negative seed, refused below
+                a, b = part.split("-", 1)
+                seeds.update(_inclusive(int(a), int(b), part))
+            else:
+                seeds.add(int(part))
+    if not seeds or min(seeds) < 0:
+        raise ValueError(f"bad seed list {text!r} (e.g. 3, 0,1,2, 0-4 or range(5))")
+    return sorted(seeds)
+
+
+def expand_seed_ranges(argv: list[str]) -> list[str]:
+    """Rewrite every ``seed=A-B`` (inclusive; also ``+seed=``/``++seed=``/``~seed=``) to
+    Hydra's ``seed=range(A,B+1)``; other arguments pass through unchanged.
+
+    An empty range (``seed=4-1``) exits with a message (SystemExit), before Hydra starts.
+    """
+    out = []
+    for arg in argv:
+        m = _SEED_RANGE_ARG.match(arg)
+        if m:
+            a, b = int(m["a"]), int(m["b"])
+            if b < a:
+                raise SystemExit(f"error: seed range {a}-{b} is empty (write low-high)")
+            arg = f"{m['key']}=range({a},{b + 1})"
+        out.append(arg)
+    return out
