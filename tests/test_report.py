@@ -23,11 +23,11 @@ from gne.tracking import config_hash, prepare_store
 Z90 = 1.6448536269514722
 EXP = "rep"
 
-# N = 10, T = 200, r̄ = 1.8: MAR = mean of τ = 6..10; MRCP = 200·(τ*+1), τ* the first centre
+# N = 10, T = 200, r̄ = 1.8: MAR = mean of τ = 6..10; MRCP = 200·τ*, τ* the first centre
 # τ in 2..8 of a 5-episode window whose mean exceeds 1.8.
-MR0 = [0.1, 0.5, 1.0, 1.5, 2.0, 2.5, 2.5, 2.5, 2.5, 2.5, 2.5]  # MAR 2.5; window at τ=4: 1.9 -> 1000
-MR1 = [0.1, 0.1, 0.1, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.2]  # MAR 2.04; τ=4: 1.62, τ=5: 2.0 -> 1200
-MR2 = [0.1, 0.2, 0.3, 1.9, 1.9, 1.9, 1.9, 1.9, 1.9, 3.0, 1.9]  # MAR 2.12; τ=5: 1.9 -> 1200
+MR0 = [0.1, 0.5, 1.0, 1.5, 2.0, 2.5, 2.5, 2.5, 2.5, 2.5, 2.5]  # MAR 2.5; window at τ=4: 1.9 -> 800
+MR1 = [0.1, 0.1, 0.1, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.2]  # MAR 2.04; τ=4: 1.62, τ=5: 2.0 -> 1000
+MR2 = [0.1, 0.2, 0.3, 1.9, 1.9, 1.9, 1.9, 1.9, 1.9, 3.0, 1.9]  # MAR 2.12; τ=5: 1.9 -> 1000
 NEVER = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1]  # MAR 0.9; never > 1.8
 
 
@@ -76,14 +76,14 @@ def test_pooling_over_seeds_from_a_real_store(filled):
     a = rows[("A", 100)]
     assert a.pooled.seeds == [0, 1, 2]  # the FAILED seed 3 is not counted
     assert a.pooled.mar == pytest.approx([2.5, 2.04, 2.12])
-    assert a.pooled.mrcp == [1000.0, 1200.0, 1200.0]
+    assert a.pooled.mrcp == [800.0, 1000.0, 1000.0]
     mar, mar_ci = a.pooled.mar_mean_ci
     assert mar == pytest.approx(2.22)
     # s = sqrt((0.28² + 0.18² + 0.10²) / 2) = 0.245764; CI = 1.645·s/√3
     assert mar_ci == pytest.approx(Z90 * 0.2457641 / math.sqrt(3), rel=1e-5)
     assert mar_ci == pytest.approx(0.23339, abs=1e-4)
     mrcp, mrcp_ci = a.pooled.mrcp_mean_ci
-    assert mrcp == pytest.approx(3400 / 3)
+    assert mrcp == pytest.approx(2800 / 3)
     assert mrcp_ci == pytest.approx(Z90 * 115.470054 / math.sqrt(3), rel=1e-6)  # ≈ 109.66
 
     # different budget and different config are separate rows, not pooled
@@ -95,7 +95,7 @@ def test_pooling_over_seeds_from_a_real_store(filled):
     b = rows[("B", 100)]
     assert b.pooled.mar == pytest.approx([0.9]) and b.pooled.mrcp == [math.inf]
     md = markdown(list(rows.values()))
-    assert "| A | 2.220 ± 0.233 | 1133 ± 110 | 3 |" in md
+    assert "| A | 2.220 ± 0.233 | 933 ± 110 | 3 |" in md
     assert "| B | 0.900 ± – | inf | 1 |" in md  # single seed: CI –; never reached: inf
 
 
@@ -116,7 +116,7 @@ def test_report_cli_writes_markdown_csv_and_curves(filled, tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "2.220 ± 0.233" in printed
     md = (tmp_path / "out" / "acro.md").read_text()
-    assert "MRCP(1.8) ↓" in md and "| A | 2.220 ± 0.233 | 1133 ± 110 | 3 |" in md
+    assert "MRCP(1.8) ↓" in md and "| A | 2.220 ± 0.233 | 933 ± 110 | 3 |" in md
     import pandas as pd
     csv = pd.read_csv(tmp_path / "out" / "acro.csv")
     assert set(csv["n"]) == {50, 100}
@@ -146,7 +146,7 @@ def test_table_renders_odd_rows():
         TableRow("cartpole", "missing", status="unavailable: no SAC"),
     ]
     md = markdown(rows, "t")
-    assert "| one seed | 2.500 ± – | 1000 ± – | 1 |" in md
+    assert "| one seed | 2.500 ± – | 800 ± – | 1 |" in md
     assert "| never | 0.900 ± 0.000 | inf | 2 |" in md
     assert "| random only | – | – | 0 |" in md and "unavailable: no SAC" in md
     assert "### cartpole" in md and "MRCP(r̄) ↓" in md

@@ -102,10 +102,10 @@ def markdown(rows: Sequence[TableRow], title: str = "", notes: Sequence[str] = (
     if notes:
         lines += [f"- {n}" for n in notes] + [""]
     lines.append("MAR: mean reward over the last ⌊N/2⌋ episodes, per seed; MRCP(r̄): system-access "
-                 "steps until the 5-episode moving average exceeds r̄, per seed (inf: never). "
-                 "Cells: mean ± 1.645·s/√m over the m seeds (– : one seed). min/seed: median wall "
-                 "minutes of a seed's run; ms/step: median over seeds of the mean decision time per "
-                 "real step.")
+                 "steps before the first episode whose centred 5-episode mean exceeds r̄, per seed "
+                 "(inf: never). Cells: mean ± 1.645·s/√m over the m seeds (– : one seed). min/seed: "
+                 "median wall minutes of a seed's run; ms/step: median over seeds of the mean "
+                 "decision time per real step.")
     return "\n".join(lines) + "\n"
 
 
