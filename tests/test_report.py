@@ -12,12 +12,17 @@ from mlflow.entities import Metric, Param
 from mlflow.tracking import MlflowClient
 
 from gne.report import __main__ as report_cli
+from gne.report import make as make_cli
 from gne.report.aggregate import fmt_pm, pool
+from gne.report.collect import collect, selected_param_series, status
+from gne.report.execute import command, cores
 from gne.report.group import group_runs
-from gne.report.make import Composer, command, cores, describe, figure, make, plan, selected_param_series
-from gne.report.spec import Experiment, Row, available, load_experiment, parse_seeds
+from gne.report.make import make
+from gne.report.plan import Composer, RowPlan, SeedPlan, describe, plan
+from gne.report.spec import Experiment, Ref, Row, available, load_experiment
 from gne.report.store import search
 from gne.report.table import TableRow, dataframe, markdown
+from gne.report.write import FIGURES, figure
 from gne.tracking import config_hash, prepare_store
 
 Z90 = 1.6448536269514722
@@ -132,9 +137,6 @@ def test_formatting():
     assert fmt_pm(1.58e6, 0.2e6, "mrcp") == "1.58M ± 0.20M"
     assert fmt_pm(math.inf, math.inf, "mrcp") == "inf"
     assert fmt_pm(2400.0, None, "mrcp") == "2400 ± –"
-    assert parse_seeds("0-2,7") == (0, 1, 2, 7) and parse_seeds("3") == (3,)
-    with pytest.raises(ValueError):
-        parse_seeds("4-2")
 
 
 def test_table_renders_odd_rows():
@@ -152,6 +154,66 @@ def test_table_renders_odd_rows():
     assert "### cartpole" in md and "MRCP(r̄) ↓" in md
     df = dataframe(rows)
     assert math.isinf(df.loc[1, "mrcp"]) and df.loc[0, "N"] == 10
+
+
+def test_collect_pools_a_planned_row_as_the_report_cli_does(filled):
+    """gne.report.make's rows come from group_runs too: same seeds, numbers, runs."""
+    row = Row("A as the paper names it", ["explorer=random"], paper=Ref(2.0, 0.1, 900, 50))
+    seeds = [SeedPlan(s, f"A-100-1-{s}-FINISHED", "reuse") for s in (0, 1, 2)]
+    seeds.append(SeedPlan(3, "A-100-1-3-FAILED", "rerun"))  # its only run FAILED
+    rp = RowPlan(row, row.all_overrides(), seeds)
+    tr = collect(rp, filled, EXP, planned=4)
+    (a,) = group_runs(search(filled, [EXP], "tags.`gne.agent` = 'A' and params.`budget.n` = '100'"), filled)
+    assert tr.pooled == a.pooled and tr.pooled.seeds == [0, 1, 2]
+    assert tr.run_ids == a.run_ids and tr.histories == a.histories
+    assert (tr.agent, tr.paper, tr.rbar) == ("A as the paper names it", row.paper, 1.8)
+    assert tr.budget == {"N": 10, "T": 200, "n": 100, "L": 10}
+    assert tr.status == "1 seed(s) missing"
+    assert "| A as the paper names it | 2.220 ± 0.233 | 933 ± 110 | 3 | 2.000 ± 0.100 | 900 ± 50 |" in markdown([tr])
+    assert collect(rp, filled, EXP, planned=4, dry_run=True).status == "dry run: 1 seed(s) to run"
+    rp.failed = "ValueError: boom"
+    assert status(rp, 3, 4, dry_run=False) == "failed: ValueError: boom"
+    rp.selected = False
+    assert status(rp, 3, 4, dry_run=False) == "1 seed(s) missing (row not selected)"
+    none = collect(RowPlan(row, [], [SeedPlan(0, "no-such-hash", "new")]), filled, EXP, planned=1)
+    assert none.pooled.m == 0 and none.status == "1 seed(s) missing"
+    ghost = collect(RowPlan(row, [], unavailable="no SAC"), filled, EXP, planned=1)
+    assert ghost.status == "unavailable: no SAC" and ghost.rbar == 1.8  # the paper's r̄ for acrobot
+
+
+def test_figure_kinds_dispatch_through_the_registry(tmp_path, capsys):
+    assert set(FIGURES) == {"table", "curves", "grid", "selected_param"} and FIGURES["table"] is None
+    rows = [TableRow("acrobot", f"RS(n={n},L={L})", pool([MR0, MR1], [0, 1], 1.8, 200), rbar=1.8,
+                     budget={"N": 10, "T": 200, "n": n, "L": L}, histories={0: MR0, 1: MR1})
+            for n in (10, 100) for L in (1, 5)]
+    for kind in ("curves", "grid"):
+        figure(Experiment("e", "t", rows=[], kind=kind), rows, tmp_path / kind, "unused", kind)
+        assert (tmp_path / f"{kind}.png").stat().st_size > 1000
+    figure(Experiment("e", "t", rows=[]), rows, tmp_path / "table", "unused", "t")
+    assert not (tmp_path / "table.png").exists()
+    empty = TableRow("acrobot", "nothing yet")
+    figure(Experiment("e", "t", rows=[], kind="curves"), [empty], tmp_path / "none", "unused", "t")
+    assert "e: nothing to plot yet" in capsys.readouterr().out
+    # an unknown kind is refused before anything is planned or run
+    with pytest.raises(SystemExit, match="kinds: table, curves, grid, selected_param"):
+        make(Experiment("e", "t", rows=[Row("x")], kind="histogram"), f"sqlite:///{tmp_path / 'm.db'}")
+
+
+def test_make_cli_arguments(capsys):
+    a = make_cli.parse_args(["table1", "--seeds", "range(3)", "--rows", "RSActor(n=100,L=10);MBPO",
+                             "--set", "budget=smoke", "--set", "threads=2", "--jobs", "2", "--dry-run"])
+    assert a.names == ["table1"] and a.seeds == [0, 1, 2] and a.extra == ["budget=smoke", "threads=2"]
+    assert a.jobs == 2 and a.dry_run and not a.quick and a.rows == "RSActor(n=100,L=10);MBPO"
+    assert make_cli.parse_args(["fig6", "--seeds", "0-4"]).seeds == [0, 1, 2, 3, 4]
+    for bad in (["table1", "--seeds", "4-2"], ["table1", "--jobs", "0"], []):
+        with pytest.raises(SystemExit):
+            make_cli.parse_args(bad)
+    capsys.readouterr()
+    assert make_cli.main(["--list"]) == 0
+    listed = capsys.readouterr().out
+    assert "table1: Table 1" in listed and "RSActor(n=100K,L=20) [GPU]" in listed
+    with pytest.raises(SystemExit, match="--out takes one experiment"):
+        make_cli.main(["figures", "--out", "x"])
 
 
 # -- the runner -------------------------------------------------------------------------------

@@ -79,25 +79,6 @@ class Experiment:
             raise ValueError(f"experiment {self.name}: duplicate row labels {dupes}")
 
 
-def parse_seeds(text: str) -> tuple[int, ...]:
-    """``"0,1,2"``, ``"0-4"`` or a mix (``"0-2,7"``) -> sorted unique seeds."""
-    seeds: set[int] = set()
-    for part in text.split(","):
-        part = part.strip()
-        if not part:
-            continue
-        if "-" in part:
-            a, b = (int(x) for x in part.split("-", 1))
-            if b < a:
-                raise ValueError(f"seed range {part} is empty (write low-high)")
-            seeds.update(range(a, b + 1))
-        else:
-            seeds.add(int(part))
-    if not seeds or min(seeds) < 0:
-        raise ValueError(f"bad seed list {text!r}")
-    return tuple(sorted(seeds))
-
-
 def _experiments_package():
     root = str(project_root())
     if root not in sys.path:

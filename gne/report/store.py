@@ -55,6 +55,14 @@ def search(uri: Optional[str], experiments: Sequence[str], filter_string: str = 
     return df.reset_index(drop=True)
 
 
+def runs_by_id(uri: Optional[str], experiments: Sequence[str], run_ids: Sequence[str]) -> pd.DataFrame:
+    """These FINISHED runs as :func:`search` returns them (what ``group.group_runs`` takes)."""
+    if not run_ids:
+        return pd.DataFrame(columns=["run_id", "status", "start_time", HASH])
+    ids = ", ".join(f"'{rid}'" for rid in run_ids)
+    return search(uri, experiments, f"attributes.run_id IN ({ids})")
+
+
 def histories(uri: Optional[str], run_ids: Sequence[str]) -> dict[str, list[float]]:
     """``mean_reward`` per episode τ = 0..N for each run (the last value per step)."""
     client = MlflowClient(tracking_uri=resolve_uri(uri))

@@ -1,0 +1,79 @@
+"""Running what a plan is missing: one Hydra multirun of ``gne.run`` per row, its output
+streamed through; a row that fails is remembered (``RowPlan.failed``) and the others go on.
+
+Every job gets ``threads = cores // workers`` torch threads, so workers × threads ≤ cores.
+"""
+from __future__ import annotations
+
+import collections
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+from gne.report.plan import RowPlan, reason, seedlist
+from gne.tracking import project_root
+
+
+def cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def command(rp: RowPlan, uri: str, experiment: str, jobs: int, sweep_dir: Path) -> list[str]:
+    """The Hydra multirun that runs this row's missing seeds."""
+    seeds = [s.seed for s in rp.to_run]
+    n_jobs = max(1, min(jobs, len(seeds)))
+    threads = max(1, cores() // n_jobs)
+    return [sys.executable, "-m", "gne.run", "-m", *rp.overrides,
+            f"tracking.uri={uri}", f"tracking.experiment={experiment}", f"threads={threads}",
+            "hydra/launcher=joblib", f"hydra.launcher.n_jobs={n_jobs}",
+            f"hydra.sweep.dir={sweep_dir}", f"seed={seedlist(seeds)}"]
+
+
+def _error_line(tail: Sequence[str]) -> str:
+    for line in reversed(tail):
+        if any(k in line for k in ("Error", "Exception", "error:")):
+            return line.strip()
+    return tail[-1].strip() if tail else "no output"
+
+
+def execute(rp: RowPlan, cmd: list[str]) -> bool:
+    """Run one row's multirun, streaming its output; on failure remember the error."""
+    print(f"\n>>> {rp.row.label}: " + " ".join(cmd[1:]), flush=True)
+    tail: collections.deque[str] = collections.deque(maxlen=40)
+    start = time.perf_counter()
+    try:
+        proc = subprocess.Popen(cmd, cwd=project_root(), stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True, bufsize=1)
+    except OSError as err:
+        rp.failed = reason(err)
+        print(f"!!! {rp.row.label} failed to start: {rp.failed}", flush=True)
+        return False
+    assert proc.stdout is not None  # stdout=PIPE
+    for line in proc.stdout:
+        tail.append(line.rstrip("\n"))
+        print(f"  | {line}", end="", flush=True)
+    rc = proc.wait()
+    elapsed = time.perf_counter() - start
+    if rc != 0:
+        rp.failed = _error_line(tail)
+        print(f"!!! {rp.row.label} failed (exit {rc}, {elapsed:.0f}s): {rp.failed}", flush=True)
+        return False
+    print(f"<<< {rp.row.label} done in {elapsed:.0f}s", flush=True)
+    return True
+
+
+def run_missing(plans: Sequence[RowPlan], name: str, uri: str, experiment: str, jobs: int) -> None:
+    """Run the missing seeds of every selected, available, non-skipped row, one after another
+    (sweep folders under ``multirun/report/<time>/<name>-<row>``)."""
+    stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
+    for i, rp in enumerate(plans):
+        if rp.unavailable or rp.gpu_skipped or not rp.to_run or not rp.selected:
+            continue
+        sweep = project_root() / "multirun" / "report" / stamp / f"{name}-{i:02d}"
+        execute(rp, command(rp, uri, experiment, jobs, sweep))
