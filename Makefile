@@ -4,16 +4,16 @@ PIP     := .venv/bin/pip
 TORCH   := torch==2.13.0
 export MUJOCO_GL := disable
 
-.PHONY: run test bench clean-store venv
+.PHONY: run test lint bench clean-store venv
 
 venv: .venv/.installed
 
 # torch first (pinned: a plain `torch` pulls a multi-GB CUDA build), then the package with
-# its pinned-range dependencies, so nothing re-resolves torch.
+# its pinned-range dependencies and the test + lint tools, so nothing re-resolves torch.
 .venv/.installed: pyproject.toml
 	test -x $(PY) || python3 -m venv .venv
 	$(PIP) install -q $(TORCH)
-	$(PIP) install -q -e '.[test]'
+	$(PIP) install -q -e '.[test,lint]'
 	touch $@
 
 # A short Acrobot experiment (RSActor, a few minutes) into the default store ./mlflow.db
@@ -22,6 +22,10 @@ run: venv
 
 test: venv
 	$(PY) -m pytest
+
+# ruff over the tree, mypy over gne/ (settings in pyproject.toml); both run, either fails it
+lint: venv
+	$(PY) -m ruff check .; r=$$?; $(PY) -m mypy gne/ || exit 1; exit $$r
 
 bench: venv
 	$(PY) bench/bench_planning.py

@@ -45,7 +45,7 @@ def pool(histories: Sequence[Sequence[float]], seeds: Sequence[int], rbar: Optio
     """Per-seed MAR and MRCP(r̄) of mean-reward histories τ = 0..N (one per seed); MRCP is
     NaN when r̄ or T is unknown (a run that is not a gne run)."""
     out = Pooled()
-    for seed, mr in sorted(zip(seeds, histories), key=lambda x: x[0]):
+    for seed, mr in sorted(zip(seeds, histories, strict=True), key=lambda x: x[0]):
         if len(mr) < 2:  # the random episode alone: no learning episode to score
             continue
         out.seeds.append(int(seed))

@@ -6,7 +6,7 @@ with the row's name, the paper's figures and what happened to the seeds that are
 from __future__ import annotations
 
 import tempfile
-from typing import Optional, Sequence
+from typing import Sequence
 
 import numpy as np
 from mlflow.tracking import MlflowClient

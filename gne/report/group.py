@@ -57,7 +57,7 @@ def group_runs(df: pd.DataFrame, uri: Optional[str], group: Sequence[str] = ("gn
         return []
     df = df.copy()
     df["_env"] = col(df, "gne.env")
-    df["_name"] = [" / ".join(v) for v in zip(*(col(df, g) for g in group))] if group else ""
+    df["_name"] = [" / ".join(v) for v in zip(*(col(df, g) for g in group), strict=True)] if group else ""
     df["_budget"] = [str(budget_of(r)) for _, r in df.iterrows()]
     df["_fp"] = [fingerprint(r) for _, r in df.iterrows()]
     hist = histories(uri, list(df["run_id"]))
@@ -86,7 +86,7 @@ def group_runs(df: pd.DataFrame, uri: Optional[str], group: Sequence[str] = ("gn
             rows.append(TableRow(
                 env=env or "?", agent=name or "?", pooled=pool(hs, seeds, r_bar, T), rbar=r_bar,
                 budget=budget, variant=variants[fp],
-                histories={s: h for s, h in zip(seeds, hs) if h}, run_ids=ids,
+                histories={s: h for s, h in zip(seeds, hs, strict=True) if h}, run_ids=ids,
                 wall_min=[c[0] for c in costs], decision_ms=[c[1] for c in costs],
                 status="" if all(h for h in hs) else "some runs have no mean_reward",
             ))

@@ -129,7 +129,7 @@ def plan(exp: Experiment, uri: Optional[str], experiment: str,
             except Exception as err:  # noqa: BLE001  (anything: the row is reported, not fatal)
                 rp.unavailable = reason(err)
                 continue
-            for s, cfg in zip(row_seeds, cfgs):
+            for s, cfg in zip(row_seeds, cfgs, strict=True):
                 chash = config_hash(cfg)
                 action, run_id = classify(uri, experiment, chash)
                 rp.seeds.append(SeedPlan(s, chash, action, run_id))

@@ -11,12 +11,13 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 
 from gne.report.aggregate import curve  # noqa: E402
 from gne.report.table import TableRow  # noqa: E402
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig: Figure, path: Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.stem + ".tmp" + path.suffix)  # keep the extension for savefig
@@ -35,7 +36,7 @@ def learning_curves(rows: Sequence[TableRow], path: Path, title: str = "",
         return None
     envs = list(dict.fromkeys(r.env for r in rows))
     fig, axes = plt.subplots(1, len(envs), figsize=(7 * len(envs), 4.5), squeeze=False)
-    for ax, env in zip(axes[0], envs):
+    for ax, env in zip(axes[0], envs, strict=True):
         for r in (r for r in rows if r.env == env):
             hs = [r.histories[s] for s in sorted(r.histories)]
             if r.agent in dashed or r.label in dashed:
@@ -89,15 +90,15 @@ def selected_param(series: dict[str, np.ndarray], path: Path, window: int, title
 
 def grid(rows: Sequence[TableRow], path: Path, title: str = "") -> Optional[Path]:
     """MAR ± 90 % CI against n (log axis), one line per horizon L."""
-    pts = [r for r in rows if r.pooled.m and r.budget]
+    pts = [(r.budget, r.pooled.mar_mean_ci) for r in rows if r.pooled.m and r.budget]
     if not pts:
         return None
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    for L in sorted({r.budget["L"] for r in pts}):
-        sel = sorted((r for r in pts if r.budget["L"] == L), key=lambda r: r.budget["n"])
-        n = [r.budget["n"] for r in sel]
-        mean = np.array([r.pooled.mar_mean_ci[0] for r in sel])
-        ci = np.array([r.pooled.mar_mean_ci[1] for r in sel])
+    for L in sorted({b["L"] for b, _ in pts}):
+        sel = sorted(((b, mc) for b, mc in pts if b["L"] == L), key=lambda p: p[0]["n"])
+        n = [b["n"] for b, _ in sel]
+        mean = np.array([mc[0] for _, mc in sel])
+        ci = np.array([mc[1] for _, mc in sel])
         ax.errorbar(n, mean, yerr=np.where(np.isnan(ci), 0.0, ci), marker="o", capsize=3, label=f"L={L}")
     ax.set_xscale("log")
     ax.set_xlabel("rollouts per decision n")

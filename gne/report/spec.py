@@ -9,7 +9,8 @@ import importlib
 import pkgutil
 import sys
 from dataclasses import dataclass, field
-from typing import Optional, Sequence
+from types import ModuleType
+from typing import Any, Optional, Sequence
 
 from gne.tracking import project_root
 
@@ -67,7 +68,7 @@ class Experiment:
     seeds: tuple[int, ...] = DEFAULT_SEEDS
     quick: tuple[str, ...] = ()  # the reduced-budget override list (`--quick`)
     description: str = ""
-    options: dict = field(default_factory=dict)  # figure knobs (epochs, window, ...)
+    options: dict[str, Any] = field(default_factory=dict)  # figure knobs (epochs, window, ...)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "rows", tuple(self.rows))
@@ -79,7 +80,7 @@ class Experiment:
             raise ValueError(f"experiment {self.name}: duplicate row labels {dupes}")
 
 
-def _experiments_package():
+def _experiments_package() -> ModuleType:
     root = str(project_root())
     if root not in sys.path:
         sys.path.insert(0, root)

@@ -46,11 +46,11 @@ def selected_param(exp: Experiment, table: Sequence[TableRow], png: Path, uri: s
     opts = exp.options
     series, notes = {}, []
     for tr in table:
-        s, n = selected_param_series(tr, uri, opts.get("epochs", ("first", "middle", "last")))
-        series.update({(f"{tr.agent}: {k}" if len(table) > 1 else k): v for k, v in s.items()})
-        notes += n
-    for n in notes:
-        print(f"fig: {n}")
+        row_series, row_notes = selected_param_series(tr, uri, opts.get("epochs", ("first", "middle", "last")))
+        series.update({(f"{tr.agent}: {k}" if len(table) > 1 else k): v for k, v in row_series.items()})
+        notes += row_notes
+    for note in notes:
+        print(f"fig: {note}")
     path = plots.selected_param(series, png, opts.get("window", 10), title,
                                 ylabel=f"selected {opts.get('param', 'parameter')}")
     if series:
