@@ -83,8 +83,7 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m gne.report.make", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("names", nargs="*", help="experiments/<name>.py to make (figures = fig6 fig8 fig9)")
-    p.add_argument("--seeds", type=parse_seeds, default=None,
-                   help="e.g. 0,1,2, 0-4 or range(5) (default: the experiment's)")
+    p.add_argument("--seeds", type=parse_seeds, default=None, help="e.g. 0,1,2 or 0-4 (default: the experiment's)")
     p.add_argument("--quick", action="store_true", help="the reduced budget (experiments/common.py QUICK)")
     p.add_argument("--set", dest="extra", action="append", default=[], metavar="OVERRIDE",
                    help="extra Hydra override for every row (repeatable; the table is labelled custom)")
