@@ -58,9 +58,9 @@ def collect(rp: RowPlan, uri: str, experiment: str, planned: int, dry_run: bool 
     tr.rbar = rbar if rbar is not None else tr.rbar  # the config's, which the runs' params echo
     tr.budget = budget or tr.budget
     tr.status = status(rp, tr.pooled.m, planned, dry_run)
-    if len(found) > 1:  # only runs whose tags were written by other code; shown, not hidden
-        tr.status = "; ".join(filter(None, [tr.status, f"runs of {len(found)} gne.group tags: "
-                                            f"showing {tr.pooled.m} seed(s) of the first"]))
+    if len(found) > 1:  # only if other code wrote the tags: say so rather than pool silently
+        split = f"its runs carry {len(found)} different gne.group tags, the first shown"
+        tr.status = f"{tr.status}; {split}" if tr.status else split
     return tr
 
 
