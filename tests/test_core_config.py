@@ -6,7 +6,6 @@ from hydra.errors import ConfigCompositionException
 
 from gne.config import ConfigError, validate
 from gne.run import normalize_argv
-from gne.seeds import expand_seed_ranges
 from tests.conftest import ROOT
 
 
@@ -50,11 +49,8 @@ def test_unknown_brick_key_is_refused(make_cfg):
         make_cfg("explorer=random", "explorer.t_min=0.5")
 
 
-def test_seed_range_expansion():
-    assert expand_seed_ranges(["x", "seed=0-4", "env=acrobot"]) == ["x", "seed=range(0,5)", "env=acrobot"]
-    assert expand_seed_ranges(["seed=range(5)", "seed=0,1,2", "seed=3"]) == ["seed=range(5)", "seed=0,1,2", "seed=3"]
-    with pytest.raises(SystemExit):
-        expand_seed_ranges(["seed=4-1"])
+def test_multirun_flag_moves_first():
+    # the seed parser itself is tested in tests/test_seeds.py
     assert normalize_argv(["run.py", "env=acrobot", "-m", "seed=0-4"]) == [
         "run.py", "-m", "env=acrobot", "seed=range(0,5)"]
 

@@ -12,22 +12,27 @@ from mlflow.entities import Metric, Param
 from mlflow.tracking import MlflowClient
 
 from gne.report import __main__ as report_cli
+from gne.report import make as make_cli
 from gne.report.aggregate import fmt_pm, pool
+from gne.report.collect import collect, selected_param_series, status
+from gne.report.execute import command, cores
 from gne.report.group import group_runs
-from gne.report.make import Composer, command, cores, describe, figure, make, plan, selected_param_series
-from gne.report.spec import Experiment, Row, available, load_experiment, parse_seeds
+from gne.report.make import make
+from gne.report.plan import Composer, RowPlan, SeedPlan, describe, plan
+from gne.report.spec import Experiment, Ref, Row, available, load_experiment
 from gne.report.store import search
 from gne.report.table import TableRow, dataframe, markdown
+from gne.report.write import FIGURES, figure
 from gne.tracking import config_hash, prepare_store
 
 Z90 = 1.6448536269514722
 EXP = "rep"
 
-# N = 10, T = 200, r̄ = 1.8: MAR = mean of τ = 6..10; MRCP = 200·(τ*+1), τ* the first centre
+# N = 10, T = 200, r̄ = 1.8: MAR = mean of τ = 6..10; MRCP = 200·τ*, τ* the first centre
 # τ in 2..8 of a 5-episode window whose mean exceeds 1.8.
-MR0 = [0.1, 0.5, 1.0, 1.5, 2.0, 2.5, 2.5, 2.5, 2.5, 2.5, 2.5]  # MAR 2.5; window at τ=4: 1.9 -> 1000
-MR1 = [0.1, 0.1, 0.1, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.2]  # MAR 2.04; τ=4: 1.62, τ=5: 2.0 -> 1200
-MR2 = [0.1, 0.2, 0.3, 1.9, 1.9, 1.9, 1.9, 1.9, 1.9, 3.0, 1.9]  # MAR 2.12; τ=5: 1.9 -> 1200
+MR0 = [0.1, 0.5, 1.0, 1.5, 2.0, 2.5, 2.5, 2.5, 2.5, 2.5, 2.5]  # MAR 2.5; window at τ=4: 1.9 -> 800
+MR1 = [0.1, 0.1, 0.1, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.2]  # MAR 2.04; τ=4: 1.62, τ=5: 2.0 -> 1000
+MR2 = [0.1, 0.2, 0.3, 1.9, 1.9, 1.9, 1.9, 1.9, 1.9, 3.0, 1.9]  # MAR 2.12; τ=5: 1.9 -> 1000
 NEVER = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1]  # MAR 0.9; never > 1.8
 
 
@@ -76,14 +81,14 @@ def test_pooling_over_seeds_from_a_real_store(filled):
     a = rows[("A", 100)]
     assert a.pooled.seeds == [0, 1, 2]  # the FAILED seed 3 is not counted
     assert a.pooled.mar == pytest.approx([2.5, 2.04, 2.12])
-    assert a.pooled.mrcp == [1000.0, 1200.0, 1200.0]
+    assert a.pooled.mrcp == [800.0, 1000.0, 1000.0]
     mar, mar_ci = a.pooled.mar_mean_ci
     assert mar == pytest.approx(2.22)
     # s = sqrt((0.28² + 0.18² + 0.10²) / 2) = 0.245764; CI = 1.645·s/√3
     assert mar_ci == pytest.approx(Z90 * 0.2457641 / math.sqrt(3), rel=1e-5)
     assert mar_ci == pytest.approx(0.23339, abs=1e-4)
     mrcp, mrcp_ci = a.pooled.mrcp_mean_ci
-    assert mrcp == pytest.approx(3400 / 3)
+    assert mrcp == pytest.approx(2800 / 3)
     assert mrcp_ci == pytest.approx(Z90 * 115.470054 / math.sqrt(3), rel=1e-6)  # ≈ 109.66
 
     # different budget and different config are separate rows, not pooled
@@ -95,7 +100,7 @@ def test_pooling_over_seeds_from_a_real_store(filled):
     b = rows[("B", 100)]
     assert b.pooled.mar == pytest.approx([0.9]) and b.pooled.mrcp == [math.inf]
     md = markdown(list(rows.values()))
-    assert "| A | 2.220 ± 0.233 | 1133 ± 110 | 3 |" in md
+    assert "| A | 2.220 ± 0.233 | 933 ± 110 | 3 |" in md
     assert "| B | 0.900 ± – | inf | 1 |" in md  # single seed: CI –; never reached: inf
 
 
@@ -116,7 +121,7 @@ def test_report_cli_writes_markdown_csv_and_curves(filled, tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "2.220 ± 0.233" in printed
     md = (tmp_path / "out" / "acro.md").read_text()
-    assert "MRCP(1.8) ↓" in md and "| A | 2.220 ± 0.233 | 1133 ± 110 | 3 |" in md
+    assert "MRCP(1.8) ↓" in md and "| A | 2.220 ± 0.233 | 933 ± 110 | 3 |" in md
     import pandas as pd
     csv = pd.read_csv(tmp_path / "out" / "acro.csv")
     assert set(csv["n"]) == {50, 100}
@@ -132,9 +137,6 @@ def test_formatting():
     assert fmt_pm(1.58e6, 0.2e6, "mrcp") == "1.58M ± 0.20M"
     assert fmt_pm(math.inf, math.inf, "mrcp") == "inf"
     assert fmt_pm(2400.0, None, "mrcp") == "2400 ± –"
-    assert parse_seeds("0-2,7") == (0, 1, 2, 7) and parse_seeds("3") == (3,)
-    with pytest.raises(ValueError):
-        parse_seeds("4-2")
 
 
 def test_table_renders_odd_rows():
@@ -146,12 +148,72 @@ def test_table_renders_odd_rows():
         TableRow("cartpole", "missing", status="unavailable: no SAC"),
     ]
     md = markdown(rows, "t")
-    assert "| one seed | 2.500 ± – | 1000 ± – | 1 |" in md
+    assert "| one seed | 2.500 ± – | 800 ± – | 1 |" in md
     assert "| never | 0.900 ± 0.000 | inf | 2 |" in md
     assert "| random only | – | – | 0 |" in md and "unavailable: no SAC" in md
     assert "### cartpole" in md and "MRCP(r̄) ↓" in md
     df = dataframe(rows)
     assert math.isinf(df.loc[1, "mrcp"]) and df.loc[0, "N"] == 10
+
+
+def test_collect_pools_a_planned_row_as_the_report_cli_does(filled):
+    """gne.report.make's rows come from group_runs too: same seeds, numbers, runs."""
+    row = Row("A as the paper names it", ["explorer=random"], paper=Ref(2.0, 0.1, 900, 50))
+    seeds = [SeedPlan(s, f"A-100-1-{s}-FINISHED", "reuse") for s in (0, 1, 2)]
+    seeds.append(SeedPlan(3, "A-100-1-3-FAILED", "rerun"))  # its only run FAILED
+    rp = RowPlan(row, row.all_overrides(), seeds)
+    tr = collect(rp, filled, EXP, planned=4)
+    (a,) = group_runs(search(filled, [EXP], "tags.`gne.agent` = 'A' and params.`budget.n` = '100'"), filled)
+    assert tr.pooled == a.pooled and tr.pooled.seeds == [0, 1, 2]
+    assert tr.run_ids == a.run_ids and tr.histories == a.histories
+    assert (tr.agent, tr.paper, tr.rbar) == ("A as the paper names it", row.paper, 1.8)
+    assert tr.budget == {"N": 10, "T": 200, "n": 100, "L": 10}
+    assert tr.status == "1 seed(s) missing"
+    assert "| A as the paper names it | 2.220 ± 0.233 | 933 ± 110 | 3 | 2.000 ± 0.100 | 900 ± 50 |" in markdown([tr])
+    assert collect(rp, filled, EXP, planned=4, dry_run=True).status == "dry run: 1 seed(s) to run"
+    rp.failed = "ValueError: boom"
+    assert status(rp, 3, 4, dry_run=False) == "failed: ValueError: boom"
+    rp.selected = False
+    assert status(rp, 3, 4, dry_run=False) == "1 seed(s) missing (row not selected)"
+    none = collect(RowPlan(row, [], [SeedPlan(0, "no-such-hash", "new")]), filled, EXP, planned=1)
+    assert none.pooled.m == 0 and none.status == "1 seed(s) missing"
+    ghost = collect(RowPlan(row, [], unavailable="no SAC"), filled, EXP, planned=1)
+    assert ghost.status == "unavailable: no SAC" and ghost.rbar == 1.8  # the paper's r̄ for acrobot
+
+
+def test_figure_kinds_dispatch_through_the_registry(tmp_path, capsys):
+    assert set(FIGURES) == {"table", "curves", "grid", "selected_param"} and FIGURES["table"] is None
+    rows = [TableRow("acrobot", f"RS(n={n},L={L})", pool([MR0, MR1], [0, 1], 1.8, 200), rbar=1.8,
+                     budget={"N": 10, "T": 200, "n": n, "L": L}, histories={0: MR0, 1: MR1})
+            for n in (10, 100) for L in (1, 5)]
+    for kind in ("curves", "grid"):
+        figure(Experiment("e", "t", rows=[], kind=kind), rows, tmp_path / kind, "unused", kind)
+        assert (tmp_path / f"{kind}.png").stat().st_size > 1000
+    figure(Experiment("e", "t", rows=[]), rows, tmp_path / "table", "unused", "t")
+    assert not (tmp_path / "table.png").exists()
+    empty = TableRow("acrobot", "nothing yet")
+    figure(Experiment("e", "t", rows=[], kind="curves"), [empty], tmp_path / "none", "unused", "t")
+    assert "e: nothing to plot yet" in capsys.readouterr().out
+    # an unknown kind is refused before anything is planned or run
+    with pytest.raises(SystemExit, match="kinds: table, curves, grid, selected_param"):
+        make(Experiment("e", "t", rows=[Row("x")], kind="histogram"), f"sqlite:///{tmp_path / 'm.db'}")
+
+
+def test_make_cli_arguments(capsys):
+    a = make_cli.parse_args(["table1", "--seeds", "range(3)", "--rows", "RSActor(n=100,L=10);MBPO",
+                             "--set", "budget=smoke", "--set", "threads=2", "--jobs", "2", "--dry-run"])
+    assert a.names == ["table1"] and a.seeds == [0, 1, 2] and a.extra == ["budget=smoke", "threads=2"]
+    assert a.jobs == 2 and a.dry_run and not a.quick and a.rows == "RSActor(n=100,L=10);MBPO"
+    assert make_cli.parse_args(["fig6", "--seeds", "0-4"]).seeds == [0, 1, 2, 3, 4]
+    for bad in (["table1", "--seeds", "4-2"], ["table1", "--jobs", "0"], []):
+        with pytest.raises(SystemExit):
+            make_cli.parse_args(bad)
+    capsys.readouterr()
+    assert make_cli.main(["--list"]) == 0
+    listed = capsys.readouterr().out
+    assert "table1: Table 1" in listed and "RSActor(n=100K,L=20) [GPU]" in listed
+    with pytest.raises(SystemExit, match="--out takes one experiment"):
+        make_cli.main(["figures", "--out", "x"])
 
 
 # -- the runner -------------------------------------------------------------------------------

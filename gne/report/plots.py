@@ -11,12 +11,13 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 
 from gne.report.aggregate import curve  # noqa: E402
 from gne.report.table import TableRow  # noqa: E402
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig: Figure, path: Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.stem + ".tmp" + path.suffix)  # keep the extension for savefig
@@ -35,7 +36,7 @@ def learning_curves(rows: Sequence[TableRow], path: Path, title: str = "",
         return None
     envs = list(dict.fromkeys(r.env for r in rows))
     fig, axes = plt.subplots(1, len(envs), figsize=(7 * len(envs), 4.5), squeeze=False)
-    for ax, env in zip(axes[0], envs):
+    for ax, env in zip(axes[0], envs, strict=True):
         for r in (r for r in rows if r.env == env):
             hs = [r.histories[s] for s in sorted(r.histories)]
             if r.agent in dashed or r.label in dashed:

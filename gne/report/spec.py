@@ -9,7 +9,8 @@ import importlib
 import pkgutil
 import sys
 from dataclasses import dataclass, field
-from typing import Optional, Sequence
+from types import ModuleType
+from typing import Any, Optional, Sequence
 
 from gne.tracking import project_root
 
@@ -67,7 +68,7 @@ class Experiment:
     seeds: tuple[int, ...] = DEFAULT_SEEDS
     quick: tuple[str, ...] = ()  # the reduced-budget override list (`--quick`)
     description: str = ""
-    options: dict = field(default_factory=dict)  # figure knobs (epochs, window, ...)
+    options: dict[str, Any] = field(default_factory=dict)  # figure knobs (epochs, window, ...)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "rows", tuple(self.rows))
@@ -79,26 +80,7 @@ class Experiment:
             raise ValueError(f"experiment {self.name}: duplicate row labels {dupes}")
 
 
-def parse_seeds(text: str) -> tuple[int, ...]:
-    """``"0,1,2"``, ``"0-4"`` or a mix (``"0-2,7"``) -> sorted unique seeds."""
-    seeds: set[int] = set()
-    for part in text.split(","):
-        part = part.strip()
-        if not part:
-            continue
-        if "-" in part:
-            a, b = (int(x) for x in part.split("-", 1))
-            if b < a:
-                raise ValueError(f"seed range {part} is empty (write low-high)")
-            seeds.update(range(a, b + 1))
-        else:
-            seeds.add(int(part))
-    if not seeds or min(seeds) < 0:
-        raise ValueError(f"bad seed list {text!r}")
-    return tuple(sorted(seeds))
-
-
-def _experiments_package():
+def _experiments_package() -> ModuleType:
     root = str(project_root())
     if root not in sys.path:
         sys.path.insert(0, root)
