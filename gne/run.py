@@ -85,14 +85,19 @@ def run(cfg: DictConfig) -> float:
     else:
         resumable = None
     rec.start(resume=resumable)
+    # "test": nothing is learned (model=oracle), every episode after τ = 0 is a test episode
+    rec.client.set_tag(rec.run_id, "gne.episodes", getattr(runner, "episodes", "learning"))
     log.info("%s MLflow run %s in %s", tag, rec.run_id, rec.uri)
     with _running(rec):
         mr = runner.run(EpisodeLog(rec, tag, c.budget.N, c.progress), traces)
-    return _finish(c, rec, mr)
+    return _finish(c, rec, mr, test=getattr(runner, "episodes", "learning") == "test")
 
 
-def _finish(c: Config, rec: Recorder, mr: list[float]) -> float:
-    summary = {"mar": metrics.mar(mr), "mrcp": metrics.mrcp(mr, c.env.rbar, c.budget.T)}
+def _finish(c: Config, rec: Recorder, mr: list[float], test: bool = False) -> float:
+    if test:  # independent test episodes: their mean; no learning curve, so no MRCP
+        summary = {"mar": float(np.mean(mr[1:])), "mrcp": float("nan")}
+    else:
+        summary = {"mar": metrics.mar(mr), "mrcp": metrics.mrcp(mr, c.env.rbar, c.budget.T)}
     rec.summary({k: v for k, v in summary.items() if np.isfinite(v)})
     rec.end("FINISHED")
     log.info("[%s %s seed=%d] done: MAR %.3f MRCP(%g) %s", c.env.name, rec.agent, c.seed,

@@ -41,14 +41,20 @@ class Pooled:
 
 
 def pool(histories: Sequence[Sequence[float]], seeds: Sequence[int], rbar: Optional[float],
-         T: Optional[int]) -> Pooled:
+         T: Optional[int], test_episodes: bool = False) -> Pooled:
     """Per-seed MAR and MRCP(r̄) of mean-reward histories τ = 0..N (one per seed); MRCP is
-    NaN when r̄ or T is unknown (a run that is not a gne run)."""
+    NaN when r̄ or T is unknown (a run that is not a gne run). ``test_episodes``: nothing
+    was learned (planning on the true dynamics), so every τ >= 1 is an independent test
+    episode: the score is their mean and MRCP is NaN (not meaningful)."""
     out = Pooled()
     for seed, mr in sorted(zip(seeds, histories, strict=True), key=lambda x: x[0]):
         if len(mr) < 2:  # the random episode alone: no learning episode to score
             continue
         out.seeds.append(int(seed))
+        if test_episodes:
+            out.mar.append(float(np.mean(mr[1:])))
+            out.mrcp.append(math.nan)
+            continue
         out.mar.append(metrics.mar(mr))
         out.mrcp.append(math.nan if rbar is None or T is None else metrics.mrcp(mr, rbar, T))
     return out

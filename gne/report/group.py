@@ -83,11 +83,13 @@ def group_runs(df: pd.DataFrame, uri: Optional[str], group: Sequence[str] = ("gn
                 hs.append(hist[run["run_id"]])
                 ids[s] = run["run_id"]
             costs = [run_cost(client, client.get_run(rid)) for rid in ids.values()]
+            test = str(first.get("tags.gne.episodes", "")) == "test"
             rows.append(TableRow(
-                env=env or "?", agent=name or "?", pooled=pool(hs, seeds, r_bar, T), rbar=r_bar,
+                env=env or "?", agent=name or "?", pooled=pool(hs, seeds, r_bar, T, test), rbar=r_bar,
                 budget=budget, variant=variants[fp],
                 histories={s: h for s, h in zip(seeds, hs, strict=True) if h}, run_ids=ids,
                 wall_min=[c[0] for c in costs], decision_ms=[c[1] for c in costs],
-                status="" if all(h for h in hs) else "some runs have no mean_reward",
+                status=("some runs have no mean_reward" if not all(h for h in hs) else
+                        "test episodes: MAR = mean over τ ≥ 1, no MRCP" if test else ""),
             ))
     return rows

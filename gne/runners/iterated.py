@@ -28,6 +28,7 @@ class IteratedRunner:
         # builds the guide: refuses a misfit (e.g. guide=dqn on a continuous system) before any work
         self.actor = make_actor(cfg, system, self.device)
         self.name = self.actor.name
+        self.episodes = "learning" if self.model.LEARNS else "test"
 
     @staticmethod
     def agent_name(cfg: Config) -> str:
