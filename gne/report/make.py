@@ -34,7 +34,7 @@ from gne.report.write import check_kind, outputs_prefix, protocol, write_artifac
 from gne.seeds import parse_seeds
 from gne.tracking import resolve_uri
 
-FIGURES = ("fig6", "fig8", "fig9")  # what `make figures` / the name `figures` stands for
+FIGURES = ("fig6", "fig8", "fig8t", "fig9", "fig10")  # what `make figures` / the name `figures` stands for
 
 
 def selected_rows(exp: Experiment, only: Optional[Sequence[str]]) -> set[str]:
@@ -82,7 +82,7 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
 def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m gne.report.make", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("names", nargs="*", help="experiments/<name>.py to make (figures = fig6 fig8 fig9)")
+    p.add_argument("names", nargs="*", help="experiments/<name>.py to make (figures = " + " ".join(FIGURES) + ")")
     p.add_argument("--seeds", type=parse_seeds, default=None, help="e.g. 0,1,2 or 0-4 (default: the experiment's)")
     p.add_argument("--quick", action="store_true", help="the reduced budget (experiments/common.py QUICK)")
     p.add_argument("--set", dest="extra", action="append", default=[], metavar="OVERRIDE",

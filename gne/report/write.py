@@ -10,6 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
+import numpy as np
+
 from gne.report.collect import selected_param_series
 from gne.report.spec import Experiment
 from gne.report.table import TableRow, markdown
@@ -51,8 +53,11 @@ def selected_param(exp: Experiment, table: Sequence[TableRow], png: Path, uri: s
         notes += row_notes
     for note in notes:
         print(f"fig: {note}")
-    path = plots.selected_param(series, png, opts.get("window", 10), title,
-                                ylabel=f"selected {opts.get('param', 'parameter')}")
+    label = f"selected {opts.get('param', 'parameter')}"
+    if opts.get("log"):  # temperatures span decades: average their log10
+        series = {k: np.log10(np.clip(v, 1e-12, None)) for k, v in series.items()}
+        label = f"log10 {label}"
+    path = plots.selected_param(series, png, opts.get("window", 10), title, ylabel=label)
     if series:
         recs = [{"epoch": k, "t": t, "value": float(v)} for k, y in series.items() for t, v in enumerate(y)]
         csv = png.with_name(png.name.removesuffix(".png") + ".series.csv")
