@@ -1,0 +1,287 @@
+"""SAC guide (stable-baselines3) trained Dyna-style on the learned model: the continuous half
+of the paper (Sec. 4.3, App. A.2; Table 5).
+
+Every episode, MFRL(ξ_prev, p̂, 𝒯) is MBPO-style (Janner et al. 2019): short rollouts of
+``horizon`` model steps from real observations, ``n_envs`` of them stepped by one batched
+model forward (``ModelVecEnv``), go into SAC's replay buffer next to every real transition of
+the traces (``real_transitions``); SAC is trained on that buffer for ``steps_per_episode``
+model steps. The paper trains a fresh SAC every episode (``from_scratch: true``, 250 000
+steps); a SAC continued across episodes (network, optimisers, α, buffer) is the cheap
+alternative that ``conf/guide/sac.yaml`` measures.
+
+The guide exposes the squashed Gaussian policy as the explorers need it: ``act(s) = μ(s)``,
+the deterministic action in action-space units (SB3's ``predict(deterministic=True)``:
+tanh of the Gaussian mean, rescaled to the Box), ``dist(s) = Normal(μ(s), σ(s))`` for
+HEATINGEXPLORE's N(μ(s), T_i), and ``value(s) = min(Q_1, Q_2)(s, μ(s))`` for BOOTSTRAP.
+"""
+from __future__ import annotations
+
+import copy
+import io
+import random
+import time
+from dataclasses import dataclass, field
+from typing import Optional, Union
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3 import SAC
+from stable_baselines3.common.callbacks import BaseCallback
+
+from gne.bricks import GUIDES
+from gne.config import ConfigError, GuideConfig, positive, require
+from gne.guides.replay import add_real_transitions
+from gne.models.model_env import ModelVecEnv
+
+
+@dataclass
+class SACConfig(GuideConfig):
+    """SAC on the model. Defaults are the paper's (Table 5, App. A.2); SB3 argument names.
+
+    SB3 semantics worth knowing: ``train_freq`` counts VecEnv steps (``n_envs`` model
+    transitions each), after which SAC takes ``gradient_steps`` gradient steps, so the
+    update-to-data ratio is gradient_steps / (train_freq · n_envs); ``target_update_interval``
+    is tested against the gradient step's index *within* one such call, so any value above
+    ``gradient_steps`` means one Polyak update (``tau``) per call.
+    """
+
+    kind: str = "sac"
+    gamma: float = 1.0  # Table 5 "discount factor"
+    tau: float = 0.1  # Polyak update parameter
+    learning_rate: float = 5e-4
+    buffer_size: int = 1_000_000  # >= steps_per_episode + N·T keeps this episode's real data
+    train_freq: int = 10  # VecEnv steps between training calls
+    batch_size: int = 128
+    target_update_interval: int = 1000
+    net_arch: list[int] = field(default_factory=lambda: [256, 256])  # actor and both critics
+    gradient_steps: int = 20  # per training call
+    ent_coef: str = "auto"  # "auto", "auto_<init α>", or a fixed α such as "0.1"
+    # Dyna (MBPO) knobs
+    steps_per_episode: int = 250_000  # model transitions of guide training per episode
+    n_envs: int = 1  # model envs stepped in one batched forward
+    horizon: int = 100  # MBPO short-rollout length (truncated, bootstrapped through the cut)
+    learning_starts: int = 100  # uniform random actions first (counted over the SAC's life)
+    from_scratch: bool = True  # paper: a fresh SAC (and buffer) every episode
+    real_transitions: bool = True  # every real transition of every trace in the buffer
+
+    def check(self) -> None:
+        positive(self, "guide", "steps_per_episode", "n_envs", "horizon", "buffer_size",
+                 "train_freq", "batch_size", "target_update_interval", "gradient_steps")
+        require(self.learning_starts >= 0,
+                f"guide.learning_starts must be >= 0, got {self.learning_starts}")
+        require(0.0 <= self.gamma <= 1.0, f"guide.gamma must be in [0, 1], got {self.gamma}")
+        require(0.0 < self.tau <= 1.0, f"guide.tau must be in (0, 1], got {self.tau}")
+        require(self.learning_rate > 0,
+                f"guide.learning_rate must be > 0, got {self.learning_rate}")
+        require(len(self.net_arch) > 0 and all(h >= 1 for h in self.net_arch),
+                f"guide.net_arch must be a non-empty list of widths >= 1, got {list(self.net_arch)}")
+        try:
+            ent_coef_value(self.ent_coef)
+        except ValueError as err:
+            raise ConfigError(f"guide.ent_coef {err}") from None
+
+
+def ent_coef_value(ent_coef: Union[str, float]) -> Union[str, float]:
+    """SB3's ``ent_coef`` from the config string: "auto" / "auto_<init>" (learned α) or a
+    fixed α >= 0 (as a float: SB3 reads any other string as a learned α's spec)."""
+    text = str(ent_coef)
+    try:
+        if text == "auto":
+            return text
+        if text.startswith("auto_"):
+            if float(text[5:]) > 0:
+                return text
+        elif float(text) >= 0:
+            return float(text)
+    except ValueError:
+        pass
+    raise ValueError(f"must be 'auto', 'auto_<initial α > 0>' or a number >= 0, got {ent_coef!r}")
+
+
+class _ModelRewards(BaseCallback):
+    """Mean reward of the model transitions SAC collects (its behaviour policy on p̂)."""
+
+    def __init__(self):
+        super().__init__()
+        self.total, self.count = 0.0, 0
+
+    def _on_step(self) -> bool:
+        r = self.locals["rewards"]
+        self.total += float(np.sum(r))
+        self.count += int(np.size(r))
+        return True
+
+
+def _seed() -> int:
+    """A seed drawn from the episode's torch RNG (the loop reseeds it every episode)."""
+    return int(torch.randint(2**31 - 1, ()).item())
+
+
+@GUIDES.register(SACConfig, name="sac")
+class SACGuide:
+    """ξ = SB3 SAC trained on the model (see the module docstring)."""
+
+    NAME = "SAC"
+    DISCRETE = False
+
+    def __init__(self, cfg: SACConfig, system, seed: int):
+        cfg.check()
+        if system.discrete:
+            raise ConfigError(f"guide=sac needs continuous actions; {system.name} is discrete: "
+                              f"use guide=dqn")
+        space = system.env.action_space
+        if not (isinstance(space, spaces.Box) and np.all(np.isfinite(space.low))
+                and np.all(np.isfinite(space.high))):
+            raise ConfigError(f"guide=sac needs a bounded Box action space (SAC squashes with "
+                              f"tanh); {system.name} has {space}")
+        self.cfg, self.system, self.seed = cfg, system, seed
+        self.agent: Optional[SAC] = None
+        self.episodes = 0  # learn() calls so far
+        self._low = torch.as_tensor(space.low, dtype=torch.float32)
+        self._half = torch.as_tensor((space.high - space.low) / 2, dtype=torch.float32)
+
+    # -- SB3 ---------------------------------------------------------------------------------
+    @staticmethod
+    def sb3(cfg: SACConfig, env, seed: int) -> SAC:
+        """SB3 SAC with every knob of the config (Table 5 names), on any env (the model-free
+        runner trains it on the real system). Seeding reseeds python/numpy/torch (SB3)."""
+        return SAC("MlpPolicy", env, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
+                   learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau,
+                   gamma=cfg.gamma, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
+                   target_update_interval=cfg.target_update_interval,
+                   ent_coef=ent_coef_value(cfg.ent_coef),
+                   policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=seed, device="cpu",
+                   verbose=0)
+
+    def _env(self, model, traces, seed: int) -> ModelVecEnv:
+        starts = np.concatenate([tr.obs for tr in traces])  # MBPO: start from real states
+        sp = self.system.env
+        # copies: the agent must not share (and reseed) the real system's spaces
+        return ModelVecEnv(model.step, self.system.reward, starts, self.cfg.n_envs,
+                           self.cfg.horizon, copy.deepcopy(sp.observation_space),
+                           copy.deepcopy(sp.action_space), seed=seed)
+
+    def learn(self, model, traces) -> dict[str, float]:
+        """MFRL(ξ_prev, p̂, 𝒯): one episode of SAC training on the newest model.
+
+        A deterministic function of the torch/numpy/random RNG state at the call and of the
+        guide's state: every seed SB3 and the model env get is drawn from torch's RNG.
+        """
+        c, t0 = self.cfg, time.perf_counter()
+        env = self._env(model, traces, seed=_seed())
+        fresh = self.agent is None or c.from_scratch
+        if fresh:
+            self.agent = self.sb3(c, env, seed=_seed())
+        else:
+            self.agent.set_env(env)  # force_reset: the old env's last obs are not reused
+        # the warm-up's uniform actions come from the agent's own action space
+        self.agent.action_space.seed(_seed())
+        n_real = (add_real_transitions(self.agent.replay_buffer, traces, self.system.reward)
+                  if c.real_transitions else 0)
+        steps0, updates0 = self.agent.num_timesteps, self.agent._n_updates
+        rewards = _ModelRewards()
+        self.agent.learn(c.steps_per_episode, callback=rewards, reset_num_timesteps=fresh,
+                         progress_bar=False)
+        if not all(torch.isfinite(p).all() for p in self.agent.policy.parameters()):
+            raise FloatingPointError(
+                "SAC guide weights became non-finite: check the model's rollouts "
+                f"(guide.horizon={c.horizon}) or lower guide.learning_rate={c.learning_rate}")
+        self.episodes += 1
+        return {
+            "guide_seconds": time.perf_counter() - t0,
+            "guide_model_steps": float(self.agent.num_timesteps - steps0),
+            "guide_gradient_steps": float(self.agent._n_updates - updates0),
+            "guide_real_transitions": float(n_real),
+            "guide_model_reward": rewards.total / max(rewards.count, 1),
+            "guide_ent_coef": self.ent_coef,
+        }
+
+    @property
+    def ent_coef(self) -> float:
+        """The entropy coefficient α now (learned or fixed)."""
+        a = self._agent()
+        if a.log_ent_coef is not None:
+            return float(torch.exp(a.log_ent_coef.detach()).item())
+        return float(a.ent_coef_tensor.item())
+
+    # -- the policy and the value, batched: obs [n, d_s] float32, one forward ---------------
+    def _agent(self) -> SAC:
+        if self.agent is None:
+            raise RuntimeError("the SAC guide has not learned yet: call learn(model, traces) "
+                               "or load_state_dict() first")
+        return self.agent
+
+    def _gaussian(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The actor's pre-tanh Gaussian: mean and log σ, [n, d_a] each."""
+        mean, log_std, _ = self._agent().actor.get_action_dist_params(
+            torch.as_tensor(obs, dtype=torch.float32))
+        return mean, log_std
+
+    def _unscale(self, squashed: torch.Tensor) -> torch.Tensor:
+        return self._low + (squashed + 1.0) * self._half  # [-1, 1] -> [low, high]
+
+    @torch.inference_mode()
+    def act(self, obs: torch.Tensor) -> torch.Tensor:
+        """The greedy guide: μ(s) = low + (tanh(m(s)) + 1)·(high − low)/2, [n, d_a]."""
+        return self._unscale(torch.tanh(self._gaussian(obs)[0]))
+
+    @torch.inference_mode()
+    def dist(self, obs: torch.Tensor) -> torch.distributions.Normal:
+        """ξ(·|s) ≈ Normal(μ(s), σ(s)) in action-space units.
+
+        μ(s) is ``act(s)``, exact. SAC's policy is a tanh-squashed Gaussian, not a Gaussian:
+        σ(s) is its local linearisation at the mean, σ_m(s)·(1 − tanh²(m(s)))·(high − low)/2
+        (floored at 1e-6 of the half range, so a saturated action still gives a valid
+        Normal). HEATINGEXPLORE reads only μ (ρ_i = N(μ(s), T_i), clipped to the bounds).
+        """
+        mean, log_std = self._gaussian(obs)
+        t = torch.tanh(mean)
+        mu = self._unscale(t)
+        sigma = (torch.exp(log_std) * (1.0 - t * t)).clamp_min(1e-6) * self._half
+        return torch.distributions.Normal(mu, sigma)
+
+    @torch.inference_mode()
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        """V(s) = min(Q_1, Q_2)(s, μ(s)), [n], for BOOTSTRAP.
+
+        The min of the twin critics, not their mean: it is the estimate SAC itself trains
+        against (clipped double-Q targets and the actor's loss), and at imagined end states
+        s_L off the data, where the critics disagree, it is pessimistic instead of rewarding
+        the planner for reaching states the guide knows least.
+        """
+        obs = torch.as_tensor(obs, dtype=torch.float32)
+        agent = self._agent()
+        squashed = torch.tanh(self._gaussian(obs)[0])  # critics take actions in [-1, 1]
+        return torch.cat(agent.critic(obs, squashed), dim=1).min(dim=1).values
+
+    # -- checkpoints: the SB3 zip (weights, optimisers, α, counters) and, for a SAC that is
+    # continued across episodes, the replay buffer (a fresh one is built every episode
+    # otherwise, so it is not kept) ----------------------------------------------------------
+    def state_dict(self) -> Optional[dict]:
+        if self.agent is None:
+            return None
+        zipped = io.BytesIO()
+        self.agent.save(zipped)
+        buf = None
+        if not self.cfg.from_scratch:
+            b = io.BytesIO()
+            self.agent.save_replay_buffer(b)
+            buf = b.getvalue()
+        return {"sb3": zipped.getvalue(), "buffer": buf, "episodes": self.episodes}
+
+    def load_state_dict(self, state: Optional[dict]) -> None:
+        if state is None:
+            return
+        # SAC.load builds fresh networks before loading the weights, which draws from the
+        # global RNGs: keep them, so a restored run goes on exactly as an uninterrupted one
+        rng = torch.get_rng_state(), np.random.get_state(), random.getstate()
+        try:
+            self.agent = SAC.load(io.BytesIO(state["sb3"]), device="cpu")
+            if state.get("buffer") is not None:
+                self.agent.load_replay_buffer(io.BytesIO(state["buffer"]))
+        finally:
+            torch.set_rng_state(rng[0])
+            np.random.set_state(rng[1])
+            random.setstate(rng[2])
+        self.episodes = int(state.get("episodes", 0))
