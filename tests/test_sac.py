@@ -153,8 +153,8 @@ def test_state_dict_round_trip_and_exact_resume(toy, from_scratch):
     assert torch.equal(restored.act(obs), uninterrupted.act(obs))
     assert torch.equal(restored.value(obs), uninterrupted.value(obs))
     assert restored.agent.num_timesteps == uninterrupted.agent.num_timesteps
-    if not from_scratch:  # the continued SAC really continued (more steps than one episode)
-        assert uninterrupted.agent.num_timesteps >= 1000
+    # the continued SAC really continued; the paper's restarts every episode
+    assert (uninterrupted.agent.num_timesteps >= 1000) == (not from_scratch)
 
     reseed(11)  # and a different episode RNG state gives a different guide
     other = SACGuide(cfg, system, seed=0)
@@ -242,7 +242,7 @@ def test_add_real_transitions_box_actions_rewards_and_padding(toy):
     s = np.concatenate([tr.obs[:-1] for tr in traces])
     s2 = np.concatenate([tr.obs[1:] for tr in traces])
     a = np.concatenate([tr.actions for tr in traces])
-    flat = lambda x: x[:40].reshape(k, *x.shape[2:])  # noqa: E731
+    flat = lambda x: x[:40].reshape(k, *x.shape[2:])
     assert np.array_equal(flat(rb.observations), s) and np.array_equal(flat(rb.next_observations), s2)
     assert np.allclose(flat(rb.rewards), -np.abs(s2[:, 0]))
     assert np.allclose(flat(rb.rewards), np.concatenate([tr.rewards for tr in traces]))

@@ -9,7 +9,7 @@ the real system end by the time limit T only, so every transition bootstraps fro
 """
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch

@@ -21,7 +21,6 @@ import io
 import random
 import time
 from dataclasses import dataclass, field
-from typing import Optional, Union
 
 import numpy as np
 import torch
@@ -82,7 +81,7 @@ class SACConfig(GuideConfig):
             raise ConfigError(f"guide.ent_coef {err}") from None
 
 
-def ent_coef_value(ent_coef: Union[str, float]) -> Union[str, float]:
+def ent_coef_value(ent_coef: str | float) -> str | float:
     """SB3's ``ent_coef`` from the config string: "auto" / "auto_<init>" (learned α) or a
     fixed α >= 0 (as a float: SB3 reads any other string as a learned α's spec)."""
     text = str(ent_coef)
@@ -136,7 +135,7 @@ class SACGuide:
             raise ConfigError(f"guide=sac needs a bounded Box action space (SAC squashes with "
                               f"tanh); {system.name} has {space}")
         self.cfg, self.system, self.seed = cfg, system, seed
-        self.agent: Optional[SAC] = None
+        self.agent: SAC | None = None
         self.episodes = 0  # learn() calls so far
         self._low = torch.as_tensor(space.low, dtype=torch.float32)
         self._half = torch.as_tensor((space.high - space.low) / 2, dtype=torch.float32)
@@ -258,7 +257,7 @@ class SACGuide:
     # -- checkpoints: the SB3 zip (weights, optimisers, α, counters) and, for a SAC that is
     # continued across episodes, the replay buffer (a fresh one is built every episode
     # otherwise, so it is not kept) ----------------------------------------------------------
-    def state_dict(self) -> Optional[dict]:
+    def state_dict(self) -> dict | None:
         if self.agent is None:
             return None
         zipped = io.BytesIO()
@@ -270,7 +269,7 @@ class SACGuide:
             buf = b.getvalue()
         return {"sb3": zipped.getvalue(), "buffer": buf, "episodes": self.episodes}
 
-    def load_state_dict(self, state: Optional[dict]) -> None:
+    def load_state_dict(self, state: dict | None) -> None:
         if state is None:
             return
         # SAC.load builds fresh networks before loading the weights, which draws from the
