@@ -1,0 +1,268 @@
+"""SAC guide training throughput on a DARMDN Cartpole model, and SBX against SB3 SAC.
+
+    .venv/bin/python bench/bench_sac.py [--measure 4000] [--threads 1] [--only default paper]
+    .venv/bin/python bench/bench_sac.py --sbx [--sbx-python /tmp/sbx-venv/bin/python]
+
+Part 1 trains ``SACGuide`` (gne/guides/sac.py) on a DARMDN(1), 1×128 model (the paper's
+Cartpole model, fitted briefly on random swing-up traces) under each schedule, and prints
+model env-steps/s, gradient steps/s, seconds per episode and hours of guide training per
+seed at N = 35 episodes. Schedules whose episode is longer than ``--measure`` model steps
+are measured on that many (the second of two such episodes of one SAC, so past its warm-up) and
+extrapolated linearly; the default (conf/guide/sac.yaml) is measured on two whole
+consecutive episodes (the second continues the first's SAC). Seconds
+are CPU seconds of this process (``time.process_time``) next to wall seconds: on a loaded
+machine CPU time is the better estimate of what one free core would take.
+
+Part 2 (``--sbx``) runs SB3 SAC and SBX SAC (JAX) in one process of a separate venv that has
+``sbx-rl`` (never this project's venv), on gymnasium Pendulum-v1 at Table 5's settings, and
+prints gradient steps/s of each and their ratio.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+LOADED = ("figures taken on a shared 2-core machine under load from other jobs; CPU seconds "
+          "are this process's own")
+
+# one SB3/SBX settings set for part 2: Table 5 (learning_starts: SB3's default)
+TABLE5 = dict(learning_rate=5e-4, buffer_size=1_000_000, learning_starts=100, batch_size=128,
+              tau=0.1, gamma=1.0, train_freq=10, gradient_steps=20)
+SBX_SETTINGS = (([256, 256], 128), ([128, 128], 128))  # Table 5's; conf/guide/sac.yaml's
+
+
+# -- part 2, run inside the SBX venv -----------------------------------------------------------
+
+def sbx_worker(steps: int, threads: int) -> None:
+    """SB3 SAC vs SBX SAC on Pendulum-v1, same settings, both pinned to ``threads`` cores."""
+    import gymnasium as gym
+    import jax
+    import sbx
+    import stable_baselines3 as sb3
+
+    torch.set_num_threads(threads)
+    out = {"versions": {"sbx": sbx.__version__, "jax": jax.__version__,
+                        "stable_baselines3": sb3.__version__, "torch": torch.__version__}}
+    for net, batch in SBX_SETTINGS:
+        for name, cls in (("SB3", sb3.SAC), ("SBX", sbx.SAC)):
+            env = gym.make("Pendulum-v1")
+            kwargs = {**TABLE5, "batch_size": batch}
+            if name == "SB3":  # SBX has no target_update_interval: it updates the target every step
+                kwargs["target_update_interval"] = 1000
+            agent = cls("MlpPolicy", env, policy_kwargs={"net_arch": net}, seed=0, verbose=0, **kwargs)
+            c0, w0 = time.process_time(), time.perf_counter()
+            agent.learn(TABLE5["learning_starts"] + 2 * TABLE5["train_freq"])  # warm up (JAX: jit)
+            first = (time.process_time() - c0, time.perf_counter() - w0)
+            n0, t0 = agent._n_updates, agent.num_timesteps
+            c0, w0 = time.process_time(), time.perf_counter()
+            agent.learn(steps, reset_num_timesteps=False)
+            cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+            env_steps, grads = agent.num_timesteps - t0, agent._n_updates - n0
+            out[f"{name} MLP{tuple(net)} batch {batch}"] = dict(
+                env_steps=env_steps, grads=int(grads), cpu=cpu, wall=wall, warmup_cpu=first[0])
+    print(json.dumps(out))
+
+
+def run_sbx(python: str, steps: int, threads: int) -> None:
+    if not Path(python).exists():
+        print(f"no SBX venv at {python}: python3 -m venv /tmp/sbx-venv && "
+              f"/tmp/sbx-venv/bin/pip install torch==2.13.0 sbx-rl")
+        return
+    env = dict(os.environ, XLA_FLAGS="--xla_cpu_multi_thread_eigen=false "
+               "intra_op_parallelism_threads=1", OMP_NUM_THREADS=str(threads),
+               JAX_PLATFORMS="cpu")
+    res = subprocess.run([python, __file__, "--sbx-worker", "--sbx-steps", str(steps),
+                          "--threads", str(threads)], env=env, capture_output=True, text=True,
+                         check=False)
+    if res.returncode != 0:
+        print(res.stderr[-3000:])
+        raise SystemExit(res.returncode)
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    print(f"\nSB3 SAC vs SBX SAC on Pendulum-v1 at Table 5's settings (train_freq 10, gradient_steps "
+          f"20, lr 5e-4, tau 0.1), {steps} env steps after a warm-up, threads={threads}")
+    print("versions:", ", ".join(f"{k} {v}" for k, v in out.pop("versions").items()))
+    print(f"{'':28s} {'grad-steps/s cpu':>16s} {'(wall)':>7s} {'warm-up/jit s cpu':>17s}")
+    for key, r in out.items():
+        print(f"{key:28s} {r['grads'] / r['cpu']:16.0f} {r['grads'] / r['wall']:7.0f} {r['warmup_cpu']:17.1f}")
+    for net, batch in SBX_SETTINGS:
+        a, b = (out[f"{x} MLP{tuple(net)} batch {batch}"] for x in ("SB3", "SBX"))
+        print(f"SBX / SB3 gradient steps/s, MLP{tuple(net)} batch {batch}: "
+              f"{(b['grads'] / b['cpu']) / (a['grads'] / a['cpu']):.1f}x cpu, "
+              f"{(b['grads'] / b['wall']) / (a['grads'] / a['wall']):.1f}x wall")
+    print(LOADED)
+
+
+# -- part 1: SACGuide on a DARMDN Cartpole model ----------------------------------------------
+
+class DarmdnModel:
+    """The paper's Cartpole model for benchmarking: DARMDN(1), one hidden layer of 128, on
+    normalised increments, sampled det (the mean); ``step(obs, act)`` batched as gne's Model."""
+
+    def __init__(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray, epochs: int):
+        from gne.models.mdn import DARMDN
+
+        s_t, a_t, s2_t = (torch.as_tensor(v, dtype=torch.float32) for v in (s, a, s2))
+        d = s2_t - s_t
+        self.sm, self.ss = s_t.mean(0), s_t.std(0).clamp_min(1e-6)
+        self.dm, self.ds = d.mean(0), d.std(0).clamp_min(1e-6)
+        self.net = DARMDN(s.shape[1] + a.shape[1], s.shape[1], 1, [128])
+        x, y = self._x(s_t, a_t), (d - self.dm) / self.ds
+        opt = torch.optim.Adam(self.net.parameters(), lr=1e-3)
+        for _ in range(epochs):
+            for idx in torch.randperm(len(x)).split(256):
+                loss = self.net.nll(x[idx], y[idx]).mean()
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+        self.net.eval()
+        self.nll = float(loss.detach())
+
+    def _x(self, obs, act):
+        return torch.cat([(obs - self.sm) / self.ss, act.reshape(len(act), -1).float()], -1)
+
+    def step(self, obs, act):
+        with torch.inference_mode():
+            return obs + self.net.sample(self._x(obs, act), det=True) * self.ds + self.dm
+
+
+def load_yaml(name: str) -> dict:
+    from omegaconf import OmegaConf
+
+    d = OmegaConf.to_container(OmegaConf.load(ROOT / "conf" / "guide" / f"{name}.yaml"))
+    d.pop("defaults", None)
+    return d
+
+
+def schedules() -> dict[str, dict]:
+    default, paper = load_yaml("sac"), load_yaml("sac_paper")
+    return {
+        # name: full SACConfig kwargs
+        "paper: Table 5, 250k steps, 1 env, from scratch": paper,
+        "default (conf/guide/sac.yaml)": default,
+        "default, Table 5's MLP(256,256)": {**default, "net_arch": [256, 256]},
+        "default, batch 256": {**default, "batch_size": 256},
+        # the same gradient steps per model step, one env per model forward
+        "default, 1 env (train_freq x50)": {**default, "n_envs": 1,
+                                             "train_freq": default["train_freq"] * default["n_envs"]},
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--measure", type=int, default=4000,
+                    help="model steps measured for schedules with longer episodes")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--episodes", type=int, default=35, help="N, for hours per seed")
+    ap.add_argument("--only", nargs="*", help="schedules whose name contains one of these")
+    ap.add_argument("--sbx", action="store_true", help="also run part 2 (SBX vs SB3)")
+    ap.add_argument("--sbx-only", action="store_true", help="run only part 2")
+    ap.add_argument("--sbx-python", default="/tmp/sbx-venv/bin/python")
+    ap.add_argument("--sbx-steps", type=int, default=1000, help="Pendulum env steps timed")
+    ap.add_argument("--sbx-worker", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.sbx_worker:
+        return sbx_worker(args.sbx_steps, args.threads)
+    if not args.sbx_only:
+        bench_guide(args)
+    if args.sbx or args.sbx_only:
+        run_sbx(args.sbx_python, args.sbx_steps, args.threads)
+
+
+def reseed(s: int) -> None:
+    import random
+
+    torch.manual_seed(s)
+    np.random.seed(s)
+    random.seed(s)
+
+
+def bench_guide(args) -> None:
+    os.environ.setdefault("MUJOCO_GL", "disable")
+    sys.path.insert(0, str(ROOT))
+    from omegaconf import OmegaConf
+
+    from gne.config import EnvConfig
+    from gne.guides.sac import SACConfig, SACGuide
+    from gne.systems import make_system
+    from gne.traces import rollout
+
+    torch.set_num_threads(args.threads)
+    system = make_system(EnvConfig(**OmegaConf.to_container(OmegaConf.load(ROOT / "conf/env/cartpole.yaml"))), 1000)
+    rng = np.random.default_rng(0)
+    c0 = time.process_time()
+    traces = [rollout(lambda s: rng.uniform(-1, 1, size=1).astype(np.float32), system, 1000, seed=k)
+              for k in range(5)]
+    s = np.concatenate([tr.obs[:-1] for tr in traces])
+    a = np.concatenate([tr.actions for tr in traces]).reshape(len(s), -1)
+    s2 = np.concatenate([tr.obs[1:] for tr in traces])
+    reseed(0)
+    model = DarmdnModel(s, a, s2, epochs=10)
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; threads={args.threads}; "
+          f"model: DARMDN(1) 1x128 fitted on 5 random Cartpole traces (5000 transitions, "
+          f"nll {model.nll:.2f}), {time.process_time() - c0:.1f} s cpu")
+    SACGuide.sb3(SACConfig(buffer_size=1000), system.env, seed=0)  # one-off imports (torch._dynamo)
+
+    print(f"{'schedule':50s} {'env-steps/s':>11s} {'grad-steps/s':>12s} {'grad/step':>9s} "
+          f"{'s/episode':>9s} {'(wall)':>7s} {'h/seed':>7s}")
+    picked = {k: v for k, v in schedules().items() if not args.only or any(o in k for o in args.only)}
+    for name, kw in picked.items():
+        cfg = SACConfig(**kw)
+        whole = name.startswith("default (")
+        if whole:  # two whole episodes, the second continuing the first's SAC when it does
+            guide, sizes = SACGuide(cfg, system, seed=0), [cfg.steps_per_episode] * 2
+        else:  # steady state: a continued SAC's second short episode, past the warm-up
+            short = SACConfig(**{**kw, "from_scratch": False})
+            warm = cfg.learning_starts + 2 * cfg.train_freq * cfg.n_envs  # and two training calls
+            guide, sizes = SACGuide(short, system, seed=0), [warm, args.measure]
+        rows = []
+        for episode, size in enumerate(sizes):
+            guide.cfg.steps_per_episode = size
+            reseed(episode)
+            c0, w0 = time.process_time(), time.perf_counter()
+            st = guide.learn(model, traces)
+            rows.append((time.process_time() - c0, time.perf_counter() - w0, st))
+        cpu, wall, st = rows[-1]  # the continued episode when there are two
+        steps, grads = st["guide_model_steps"], st["guide_gradient_steps"]
+        scale = cfg.steps_per_episode / steps
+        ep_cpu, ep_wall = cpu * scale, wall * scale
+        print(f"{name:50s} {steps / cpu:11.0f} {grads / cpu:12.0f} {grads / steps:9.3f} "
+              f"{ep_cpu:9.1f} {ep_wall:7.1f} {ep_cpu * args.episodes / 3600:7.2f}"
+              + ("" if whole else f"   (measured {int(steps)} steps)"))
+        if whole:
+            print(f"{'':50s} first episode {rows[0][0]:.1f} s cpu / {rows[0][1]:.1f} s wall; "
+                  f"model reward {rows[0][2]['guide_model_reward']:.3f} -> {st['guide_model_reward']:.3f}, "
+                  f"α {st['guide_ent_coef']:.3f}")
+    # the guide at decision time: heating reads dist(obs) once per rollout step (n rows),
+    # bootstrap reads value once per decision
+    n, L = 500, 20
+    obs = torch.as_tensor(s[:n])
+    seen = set()
+    for name, kw in picked.items():
+        arch = tuple(kw["net_arch"])
+        if arch in seen:
+            continue
+        seen.add(arch)
+        guide = SACGuide(SACConfig(**{**kw, "steps_per_episode": 200}), system, seed=0)
+        guide.learn(model, traces)
+        c0 = time.process_time()
+        for _ in range(50):
+            for _ in range(L):
+                guide.dist(obs)
+            guide.value(obs)
+        per = (time.process_time() - c0) / 50
+        print(f"decision-time guide cost, MLP{arch}, n={n}, L={L} (L dist + 1 value per decision): "
+              f"{per * 1e3:.1f} ms cpu per decision, {per * 1000:.1f} s per episode of T=1000")
+    print(f"s/episode and h/seed: CPU seconds of guide training alone, N={args.episodes}; {LOADED}")
+
+
+if __name__ == "__main__":
+    main()
