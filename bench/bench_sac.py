@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/bench_sac.py [--measure 4000] [--threads 1] [--only default paper]
     .venv/bin/python bench/bench_sac.py --sbx [--sbx-python /tmp/sbx-venv/bin/python]
+    .venv/bin/python bench/bench_sac.py --pendulum     # does the default schedule learn?
 
 Part 1 trains ``SACGuide`` (gne/guides/sac.py) on a DARMDN(1), 1×128 model (the paper's
 Cartpole model, fitted briefly on random swing-up traces) under each schedule, and prints
@@ -134,6 +135,59 @@ class DarmdnModel:
             return obs + self.net.sample(self._x(obs, act), det=True) * self.ds + self.dm
 
 
+def pendulum_step(obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+    """gymnasium Pendulum-v1's dynamics, batched in torch (g=10, m=l=1, dt=0.05)."""
+    th, thdot = torch.atan2(obs[:, 1], obs[:, 0]), obs[:, 2]
+    u = act.reshape(len(act)).to(obs.dtype).clamp(-2.0, 2.0)
+    thdot = (thdot + (15.0 * torch.sin(th) + 3.0 * u) * 0.05).clamp(-8.0, 8.0)
+    th = th + thdot * 0.05
+    return torch.stack([torch.cos(th), torch.sin(th), thdot], -1)
+
+
+def pendulum_reward(obs, act, next_obs):
+    """Pendulum-v1's reward, −(θ² + 0.1·θ̇² + 0.001·u²) at the state the action is taken in."""
+    th = torch.atan2(obs[..., 1], obs[..., 0])
+    u = act[..., 0].to(obs.dtype).clamp(-2.0, 2.0)
+    return -(th * th + 0.1 * obs[..., 2] ** 2 + 0.001 * u * u)
+
+
+class PendulumModel:
+    """The true dynamics as the model: isolates the guide's MBPO training from model error."""
+
+    def step(self, obs, act):
+        return pendulum_step(obs, act)
+
+
+def check_pendulum(args) -> None:
+    """Does the default schedule learn a real control task through the whole MBPO path
+    (ModelVecEnv rollouts from real states, real transitions, a SAC continued across
+    episodes, act() on the real env)? Pendulum-v1 with its true dynamics as the model."""
+    import gymnasium as gym
+
+    from gne.guides.sac import SACConfig, SACGuide
+    from gne.systems import System
+    from gne.traces import rollout
+
+    system = System(env=gym.make("Pendulum-v1", max_episode_steps=201), reward=pendulum_reward,
+                    name="pendulum")
+    rng = np.random.default_rng(0)
+    traces = [rollout(lambda s: rng.uniform(-2, 2, size=1).astype(np.float32), system, 200, seed=0)]
+    cfg = SACConfig(**{**load_yaml("sac"), "steps_per_episode": args.pendulum_steps})
+    guide = SACGuide(cfg, system, seed=0)
+    print(f"\nPendulum-v1, true dynamics as the model, conf/guide/sac.yaml with "
+          f"steps_per_episode={cfg.steps_per_episode}; random policy: "
+          f"{traces[0].mean_reward:.2f} per step")
+    greedy = lambda s: guide.act(torch.as_tensor(s)[None])[0].numpy()  # noqa: E731
+    for episode in range(args.pendulum_episodes):
+        reseed(episode)
+        c0 = time.process_time()
+        st = guide.learn(PendulumModel(), traces)
+        traces.append(rollout(greedy, system, 200, seed=100 + episode))  # a live test
+        print(f"episode {episode + 1}: {st['guide_gradient_steps']:.0f} gradient steps, "
+              f"{time.process_time() - c0:.1f} s cpu; greedy guide on the real env: "
+              f"{traces[-1].mean_reward:.2f} per step (a swung-up, balanced pendulum: about -0.5 to -1)")
+
+
 def load_yaml(name: str) -> dict:
     from omegaconf import OmegaConf
 
@@ -168,9 +222,17 @@ def main() -> None:
     ap.add_argument("--sbx-python", default="/tmp/sbx-venv/bin/python")
     ap.add_argument("--sbx-steps", type=int, default=1000, help="Pendulum env steps timed")
     ap.add_argument("--sbx-worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--pendulum", action="store_true",
+                    help="only check that the default schedule learns Pendulum-v1 (true model)")
+    ap.add_argument("--pendulum-episodes", type=int, default=3)
+    ap.add_argument("--pendulum-steps", type=int, default=50_000)
     args = ap.parse_args()
     if args.sbx_worker:
         return sbx_worker(args.sbx_steps, args.threads)
+    if args.pendulum:
+        sys.path.insert(0, str(ROOT))
+        torch.set_num_threads(args.threads)
+        return check_pendulum(args)
     if not args.sbx_only:
         bench_guide(args)
     if args.sbx or args.sbx_only:
