@@ -1,4 +1,4 @@
-# the guide that follows the system (continuous actions): none until the SAC guide lands
+# the guide that follows the system (continuous actions): SAC, our default schedule
 defaults:
-  - none
+  - sac
   - _self_

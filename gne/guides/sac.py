@@ -29,7 +29,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 
 from gne.bricks import GUIDES
-from gne.config import ConfigError, GuideConfig, positive, require
+from gne.config import DYNA, ConfigError, GuideConfig, positive, require
 from gne.guides.replay import add_real_transitions
 from gne.models.model_env import ModelVecEnv
 
@@ -57,12 +57,13 @@ class SACConfig(GuideConfig):
     gradient_steps: int = 20  # per training call
     ent_coef: str = "auto"  # "auto", "auto_<init α>", or a fixed α such as "0.1"
     # Dyna (MBPO) knobs
-    steps_per_episode: int = 250_000  # model transitions of guide training per episode
-    n_envs: int = 1  # model envs stepped in one batched forward
-    horizon: int = 100  # MBPO short-rollout length (truncated, bootstrapped through the cut)
+    # (DYNA: knobs of the schedule on the model, which the model-free runner does not have)
+    steps_per_episode: int = field(default=250_000, metadata=DYNA)  # model transitions per episode
+    n_envs: int = field(default=1, metadata=DYNA)  # model envs stepped in one batched forward
+    horizon: int = field(default=100, metadata=DYNA)  # MBPO short-rollout length (bootstrapped cut)
     learning_starts: int = 100  # uniform random actions first (counted over the SAC's life)
-    from_scratch: bool = True  # paper: a fresh SAC (and buffer) every episode
-    real_transitions: bool = True  # every real transition of every trace in the buffer
+    from_scratch: bool = field(default=True, metadata=DYNA)  # paper: a fresh SAC every episode
+    real_transitions: bool = field(default=True, metadata=DYNA)  # real transitions in the buffer
 
     def check(self) -> None:
         positive(self, "guide", "steps_per_episode", "n_envs", "horizon", "buffer_size",
@@ -123,8 +124,11 @@ class SACGuide:
 
     NAME = "SAC"
     DISCRETE = False
+    SMOKE = ("env=cartpole", "explorer=heating", "value=bootstrap", "guide.steps_per_episode=400",
+             "guide.n_envs=4", "guide.horizon=10", "guide.learning_starts=100",
+             "guide.buffer_size=5000", "guide.net_arch=[32,32]")
 
-    def __init__(self, cfg: SACConfig, system, seed: int):
+    def __init__(self, cfg: SACConfig, system, seed: int, device: torch.device | str = "cpu"):
         cfg.check()
         if system.discrete:
             raise ConfigError(f"guide=sac needs continuous actions; {system.name} is discrete: "
@@ -134,15 +138,15 @@ class SACGuide:
                 and np.all(np.isfinite(space.high))):
             raise ConfigError(f"guide=sac needs a bounded Box action space (SAC squashes with "
                               f"tanh); {system.name} has {space}")
-        self.cfg, self.system, self.seed = cfg, system, seed
+        self.cfg, self.system, self.seed, self.device = cfg, system, seed, torch.device(device)
         self.agent: SAC | None = None
         self.episodes = 0  # learn() calls so far
-        self._low = torch.as_tensor(space.low, dtype=torch.float32)
-        self._half = torch.as_tensor((space.high - space.low) / 2, dtype=torch.float32)
+        self._low = torch.as_tensor(space.low, dtype=torch.float32, device=self.device)
+        self._half = torch.as_tensor((space.high - space.low) / 2, dtype=torch.float32, device=self.device)
 
     # -- SB3 ---------------------------------------------------------------------------------
     @staticmethod
-    def sb3(cfg: SACConfig, env, seed: int) -> SAC:
+    def sb3(cfg: SACConfig, env, seed: int, device: torch.device | str = "cpu") -> SAC:
         """SB3 SAC with every knob of the config (Table 5 names), on any env (the model-free
         runner trains it on the real system). Seeding reseeds python/numpy/torch (SB3)."""
         return SAC("MlpPolicy", env, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
@@ -150,7 +154,7 @@ class SACGuide:
                    gamma=cfg.gamma, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
                    target_update_interval=cfg.target_update_interval,
                    ent_coef=ent_coef_value(cfg.ent_coef),
-                   policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=seed, device="cpu",
+                   policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=seed, device=device,
                    verbose=0)
 
     def _env(self, model, traces, seed: int) -> ModelVecEnv:
@@ -159,7 +163,7 @@ class SACGuide:
         # copies: the agent must not share (and reseed) the real system's spaces
         return ModelVecEnv(model.step, self.system.reward, starts, self.cfg.n_envs,
                            self.cfg.horizon, copy.deepcopy(sp.observation_space),
-                           copy.deepcopy(sp.action_space), seed=seed)
+                           copy.deepcopy(sp.action_space), seed=seed, device=self.device)
 
     def learn(self, model, traces) -> dict[str, float]:
         """MFRL(ξ_prev, p̂, 𝒯): one episode of SAC training on the newest model.
@@ -171,7 +175,7 @@ class SACGuide:
         env = self._env(model, traces, seed=_seed())
         fresh = self.agent is None or c.from_scratch
         if fresh:
-            self.agent = self.sb3(c, env, seed=_seed())
+            self.agent = self.sb3(c, env, seed=_seed(), device=self.device)
         else:
             self.agent.set_env(env)  # force_reset: the old env's last obs are not reused
         # the warm-up's uniform actions come from the agent's own action space
@@ -276,7 +280,7 @@ class SACGuide:
         # global RNGs: keep them, so a restored run goes on exactly as an uninterrupted one
         rng = torch.get_rng_state(), np.random.get_state(), random.getstate()
         try:
-            self.agent = SAC.load(io.BytesIO(state["sb3"]), device="cpu")
+            self.agent = SAC.load(io.BytesIO(state["sb3"]), device=self.device)
             if state.get("buffer") is not None:
                 self.agent.load_replay_buffer(io.BytesIO(state["buffer"]))
         finally:
