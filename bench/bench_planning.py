@@ -60,23 +60,27 @@ def main() -> None:
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--grid", nargs="*", default=["100x10", "500x20"], help="n x L cells")
     ap.add_argument("--no-loop", action="store_true", help="skip the Python-loop baseline")
+    ap.add_argument("--env", default="acrobot", help="acrobot (DMDN, DQN) or cartpole (DARMDN, SAC)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    rs_cfg = compose("env=acrobot", f"device={args.device}")
-    ge_cfg = compose("env=acrobot", "explorer=heating", "value=bootstrap", f"device={args.device}")
+    rs_cfg = compose(f"env={args.env}", f"device={args.device}")
+    ge_cfg = compose(f"env={args.env}", "explorer=heating", "value=bootstrap", f"device={args.device}")
     dev = resolve_device(args.device)
-    system = make_system(rs_cfg.env, 200)
-    traces = [rollout(Pi0(system.env.action_space).on_system(s), system, 200, seed=s) for s in range(5)]
+    T = rs_cfg.budget.T
+    system = make_system(rs_cfg.env, T)
+    traces = [rollout(Pi0(system.env.action_space).on_system(s), system, T, seed=s) for s in range(5)]
     model = MODELS.make(rs_cfg.model, system, device=dev)
     model.fit(traces)
-    gcfg = replace(ge_cfg.guide, steps_per_episode=2000)
+    # a briefly trained guide: decision time depends on its size, not on how well it plays
+    gcfg = replace(ge_cfg.guide, steps_per_episode=2000, learning_starts=500)
     guide = GUIDES.make(gcfg, system, seed=0, device=dev)
     guide.learn(model, traces)
     states = torch.as_tensor(np.concatenate([t.obs for t in traces]), device=dev)
     total, boot = VALUES.make(rs_cfg.value), VALUES.make(ge_cfg.value, guide=guide)
     print(f"torch threads={args.threads}; median over {args.decisions} decisions; model "
-          f"DMDN(1) {list(rs_cfg.model.hidden)}, guide DQN {list(gcfg.net_arch)}; device {dev}")
+          f"{rs_cfg.model.kind.upper()}(1) {list(rs_cfg.model.hidden)}, guide {guide.NAME} "
+          f"{list(gcfg.net_arch)}; device {dev}; {args.env}")
     print(f"{'actor':38s} {'n':>6s} {'L':>3s} {'ms/decision':>12s}")
     for n, L in (tuple(int(v) for v in cell.split("x")) for cell in args.grid):
         rs = EXPLORERS.make(rs_cfg.explorer, system.env.action_space, n)
@@ -89,12 +93,12 @@ def main() -> None:
 
         cases = {
             f"RSActor(n={n},L={L})": lambda: trajopt(state(), model.step, system.reward, rs, n, L, total),
-            f"DQN(n={n},L={L})-Guide&Explore+bootstrap": lambda: trajopt(
+            f"{guide.NAME}(n={n},L={L})-Guide&Explore+bootstrap": lambda: trajopt(
                 state(), model.step, system.reward, he, n, L, boot),
         }
         for name, fn in cases.items():
             print(f"{name:38s} {n:6d} {L:3d} {median_ms(fn, args.decisions, dev):12.2f}")
-        if args.no_loop or n * L > 20_000:  # the loop baseline would take minutes
+        if args.no_loop or n * L > 20_000 or not system.discrete:  # minutes; discrete only
             continue
         batched = median_ms(cases[f"RSActor(n={n},L={L})"], 20)
         looped = median_ms(lambda: looped_rs(state(), model, system.reward, n, L, 3), 3)

@@ -121,6 +121,10 @@ def test_every_brick_has_a_yaml_and_every_yaml_a_brick():
     (("explorer=epsgreedy", "explorer.epsilon=0.4"), "DQN(n=100,L=10)-EpsGreedyExplore(ε=0.4)"),
     (("runner=model_free", "guide=dqn_paper"), "DQN"),
     (("env=cartpole",), "RSActor(n=500,L=20)"),
+    (("env=cartpole", "explorer=heating", "value=bootstrap"), "SAC(n=500,L=20)-Guide&Explore"),
+    (("env=cartpole", "explorer=none"), "MBPO(SAC)"),
+    (("env=cartpole", "runner=model_free", "guide=sac_paper"), "SAC"),
+    (("env=cartpole", "model=oracle", "planner=cem"), "CEMActor(n=500,L=20,i=5)"),
 ])
 def test_agent_names_are_the_papers(overrides, name):
     cfg = compose(*overrides)
