@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import asdict, replace
 
 import torch
-from dataclasses import asdict, replace
 
 from gne.config import compose
 from gne.explorers import Pi0

@@ -25,13 +25,13 @@ from gne.systems import make_system
 from gne.traces import rollout
 
 
-def median_ms(fn, reps: int, device: torch.device = torch.device("cpu")) -> float:
+def median_ms(fn, reps: int, device: torch.device | str = "cpu") -> float:
     fn()  # warm-up
     times = []
     for _ in range(reps):
         t0 = time.perf_counter()
         fn()
-        if device.type == "cuda":  # the planner's int(argmax) syncs already; be explicit
+        if torch.device(device).type == "cuda":  # the planner's int(argmax) syncs already; be explicit
             torch.cuda.synchronize()
         times.append(time.perf_counter() - t0)
     return 1e3 * float(np.median(times))

@@ -52,8 +52,8 @@ def _to_system(a: torch.Tensor, system: System):
 class GuideActor:
     """What both actors share: the guide (if any), trained on the newest model each episode."""
 
-    def __init__(self, cfg: Config, system: System, device: torch.device = torch.device("cpu")):
-        self.cfg, self.system, self.device = cfg, system, device
+    def __init__(self, cfg: Config, system: System, device: torch.device | str = "cpu"):
+        self.cfg, self.system, self.device = cfg, system, torch.device(device)
         self.name = agent_name(cfg)
         self.guide = (GUIDES.make(cfg.guide, system, seed=cfg.seed, device=device)
                       if needs_guide(cfg) else None)
@@ -84,7 +84,7 @@ class GreedyGuideActor(GuideActor):
 class PlanningActor(GuideActor):
     """TRAJOPT over n shooting policies from the explorer; optional guide and bootstrap."""
 
-    def __init__(self, cfg: Config, system: System, device: torch.device = torch.device("cpu")):
+    def __init__(self, cfg: Config, system: System, device: torch.device | str = "cpu"):
         super().__init__(cfg, system, device)
         self.score = VALUES.make(cfg.value, guide=self.guide)
 
@@ -103,7 +103,7 @@ class PlanningActor(GuideActor):
         return policy, stats
 
 
-def make_actor(cfg: Config, system: System, device: torch.device = torch.device("cpu")) -> GuideActor:
+def make_actor(cfg: Config, system: System, device: torch.device | str = "cpu") -> GuideActor:
     """The actor of a config, with its guide built (and checked against the system)."""
     return (PlanningActor if plans(cfg) else GreedyGuideActor)(cfg, system, device)
 

@@ -70,9 +70,9 @@ def transitions(traces: Iterable[Trace], first: Optional[int] = None,
     a = np.concatenate([tr.actions for tr in traces])
     s2 = np.concatenate([tr.obs[1:] for tr in traces])
     if first is not None or last is not None:
-        f, l = first or 0, last or 0
-        if f + l < len(s):
-            idx = np.r_[np.arange(f), np.arange(len(s) - l, len(s))]
+        head, tail = first or 0, last or 0
+        if head + tail < len(s):
+            idx = np.r_[np.arange(head), np.arange(len(s) - tail, len(s))]
             s, a, s2 = s[idx], a[idx], s2[idx]
     return s, a, s2
 

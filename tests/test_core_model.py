@@ -55,7 +55,13 @@ def test_nan_in_training_names_the_cause():
         Model.for_dims(MDNConfig(hidden=[8], max_epochs=2), 2, 3, 3).fit_transitions(s, a, s2)
 
 
-TOTAL = lambda rewards, last: total_reward(rewards)  # noqa: E731
+def TOTAL(rewards, last):
+    return total_reward(rewards)
+
+
+def policies(obs):
+    """Row i always plays action i % 3."""
+    return torch.arange(obs.shape[0]) % 3
 
 
 def toy_step(obs, act):
@@ -70,15 +76,15 @@ def toy_reward(obs, act, nxt):
 def test_trajopt_picks_the_known_best_rollout():
     # row i always plays action i % 3: the rows playing +1 (i = 2, 5, ...) are best; ties -> lowest
     n = 7
-    policies = lambda obs: torch.arange(obs.shape[0]) % 3
     plan = trajopt(torch.zeros(1), toy_step, toy_reward, policies, n=n, L=4, score=TOTAL)
     assert plan.best == 2 and int(plan.action) == 2
     assert plan.values.tolist() == pytest.approx([-10, 0, 10, -10, 0, 10, -10])
 
 
 def test_bootstrap_adds_alpha_times_last_value():
-    policies = lambda obs: torch.arange(obs.shape[0]) % 3
-    V = lambda obs: -5.0 * obs[:, 0]  # prefers rollouts that end low
+    def V(obs):  # prefers rollouts that end low
+        return -5.0 * obs[:, 0]
+
     plain = trajopt(torch.zeros(1), toy_step, toy_reward, policies, n=3, L=2, score=TOTAL)
     boot = trajopt(torch.zeros(1), toy_step, toy_reward, policies, n=3, L=2,
                    score=lambda r, last: bootstrap_value(r, V(last), 0.5))

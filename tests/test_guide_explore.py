@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from gne.explorers import EpsGreedyExplorer, HeatingExplorer, eps_for, heated_probs, temperatures
-from gne.explorers.epsgreedy import EpsGreedyConfig, PAPER_EPS
+from gne.explorers.epsgreedy import PAPER_EPS, EpsGreedyConfig
 from gne.explorers.heating import HeatingConfig
 from gne.guides import DQNConfig, DQNGuide
 from gne.guides.dqn import q_tilde

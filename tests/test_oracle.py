@@ -59,7 +59,7 @@ def test_acrobot_matches_gymnasium_step_float32(acro):
     S = np.stack([np.arctan2(o64[:, 1], o64[:, 0]), np.arctan2(o64[:, 3], o64[:, 2]),
                   o64[:, 4], o64[:, 5]], 1)
     want = []
-    for s, a in zip(S, acts):
+    for s, a in zip(S, acts, strict=True):
         acro.state = s.copy()
         want.append(acro.step(int(a))[0])
     got = acrobot.dynamics(torch.as_tensor(obs), torch.as_tensor(acts))
@@ -76,7 +76,7 @@ def test_acrobot_matches_gymnasium_state_float64(acro):
     S = _acrobot_states(rng, B)
     acts = rng.integers(0, 3, B)
     want = []
-    for s, a in zip(S, acts):
+    for s, a in zip(S, acts, strict=True):
         acro.state = s.copy()
         acro.step(int(a))
         want.append(acro.state.copy())
@@ -127,7 +127,7 @@ def test_cartpole_matches_dm_control_physics(cp):
     B = 300
     qpos, qvel, acts = _cartpole_cases(rng, B)
     want = []
-    for q, v, a in zip(qpos, qvel, acts):
+    for q, v, a in zip(qpos, qvel, acts, strict=True):
         _set_state(cp, q, v)
         cp.step(a)
         d = cp.dm_env.physics.data
@@ -145,7 +145,7 @@ def test_cartpole_matches_gne_env_float32(cp):
     B = 300
     qpos, qvel, acts = _cartpole_cases(rng, B)
     obs, want = [], []
-    for q, v, a in zip(qpos, qvel, acts):
+    for q, v, a in zip(qpos, qvel, acts, strict=True):
         _set_state(cp, q, v)
         o = cp._convert(cp.dm_env.task.get_observation(cp.dm_env.physics))
         o64 = o.astype(np.float64)

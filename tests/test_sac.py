@@ -242,7 +242,9 @@ def test_add_real_transitions_box_actions_rewards_and_padding(toy):
     s = np.concatenate([tr.obs[:-1] for tr in traces])
     s2 = np.concatenate([tr.obs[1:] for tr in traces])
     a = np.concatenate([tr.actions for tr in traces])
-    flat = lambda x: x[:40].reshape(k, *x.shape[2:])
+    def flat(x):
+        return x[:40].reshape(k, *x.shape[2:])
+
     assert np.array_equal(flat(rb.observations), s) and np.array_equal(flat(rb.next_observations), s2)
     assert np.allclose(flat(rb.rewards), -np.abs(s2[:, 0]))
     assert np.allclose(flat(rb.rewards), np.concatenate([tr.rewards for tr in traces]))

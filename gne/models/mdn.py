@@ -209,8 +209,9 @@ class Model:
         return model
 
     def _init(self, cfg: MDNConfig, obs_dim: int, act_dim: int, n_actions: Optional[int],
-              device: torch.device = torch.device("cpu")) -> None:
-        self.cfg, self.device = cfg, device
+              device: torch.device | str = "cpu") -> None:
+        self.cfg = cfg
+        self.device = device = torch.device(device)
         self.obs_dim, self.act_dim, self.n_actions = obs_dim, act_dim, n_actions
         cls = {"dmdn": DMDN, "darmdn": DARMDN}[cfg.kind]
         # built on the CPU (the same initial weights whatever the device), then moved

@@ -71,11 +71,11 @@ def dynamics(obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
     torque = act.reshape(-1).to(torch.float64) - 1.0  # actions {0, 1, 2} -> torques {−1, 0, 1}
     h = DT / 2.0
     k1 = _dsdt(*y, torque)
-    k2 = _dsdt(*(yi + h * ki for yi, ki in zip(y, k1)), torque)
-    k3 = _dsdt(*(yi + h * ki for yi, ki in zip(y, k2)), torque)
-    k4 = _dsdt(*(yi + DT * ki for yi, ki in zip(y, k3)), torque)
+    k2 = _dsdt(*(yi + h * ki for yi, ki in zip(y, k1, strict=True)), torque)
+    k3 = _dsdt(*(yi + h * ki for yi, ki in zip(y, k2, strict=True)), torque)
+    k4 = _dsdt(*(yi + DT * ki for yi, ki in zip(y, k3, strict=True)), torque)
     th1, th2, dth1, dth2 = (yi + DT / 6.0 * (a + 2 * b + 2 * c + d)
-                            for yi, a, b, c, d in zip(y, k1, k2, k3, k4))
+                            for yi, a, b, c, d in zip(y, k1, k2, k3, k4, strict=True))
     # wrapping changes no cos/sin but keeps the float64 angles gymnasium would hold
     th1, th2 = _wrap(th1), _wrap(th2)
     dth1 = dth1.clamp(-MAX_VEL_1, MAX_VEL_1)

@@ -124,8 +124,8 @@ class MujocoDynamics:
 
     def __init__(self, nthread: Optional[int] = None):
         import mujoco
-        from mujoco import rollout
         from dm_control import suite
+        from mujoco import rollout
 
         env = suite.load("cartpole", "swingup")
         self._physics = env.physics  # owns the MjModel below
