@@ -64,3 +64,24 @@ report: venv
 		$(if $(FILTER),--filter "$$FILTER") --out experiments/results/report \
 		--curves experiments/results/report.png
 # --- end report targets ---
+
+# --- tracking server targets ---
+# An MLflow tracking server on PostgreSQL for many writers (docs/cluster.md): the cluster
+# lives in .server/ (initdb on first use; PostgreSQL from Debian's packages if missing),
+# artifacts in .server/artifacts, both on 127.0.0.1. Runs go to it with
+# tracking.uri=http://127.0.0.1:$(SERVER_PORT).
+#   make server SERVER_PORT=5050 PG_PORT=5433      make server-stop      make server-status
+SERVER_PORT ?= 5050
+PG_PORT ?= 5433
+SERVER_DIR ?= .server
+.PHONY: server server-stop server-status
+server: venv
+	$(PY) -c "import psycopg2" 2>/dev/null || $(PIP) install -q -e '.[cluster]'
+	$(PY) -m gne.server start --dir $(SERVER_DIR) --port $(SERVER_PORT) --pg-port $(PG_PORT)
+
+server-stop:
+	$(PY) -m gne.server stop --dir $(SERVER_DIR)
+
+server-status:
+	$(PY) -m gne.server status --dir $(SERVER_DIR)
+# --- end tracking server targets ---

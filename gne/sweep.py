@@ -1,0 +1,195 @@
+"""Sweeps that survive failures: what the Hydra callback does in a multirun.
+
+Hydra's sweeper re-raises the first failed job's exception once its batch is back, which
+aborts the multirun (later batches never start) and prints one traceback. Instead, at the
+end of each job (in the job's own process: a joblib worker, a submitit job) a failed job
+is written down in ``<sweep dir>/.gne/jobs/<num>.json``, its traceback goes to the job's
+log, and its result is turned into a :class:`FailedJob` value so that the sweep goes on.
+When the multirun ends (in the process that started it), :func:`end` prints which (config,
+seed) failed, with its error and run, and the command that reruns just those (finished
+runs are reused, killed and failed ones resume), writes the same to
+``<sweep dir>/failed.txt``, and exits with status 1.
+
+The callback is ``gne.tracking.PrepareStore`` (``hydra.callbacks`` in ``conf/config.yaml``),
+which also prepares the store; single runs are left to Hydra.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shlex
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Optional
+
+from omegaconf import DictConfig
+
+log = logging.getLogger("gne")
+RECORDS = Path(".gne") / "jobs"
+# hydra overrides that belong to one sweep, not to its rerun
+_NOT_RERUN = ("hydra.mode=", "hydra.sweep.dir=", "hydra.sweep.subdir=", "hydra.job.",
+              "hydra.run.dir=", "hydra.runtime.")
+
+
+@dataclass
+class FailedJob:
+    """What a failed job returns instead of raising: the sweep goes on."""
+
+    num: int
+    overrides: list[str]
+    error: str
+    run_id: Optional[str]
+    killed: bool = False
+
+    def __str__(self) -> str:
+        return f"job #{self.num} failed: {self.error}"
+
+
+def _multirun(config: DictConfig) -> bool:
+    try:
+        return str(config.hydra.mode) in ("MULTIRUN", "RunMode.MULTIRUN")
+    except Exception:  # noqa: BLE001 - no hydra node
+        return False
+
+
+def _records(config: DictConfig) -> Path:
+    return Path(str(config.hydra.sweep.dir)) / RECORDS
+
+
+def start(config: DictConfig) -> None:
+    """Multirun start (launching process): forget records of an earlier sweep in this folder."""
+    folder = _records(config)
+    if folder.is_dir():
+        for f in folder.glob("*.json"):
+            f.unlink()
+
+
+def job_start(config: DictConfig) -> None:
+    from gne import tracking
+
+    tracking._LAST_RUN["run_id"] = None
+
+
+def run_end(config: DictConfig, job_return: Any) -> None:
+    """End of a single run: bad input (a config error, a :class:`~gne.errors.GneError`) is
+    reported here as one line and exits (2 for config errors, else 1), before Hydra prints
+    "Error executing job with overrides ..." and a traceback."""
+    from hydra.core.utils import JobStatus
+
+    from gne.errors import GneError, exit_with, full_error_wanted, one_line
+
+    if job_return is None or job_return.status != JobStatus.FAILED or full_error_wanted():
+        return
+    exc = job_return._return_value
+    if isinstance(exc, GneError) or (isinstance(exc, Exception) and one_line(exc) is not None):
+        exit_with(exc)  # SystemExit: Hydra turns a callback's exceptions into warnings
+
+
+def job_end(config: DictConfig, job_return: Any) -> None:
+    """End of one job (its own process): record it; a failed job's result becomes a
+    :class:`FailedJob` so that Hydra's sweeper does not abort the sweep."""
+    from hydra.core.utils import JobStatus
+
+    from gne import tracking
+    from gne.errors import JobKilled, describe
+
+    if not _multirun(config):
+        return
+    num = int(config.hydra.job.num)
+    record: dict[str, Any] = {"num": num, "overrides": list(job_return.overrides or []),
+                              "status": job_return.status.name}
+    if job_return.status == JobStatus.FAILED:
+        exc = job_return._return_value
+        failed = FailedJob(num, record["overrides"], describe(exc), tracking.current_run_id(),
+                           isinstance(exc, JobKilled))
+        record.update(error=failed.error, run_id=failed.run_id, killed=failed.killed,
+                      output_dir=str(config.hydra.runtime.output_dir))
+        log.error("job #%d (%s) failed: %s", num, " ".join(record["overrides"]), failed.error,
+                  exc_info=(type(exc), exc, exc.__traceback__) if isinstance(exc, BaseException) else None)
+        job_return.status = JobStatus.COMPLETED
+        job_return.return_value = failed
+    else:
+        record["run_id"] = tracking.current_run_id()
+    folder = _records(config)
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / f".{num}.json.tmp"
+    tmp.write_text(json.dumps(record))
+    os.replace(tmp, folder / f"{num}.json")
+
+
+def read(config: DictConfig) -> list[dict]:
+    folder = _records(config)
+    out = []
+    for f in sorted(folder.glob("*.json"), key=lambda p: int(p.stem)) if folder.is_dir() else []:
+        try:
+            out.append(json.loads(f.read_text()))
+        except (OSError, ValueError):
+            continue
+    return out
+
+
+def _seed_of(overrides: list[str]) -> tuple[Optional[str], list[str]]:
+    seed, rest = None, []
+    for o in overrides:
+        if o.startswith("seed="):
+            seed = o[len("seed="):]
+        else:
+            rest.append(o)
+    return seed, rest
+
+
+def rerun_commands(config: DictConfig, failed: list[dict]) -> list[str]:
+    """One multirun command per distinct set of overrides (seed aside), over the failed
+    jobs' seeds, with the sweep's launcher settings."""
+    hydra_overrides = [str(o) for o in config.hydra.overrides.hydra
+                       if not str(o).startswith(_NOT_RERUN)]
+    groups: dict[tuple[str, ...], list[str]] = {}
+    singles: list[list[str]] = []
+    for rec in failed:
+        seed, rest = _seed_of(rec["overrides"])
+        if seed is None:
+            singles.append(rest)
+        else:
+            groups.setdefault(tuple(rest), []).append(seed)
+    cmds = []
+    for rest, seeds in groups.items():
+        cmds.append(shlex.join(["python", "-m", "gne.run", "-m", *hydra_overrides, *rest,
+                                f"seed={','.join(seeds)}"]))
+    for rest in singles:
+        cmds.append(shlex.join(["python", "-m", "gne.run", "-m", *hydra_overrides, *rest]))
+    return cmds
+
+
+def summary(config: DictConfig, records: list[dict]) -> Optional[str]:
+    """The report of the failed jobs, or None when every job succeeded."""
+    failed = [r for r in records if r.get("status") == "FAILED"]
+    if not failed:
+        return None
+    sweep_dir = Path(str(config.hydra.sweep.dir))
+    lines = [f"{len(failed)} of {len(records)} jobs failed (each job's log: {sweep_dir}/<num>/):"]
+    for r in failed:
+        run = f" [run {r['run_id']}, {'KILLED' if r.get('killed') else 'FAILED'}]" if r.get("run_id") else ""
+        lines.append(f"  #{r['num']} {' '.join(r['overrides'])}: {r.get('error', '?')}{run}")
+    lines.append("rerun just those (finished runs are reused; killed and failed runs resume):")
+    lines += [f"  {c}" for c in rerun_commands(config, failed)]
+    return "\n".join(lines)
+
+
+def end(config: DictConfig) -> None:
+    """Multirun end (launching process): report failed jobs and exit 1 if there were any."""
+    records = read(config)
+    text = summary(config, records)
+    if text is None:
+        if records:
+            log.info("sweep done: %d jobs, none failed", len(records))
+        return
+    sweep_dir = Path(str(config.hydra.sweep.dir))
+    try:
+        (sweep_dir / "failed.txt").write_text(text + "\n")
+    except OSError:
+        pass
+    sys.stderr.write(f"\ngne: {text}\n")
+    sys.stderr.flush()
+    raise SystemExit(1)
