@@ -62,6 +62,7 @@ UNHASHED_PREFIXES = ("tracking.", "threads", "progress")
 CHECKPOINT = "checkpoint/state.pt"
 ERROR_TAG, ERROR_ARTIFACT = "gne.error", "error.txt"
 OWNER_TAG, TOKEN_TAG, HEARTBEAT_TAG = "gne.owner", "gne.owner.token", "gne.owner.heartbeat"
+JOB_TAG = "gne.owner.job"  # "<SLURM_JOB_ID>.<SLURM_RESTART_COUNT>" under Slurm
 # the experiment tag that makes MLflow 3's UI open an experiment on its runs table (model
 # training) rather than on its GenAI (traces) page
 EXPERIMENT_KIND_TAG, EXPERIMENT_KIND = "mlflow.experimentKind", "custom_model_development"
@@ -363,21 +364,41 @@ class Owner:
     pid: int
     token: str
     heartbeat: float
+    job: str = ""  # the Slurm job and its restart count, "" outside Slurm
 
     @classmethod
     def of(cls, run: Run) -> Optional["Owner"]:
         tags = run.data.tags
         try:
             host, _, pid = tags[OWNER_TAG].rpartition(":")
-            return cls(host, int(pid), tags.get(TOKEN_TAG, ""), float(tags[HEARTBEAT_TAG]))
+            return cls(host, int(pid), tags.get(TOKEN_TAG, ""), float(tags[HEARTBEAT_TAG]),
+                       tags.get(JOB_TAG, ""))
         except (KeyError, ValueError):
             return None
+
+    def earlier_incarnation(self) -> bool:
+        """Owned by this very Slurm job before it was requeued (same job id, a lower restart
+        count): Slurm runs one incarnation of a job at a time, so that owner is gone."""
+        mine = slurm_job()
+        if not (self.job and mine):
+            return False
+        (their_id, _, their_n), (my_id, _, my_n) = self.job.partition("."), mine.partition(".")
+        try:
+            return their_id == my_id and int(their_n or 0) < int(my_n or 0)
+        except ValueError:
+            return False
 
     def age(self) -> float:
         return max(0.0, time.time() - self.heartbeat)
 
     def __str__(self) -> str:
         return f"pid {self.pid} on {self.host} (last heartbeat {self.age():.0f} s ago)"
+
+
+def slurm_job() -> str:
+    """``"<SLURM_JOB_ID>.<SLURM_RESTART_COUNT>"`` inside a Slurm job, else ""."""
+    job = os.environ.get("SLURM_JOB_ID", "")
+    return f"{job}.{os.environ.get('SLURM_RESTART_COUNT', '0')}" if job else ""
 
 
 def _pid_alive(pid: int) -> bool:
@@ -398,7 +419,9 @@ def live_owner(run: Run) -> Optional[Owner]:
     """The owner of ``run`` if it is RUNNING and its owner is alive, else None (the run may
     be taken over). Alive: held by this process now; else, on this host, its pid lives and
     its heartbeat is fresh; on another host, its heartbeat is younger than
-    :func:`owner_timeout`. A RUNNING run without owner tags (older gne) counts as gone."""
+    :func:`owner_timeout`. Gone at once: an earlier incarnation of this requeued Slurm job
+    (:meth:`Owner.earlier_incarnation`). A RUNNING run without owner tags (older gne)
+    counts as gone."""
     if run.info.status != "RUNNING":
         return None
     owner = Owner.of(run)
@@ -406,7 +429,7 @@ def live_owner(run: Run) -> Optional[Owner]:
         return None
     if owner.token and owner.token in _HELD:
         return owner
-    if owner.age() > owner_timeout():
+    if owner.age() > owner_timeout() or owner.earlier_incarnation():
         return None
     if owner.host == socket.gethostname():
         if owner.pid == os.getpid():  # left over from an earlier job of this (reused) worker
@@ -557,9 +580,12 @@ class Recorder:
     # -- writing ------------------------------------------------------------------------------
     def _claim_tags(self) -> dict[str, str]:
         token = uuid.uuid4().hex
-        self.owner = Owner(socket.gethostname(), os.getpid(), token, time.time())
-        return {OWNER_TAG: f"{self.owner.host}:{self.owner.pid}", TOKEN_TAG: token,
+        self.owner = Owner(socket.gethostname(), os.getpid(), token, time.time(), slurm_job())
+        tags = {OWNER_TAG: f"{self.owner.host}:{self.owner.pid}", TOKEN_TAG: token,
                 HEARTBEAT_TAG: f"{self.owner.heartbeat:.3f}"}
+        if self.owner.job:
+            tags[JOB_TAG] = self.owner.job
+        return tags
 
     def _hold(self, run_id: str) -> None:
         assert self.owner is not None

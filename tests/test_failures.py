@@ -237,6 +237,24 @@ def test_heartbeat_decides_across_hosts(store, monkeypatch):
     assert live_owner(client.get_run(rec.run_id)) is None  # stale: may be taken over
 
 
+def test_a_requeued_slurm_job_takes_over_its_earlier_incarnation(store, monkeypatch):
+    """Slurm runs one incarnation of a job at a time: after a requeue (the same job id, a
+    higher SLURM_RESTART_COUNT) the old owner is gone, whatever its heartbeat says."""
+    monkeypatch.setenv("SLURM_JOB_ID", "4711")
+    monkeypatch.setenv("SLURM_RESTART_COUNT", "0")
+    rec = Recorder(make_config(store), AGENT, "seed: 0\n")
+    rec.start()
+    rec._release()
+    rec.client.set_tag(rec.run_id, "gne.owner", "node-a:99")  # on another node, fresh
+    run = rec.client.get_run(rec.run_id)
+    assert run.data.tags["gne.owner.job"] == "4711.0" and live_owner(run) is not None
+    monkeypatch.setenv("SLURM_JOB_ID", "4712")  # another job of the sweep: still refused
+    assert live_owner(run) is not None
+    monkeypatch.setenv("SLURM_JOB_ID", "4711")
+    monkeypatch.setenv("SLURM_RESTART_COUNT", "1")  # this job, requeued
+    assert live_owner(run) is None
+
+
 def test_a_process_that_lost_its_run_stops_without_writing(store):
     rec = Recorder(make_config(store), AGENT, "seed: 0\n")
     rec.start()
