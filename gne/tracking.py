@@ -219,11 +219,34 @@ def _check_artifacts(uri: str, exp) -> None:
     log.warning("%s; use an MLflow server (tracking.uri=http://...) so artifacts are shared", msg)
 
 
+@contextlib.contextmanager
+def _schema_lock(uri: str) -> Iterator[None]:
+    """Processes that open a fresh sqlite store at once race on creating its tables ("table
+    ... already exists"): one at a time (a lock file in the temp folder, keyed by path)."""
+    if urlparse(uri).scheme != "sqlite":
+        yield
+        return
+    import fcntl
+
+    key = hashlib.sha1(str(Path(uri[len("sqlite:///"):]).resolve()).encode()).hexdigest()[:16]
+    with open(Path(tempfile.gettempdir()) / f"gne-store-{key}.lock", "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
 def prepare_store(uri: Optional[str], experiment: str) -> str:
     """Check the store (:func:`check_store`), create its schema and the experiment (a
     model-training experiment, tag ``mlflow.experimentKind``) if missing; return its id."""
     uri = resolve_uri(uri)
     check_store(uri)
+    with _schema_lock(uri):
+        return _prepare(uri, experiment)
+
+
+def _prepare(uri: str, experiment: str) -> str:
     client = MlflowClient(tracking_uri=uri)
     exp = client.get_experiment_by_name(experiment)
     if exp is None:
