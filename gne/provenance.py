@@ -77,7 +77,7 @@ def job_overrides() -> Optional[list[str]]:
         hc = HydraConfig.get()
     except (ImportError, ValueError):
         return None
-    return [str(o) for o in hc.overrides.task]
+    return [str(o).replace("\\:", ":") for o in hc.overrides.task]  # Hydra escapes ':' in sweeps
 
 
 def command() -> str:

@@ -130,9 +130,15 @@ def read(config: DictConfig) -> list[dict]:
     return out
 
 
+def _plain(override: str) -> str:
+    """Hydra escapes ':' in the overrides it generates for jobs (``tracking.uri=http\\://…``);
+    a colon needs no escape on a command line."""
+    return override.replace("\\:", ":")
+
+
 def _seed_of(overrides: list[str]) -> tuple[Optional[str], list[str]]:
     seed, rest = None, []
-    for o in overrides:
+    for o in map(_plain, overrides):
         if o.startswith("seed="):
             seed = o[len("seed="):]
         else:
@@ -171,7 +177,7 @@ def summary(config: DictConfig, records: list[dict]) -> Optional[str]:
     lines = [f"{len(failed)} of {len(records)} jobs failed (each job's log: {sweep_dir}/<num>/):"]
     for r in failed:
         run = f" [run {r['run_id']}, {'KILLED' if r.get('killed') else 'FAILED'}]" if r.get("run_id") else ""
-        lines.append(f"  #{r['num']} {' '.join(r['overrides'])}: {r.get('error', '?')}{run}")
+        lines.append(f"  #{r['num']} {' '.join(map(_plain, r['overrides']))}: {r.get('error', '?')}{run}")
     lines.append("rerun just those (finished runs are reused; killed and failed runs resume):")
     lines += [f"  {c}" for c in rerun_commands(config, failed)]
     return "\n".join(lines)
