@@ -92,7 +92,7 @@ def one_line(exc: BaseException) -> Optional[str]:
     """A one-line message for a config / input error, or None when ``exc`` is not one."""
     from hydra.errors import (ConfigCompositionException, MissingConfigException,
                               OverrideParseException)
-    from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
+    from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
 
     try:
         from gne.config import ConfigError
@@ -107,20 +107,22 @@ def one_line(exc: BaseException) -> Optional[str]:
             return f"{group}={name}: no such option (choose from: {opts})"
         return _first_line(exc)
     if isinstance(exc, OverrideParseException):
-        return f"cannot parse override {exc.override!r}: {_first_line(exc.message)}"
+        lines = [ln.strip() for ln in str(exc.message).splitlines() if ln.strip()]
+        why = lines[1] if len(lines) > 1 and not lines[1].startswith("See ") else lines[0] if lines else ""
+        return f"cannot parse override {exc.override!r}: {why[:200]}"
     if isinstance(exc, ConfigCompositionException):
         cause = exc.__cause__
         head = _first_line(exc).rstrip(".")
         if isinstance(cause, MissingConfigException):
             return one_line(cause)
-        if isinstance(cause, ConfigKeyError):
+        if isinstance(cause, (ConfigKeyError, ConfigAttributeError)):
             keys = _keys_of(getattr(cause, "object_type", None))
             why = _first_line(getattr(cause, "msg", cause))
             return f"{head}: {why}" + (f" (valid keys: {keys})" if keys else "")
         if isinstance(cause, OmegaConfBaseException):
             return f"{head}: {_first_line(getattr(cause, 'msg', cause))}"
         return head
-    if isinstance(exc, ConfigKeyError):
+    if isinstance(exc, (ConfigKeyError, ConfigAttributeError)):
         keys = _keys_of(getattr(exc, "object_type", None))
         key = getattr(exc, "full_key", None)
         why = _first_line(getattr(exc, "msg", exc))
