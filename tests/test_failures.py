@@ -119,6 +119,21 @@ def test_running_records_an_exception_and_ends_failed(store):
     assert "Traceback" in text and "ValueError: boom" in text
 
 
+def test_a_non_finite_loss_ends_the_run_failed_naming_episode_and_loss(store):
+    from gne.errors import NonFiniteLoss, check_finite
+
+    rec = Recorder(make_config(store), AGENT, "seed: 0\n")
+    with pytest.raises(NonFiniteLoss):
+        with rec.running():
+            rec.start()
+            record(rec, 2)
+            check_finite(2, "model loss", 0.5)
+            check_finite(2, "guide loss", float("nan"))
+    _, run = the_run(store)
+    assert run.info.status == "FAILED"
+    assert run.data.tags["gne.error"] == "NonFiniteLoss: episode 2: guide loss is nan (non-finite); the run stops"
+
+
 def test_running_ends_killed_on_keyboard_interrupt_and_finished_on_clean_exit(store, tmp_path, _empty_store):
     rec = Recorder(make_config(store), AGENT, "seed: 0\n")
     with pytest.raises(KeyboardInterrupt):

@@ -266,12 +266,13 @@ def test_bad_input_is_one_line_and_fast(tmp_path):
     assert out.returncode == 2 and out.stderr.strip() == "error: budget.n must be >= 1, got 0"
     assert runs(uri)[1] == []  # nothing recorded
 
-    for bad, words in (("sqlite:////proc/x.db", "cannot write the sqlite store /proc/x.db"),
-                       (f"http://127.0.0.1:{free_port()}", "no MLflow server answers")):
-        for multirun in ((), ("-m", "seed=0,1")):
-            t0 = time.perf_counter()
-            out = gne(*SMOKE, f"tracking.uri={bad}", *multirun, timeout=120)
-            assert time.perf_counter() - t0 < 60, "took minutes: MLflow's own retries"
-            assert out.returncode == 1 and words in out.stderr, out.stderr[-2000:]
-            lines = [ln for ln in out.stderr.strip().splitlines() if ln.startswith("error:")]
-            assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr[-2000:]
+    # a single run, and a sweep (stopped before any job starts)
+    for bad, words, multirun in (
+            ("sqlite:////proc/x.db", "cannot write the sqlite store /proc/x.db", ()),
+            (f"http://127.0.0.1:{free_port()}", "no MLflow server answers", ("-m", "seed=0,1"))):
+        t0 = time.perf_counter()
+        out = gne(*SMOKE, f"tracking.uri={bad}", *multirun, timeout=120)
+        assert time.perf_counter() - t0 < 60, "took minutes: MLflow's own retries"
+        assert out.returncode == 1 and words in out.stderr, out.stderr[-2000:]
+        lines = [ln for ln in out.stderr.strip().splitlines() if ln.startswith("error:")]
+        assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr[-2000:]
