@@ -13,7 +13,7 @@ venv: .venv/.installed
 .venv/.installed: pyproject.toml
 	test -x $(PY) || python3 -m venv .venv
 	$(PIP) install -q $(TORCH)
-	$(PIP) install -q -e '.[test,lint]'
+	$(PIP) install -q -e '.[test,lint,cluster]'
 	touch $@
 
 # A short Acrobot experiment (RSActor, a few minutes) into the default store ./mlflow.db

@@ -8,12 +8,11 @@ episode.
 """
 from __future__ import annotations
 
-import contextlib
 import logging
-import signal
 import sys
-from typing import Iterator, Optional
+from typing import Optional
 
+import gymnasium as gym
 import hydra
 import mlflow
 import numpy as np
@@ -24,6 +23,8 @@ from omegaconf import DictConfig, OmegaConf
 from gne import metrics
 from gne.bricks import RUNNERS
 from gne.config import Config, register, validate
+from gne.errors import cli
+from gne.guards import check_reward
 from gne.runners.common import EpisodeLog
 from gne.seeds import expand_seed_ranges
 from gne.systems import make_system
@@ -42,31 +43,25 @@ def _sweep() -> str:
     return str(hc.sweep.dir) if hc.mode.name == "MULTIRUN" else "single"
 
 
-def _stop(signum, frame):
-    raise KeyboardInterrupt(f"stopped by signal {signum}")
-
-
-@contextlib.contextmanager
-def _running(rec: Recorder) -> Iterator[None]:
-    """A run that stops early is marked KILLED (resumable) or FAILED, never left RUNNING."""
-    try:
-        yield
-    except BaseException:
-        rec.end("KILLED" if sys.exc_info()[0] is KeyboardInterrupt else "FAILED")
-        raise
+def _action_example(space):
+    """One action as the planner passes it, without drawing from the space's RNG."""
+    return np.int64(0) if isinstance(space, gym.spaces.Discrete) else np.asarray(space.low)
 
 
 def run(cfg: DictConfig) -> float:
-    """Validate, then run (or reuse, or resume) one seed; returns its MAR."""
+    """Validate, then run (or reuse, or resume) one seed; returns its MAR.
+
+    Everything that can be refused is checked before anything is written: the config, the
+    bricks against the system, the reward's shape, the store; a resumed checkpoint must
+    match the system. The work runs inside ``rec.running()``: a kill marks the run KILLED
+    (resumable), an error FAILED with the error recorded in the run.
+    """
     c: Config = validate(cfg)
-    try:  # a `kill` marks the run KILLED (resumable) instead of leaving it RUNNING
-        signal.signal(signal.SIGTERM, _stop)
-    except ValueError:  # not the main thread
-        pass
     torch.set_num_threads(c.threads)  # joblib reuses workers: set it every job
     if mlflow.active_run() is not None:  # likewise a stale active run from a previous job
         mlflow.end_run()
     system = make_system(c.env, c.budget.T)
+    check_reward(c.env.reward, system.reward, system.obs_dim, _action_example(system.env.action_space))
     runner = RUNNERS.get(c.runner)(c, system)  # builds every brick: a misfit fails here
     rec = Recorder(c, runner.name, OmegaConf.to_yaml(OmegaConf.structured(c)), sweep=_sweep())
     tag = f"[{c.env.name} {runner.name} seed={c.seed}]"
@@ -79,18 +74,19 @@ def run(cfg: DictConfig) -> float:
 
     traces = None
     if resumable is not None and getattr(runner, "RESUMES", True):
-        state, traces = rec.load(resumable)
+        state, traces = rec.load(resumable, obs_dim=system.obs_dim)
         runner.restore(state)
         log.info("%s resuming run %s after episode %d", tag, resumable.info.run_id, state["episode"])
     else:
         resumable = None
     rec.start(resume=resumable)
     # "test": nothing is learned (model=oracle), every episode after τ = 0 is a test episode
-    rec.client.set_tag(rec.run_id, "gne.episodes", getattr(runner, "episodes", "learning"))
+    episodes = getattr(runner, "episodes", "learning")
+    rec.client.set_tag(rec.run_id, "gne.episodes", episodes)
     log.info("%s MLflow run %s in %s", tag, rec.run_id, rec.uri)
-    with _running(rec):
+    with rec.running():
         mr = runner.run(EpisodeLog(rec, tag, c.budget.N, c.progress), traces)
-    return _finish(c, rec, mr, test=getattr(runner, "episodes", "learning") == "test")
+        return _finish(c, rec, mr, test=episodes == "test")
 
 
 def _finish(c: Config, rec: Recorder, mr: list[float], test: bool = False) -> float:
@@ -120,7 +116,7 @@ def normalize_argv(argv: list[str]) -> list[str]:
 
 def main() -> None:
     sys.argv = normalize_argv(sys.argv)
-    _hydra_main()
+    cli(_hydra_main)()  # bad input: one line naming the key (HYDRA_FULL_ERROR=1: the traceback)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
+from gne.errors import check_finite
 from gne.traces import Trace
 
 log = logging.getLogger("gne")
@@ -25,6 +26,8 @@ class EpisodeLog:
 
     def __call__(self, tau: int, trace: Trace, stats: dict[str, float],
                  state: Optional[Callable[[], dict[str, Any]]] = None) -> None:
+        for key, value in stats.items():  # a NaN loss ends the run FAILED, naming both
+            check_finite(tau, key, value)
         now = time.perf_counter()
         m = {"mean_reward": trace.mean_reward, "episode_seconds": now - self.clock,
              "decision_ms": 1e3 * trace.decision_time / trace.T, **stats}
