@@ -45,8 +45,8 @@ def agent_name(cfg: Config) -> str:
 
 
 def _to_system(a: torch.Tensor, system: System):
-    a = a.cpu().numpy()
-    return int(a) if system.discrete else a
+    a_np = a.cpu().numpy()
+    return int(a_np) if system.discrete else a_np
 
 
 class GuideActor:
@@ -78,6 +78,7 @@ class GreedyGuideActor(GuideActor):
     def update(self, model, traces) -> tuple[Policy, dict[str, float]]:
         stats = self._learn(model, traces)
         guide, system, obs = self.guide, self.system, self._obs
+        assert guide is not None, "MBPO(guide) needs a guide"
         return (lambda s: _to_system(guide.act(obs(s).reshape(1, -1))[0], system)), stats
 
 

@@ -174,7 +174,8 @@ class Registry(Generic[T]):
         raise BrickError(f"no {self.brick} is registered for {type(cfg).__name__} (known: {known})")
 
     def make(self, cfg: Any, *args: Any, **kwargs: Any) -> T:
-        return self.get(cfg)(cfg, *args, **kwargs)
+        factory: Callable[..., T] = self.get(cfg)  # implementations take (cfg, ...)
+        return factory(cfg, *args, **kwargs)
 
     def options(self) -> list[tuple[str, type]]:
         """(option name, implementation) of every schema registered with a name."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Optional
+from typing import Any, Callable, Iterable, Optional
 
 import numpy as np
 
@@ -46,7 +46,7 @@ class Trace:
         return float(self.rewards.mean())
 
     def save(self, path: Path) -> None:
-        extras = {f"info_{k}": v for k, v in self.info.items()}
+        extras: dict[str, Any] = {f"info_{k}": v for k, v in self.info.items()}  # numpy stubs: **kwargs vs allow_pickle
         np.savez_compressed(path, obs=self.obs, actions=self.actions, rewards=self.rewards,
                             decision_time=np.float64(self.decision_time), **extras)
 

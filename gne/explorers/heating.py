@@ -8,7 +8,7 @@ all n rows.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, cast
 
 import gymnasium as gym
 import numpy as np
@@ -105,8 +105,9 @@ class HeatingExplorer:
             temps = temperatures(n, c.schedule, c.t_min, c.t_max, c.knee, c.t_knee)
         else:
             temps = temperatures(n, c.schedule, c.gauss_t_min, c.gauss_t_max, c.knee, c.gauss_t_knee)
-            self.low = torch.as_tensor(action_space.low, dtype=torch.float32)
-            self.high = torch.as_tensor(action_space.high, dtype=torch.float32)
+            box = cast(gym.spaces.Box, action_space)  # not Discrete: a Box (low/high)
+            self.low = torch.as_tensor(box.low, dtype=torch.float32)
+            self.high = torch.as_tensor(box.high, dtype=torch.float32)
             self.half = (self.high - self.low) / 2
         self.params = np.asarray(temps, dtype=np.float64)  # recorded: which T won
         self.temps = torch.as_tensor(self.params, dtype=torch.float32)

@@ -4,7 +4,7 @@ use it alone: ``random`` (π0 in every rollout: with it TRAJOPT is RSACTOR) and 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, cast
 
 import gymnasium as gym
 import numpy as np
@@ -28,8 +28,9 @@ class Pi0:
             self.n_actions: Optional[int] = int(action_space.n)
         else:
             self.n_actions = None
-            self.low = torch.as_tensor(action_space.low, dtype=torch.float32)
-            self.high = torch.as_tensor(action_space.high, dtype=torch.float32)
+            box = cast(gym.spaces.Box, action_space)  # not Discrete: a Box (low/high)
+            self.low = torch.as_tensor(box.low, dtype=torch.float32)
+            self.high = torch.as_tensor(box.high, dtype=torch.float32)
 
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
         n, dev = obs.shape[0], obs.device

@@ -32,7 +32,7 @@ def buffer_actions(action_space: spaces.Space, actions: np.ndarray) -> np.ndarra
     return np.asarray(actions)
 
 
-def add_real_transitions(replay_buffer: ReplayBuffer, traces: Sequence[Trace],
+def add_real_transitions(replay_buffer: ReplayBuffer | None, traces: Sequence[Trace],
                          reward_fn: RewardFn) -> int:
     """Write every real transition (s_t, a_t, r_t, s_{t+1}, done=False) of ``traces`` into
     ``replay_buffer`` in one batched write; returns the number of slots written (the
@@ -54,9 +54,9 @@ def add_real_transitions(replay_buffer: ReplayBuffer, traces: Sequence[Trace],
     s, a, s2 = transitions(traces)
     with torch.no_grad():
         r = reward_fn(torch.as_tensor(s), torch.as_tensor(a), torch.as_tensor(s2))
-    r = r.reshape(-1).numpy().astype(np.float32)
-    if not (np.all(np.isfinite(r)) and len(r) == len(s)):
-        raise ValueError(f"reward_fn gave {len(r)} rewards for {len(s)} transitions, or non-finite ones")
+    r_np = r.reshape(-1).numpy().astype(np.float32)
+    if not (np.all(np.isfinite(r_np)) and len(r_np) == len(s)):
+        raise ValueError(f"reward_fn gave {len(r_np)} rewards for {len(s)} transitions, or non-finite ones")
     a_buf = buffer_actions(rb.action_space, a).reshape(len(a), rb.action_dim)
 
     k, E, cap = len(s), rb.n_envs, rb.buffer_size  # cap: rows (buffer_size // n_envs)
@@ -72,7 +72,7 @@ def add_real_transitions(replay_buffer: ReplayBuffer, traces: Sequence[Trace],
     put(rb.observations, s)
     put(rb.next_observations, s2)
     put(rb.actions, a_buf)
-    put(rb.rewards, r)
+    put(rb.rewards, r_np)
     rb.dones[at] = 0.0
     rb.timeouts[at] = 0.0
     if rb.pos + rows >= cap:

@@ -174,27 +174,28 @@ class SACGuide:
         c, t0 = self.cfg, time.perf_counter()
         env = self._env(model, traces, seed=_seed())
         fresh = self.agent is None or c.from_scratch
-        if fresh:
-            self.agent = self.sb3(c, env, seed=_seed(), device=self.device)
+        if self.agent is None or c.from_scratch:  # == fresh (spelled out for the type checker)
+            self.agent = agent = self.sb3(c, env, seed=_seed(), device=self.device)
         else:
-            self.agent.set_env(env)  # force_reset: the old env's last obs are not reused
+            agent = self.agent
+            agent.set_env(env)  # force_reset: the old env's last obs are not reused
         # the warm-up's uniform actions come from the agent's own action space
-        self.agent.action_space.seed(_seed())
-        n_real = (add_real_transitions(self.agent.replay_buffer, traces, self.system.reward)
+        agent.action_space.seed(_seed())
+        n_real = (add_real_transitions(agent.replay_buffer, traces, self.system.reward)
                   if c.real_transitions else 0)
-        steps0, updates0 = self.agent.num_timesteps, self.agent._n_updates
+        steps0, updates0 = agent.num_timesteps, agent._n_updates
         rewards = _ModelRewards()
-        self.agent.learn(c.steps_per_episode, callback=rewards, reset_num_timesteps=fresh,
-                         progress_bar=False)
-        if not all(torch.isfinite(p).all() for p in self.agent.policy.parameters()):
+        agent.learn(c.steps_per_episode, callback=rewards, reset_num_timesteps=fresh,
+                    progress_bar=False)
+        if not all(torch.isfinite(p).all() for p in agent.policy.parameters()):
             raise FloatingPointError(
                 "SAC guide weights became non-finite: check the model's rollouts "
                 f"(guide.horizon={c.horizon}) or lower guide.learning_rate={c.learning_rate}")
         self.episodes += 1
         return {
             "guide_seconds": time.perf_counter() - t0,
-            "guide_model_steps": float(self.agent.num_timesteps - steps0),
-            "guide_gradient_steps": float(self.agent._n_updates - updates0),
+            "guide_model_steps": float(agent.num_timesteps - steps0),
+            "guide_gradient_steps": float(agent._n_updates - updates0),
             "guide_real_transitions": float(n_real),
             "guide_model_reward": rewards.total / max(rewards.count, 1),
             "guide_ent_coef": self.ent_coef,

@@ -27,6 +27,8 @@ from gne.bricks import MODELS
 from gne.config import ModelConfig, positive, require
 
 LOG_SIGMA_MIN, LOG_SIGMA_MAX = -7.0, 2.0
+# a mixture's (logits [B, K], μ [B, K, D], log σ [B, K, D])
+Mixture = tuple[torch.Tensor, torch.Tensor, torch.Tensor]
 _LOG_2PI = math.log(2 * math.pi)
 
 
@@ -85,7 +87,7 @@ class DMDN(nn.Module):
         self.K, self.D = K, d_out
         self.net = _mlp(d_in, hidden, K * (1 + 2 * d_out))
 
-    def params(self, x: torch.Tensor):
+    def params(self, x: torch.Tensor) -> Mixture:
         out = self.net(x)
         K, D = self.K, self.D
         logits = out[:, :K]
@@ -119,7 +121,7 @@ class DARMDN(nn.Module):
         self.K, self.D = K, d_out
         self.nets = nn.ModuleList(_mlp(d_in + j, hidden, 3 * K) for j in range(d_out))
 
-    def _params_j(self, j: int, xj: torch.Tensor):
+    def _params_j(self, j: int, xj: torch.Tensor) -> Mixture:
         out = self.nets[j](xj)
         K = self.K
         return (out[:, :K], out[:, K:2 * K].unsqueeze(-1),
@@ -213,10 +215,11 @@ class Model:
         self.cfg = cfg
         self.device = device = torch.device(device)
         self.obs_dim, self.act_dim, self.n_actions = obs_dim, act_dim, n_actions
-        cls = {"dmdn": DMDN, "darmdn": DARMDN}[cfg.kind]
+        nets: dict[str, type[DMDN] | type[DARMDN]] = {"dmdn": DMDN, "darmdn": DARMDN}
+        cls = nets[cfg.kind]
         # built on the CPU (the same initial weights whatever the device), then moved
         self._new_net = lambda: cls(obs_dim + act_dim, obs_dim, cfg.K, list(cfg.hidden)).to(device)
-        self.net: nn.Module = self._new_net()
+        self.net: DMDN | DARMDN = self._new_net()
         self.det = cfg.sampling == "det"
         self.fitted = False
         zeros, ones = torch.zeros(obs_dim, device=device), torch.ones(obs_dim, device=device)
@@ -290,6 +293,7 @@ class Model:
                     if drops >= cfg.lr_drops:
                         break
                     drops, bad = drops + 1, 0
+                    assert best_state is not None, "no finite validation NLL to restart from"
                     self.net.load_state_dict(best_state)
                     for group in opt.param_groups:
                         group["lr"] *= cfg.lr_factor

@@ -77,7 +77,7 @@ class CEMPlanner:
         self.cfg, self.n, self.L = cfg, n, L
         self.k = n_elites(cfg.elites, n)
         self.discrete = isinstance(action_space, gym.spaces.Discrete)
-        if self.discrete:
+        if isinstance(action_space, gym.spaces.Discrete):  # == self.discrete
             self.n_actions = int(action_space.n)
             require(self.n_actions * cfg.min_prob < 1,
                     f"planner.min_prob={cfg.min_prob:g} x {self.n_actions} actions must be < 1")
@@ -169,4 +169,5 @@ class CEMPlanner:
                 "best_score": best_score}
         if not self.discrete:
             info["final_std"] = float((spread / self.half).mean())  # in half-ranges
+        assert best_seq is not None, "no CEM candidate scored above -inf (NaN or -inf scores)"
         return Plan(action=best_seq[0], info=info)

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Callable, NamedTuple, Optional
 
 import gymnasium as gym
+import numpy as np
 import torch
 
 from gne.bricks import PLANNERS, Plan, Reward, Score, Step
@@ -34,7 +35,7 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
     """
     obs = s.reshape(1, -1).expand(n, -1)
     rewards = torch.empty(n, L, device=obs.device)
-    first = None
+    first: Optional[torch.Tensor] = None
     for t in range(L):
         act = policies(obs)
         nxt = step(obs, act)
@@ -44,6 +45,7 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
         obs = nxt
     values = score(rewards, obs)
     best = int(torch.argmax(values))
+    assert first is not None, "trajopt needs L >= 1"
     return Shot(first[best], best, values)
 
 
@@ -58,7 +60,7 @@ class RandomShooting:
 
     def __init__(self, cfg: RSConfig, n: int, L: int, explorer, action_space: gym.Space):
         self.n, self.L, self.explorer = n, L, explorer
-        self.params: Optional[object] = getattr(explorer, "params", None)
+        self.params: Optional[np.ndarray] = getattr(explorer, "params", None)
 
     @classmethod
     def agent_name(cls, cfg: RSConfig, n: int, L: int, explorer_label: Optional[str],
@@ -69,7 +71,7 @@ class RandomShooting:
 
     def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score) -> Plan:
         shot = trajopt(s, step, reward, self.explorer, self.n, self.L, score)
-        info = {"winner": shot.best}
+        info: dict[str, float] = {"winner": shot.best}
         if self.params is not None:
             info["winner_param"] = float(self.params[shot.best])
         return Plan(shot.action, info)

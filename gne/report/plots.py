@@ -88,6 +88,12 @@ def selected_param(series: dict[str, np.ndarray], path: Path, window: int, title
     return _save(fig, path)
 
 
+def _budget(r: TableRow) -> dict[str, int]:
+    """The budget of a row that has one (the grid keeps only those)."""
+    assert r.budget is not None, f"{r.agent} has no budget"
+    return r.budget
+
+
 def grid(rows: Sequence[TableRow], path: Path, title: str = "") -> Optional[Path]:
     """MAR ± 90 % CI against n (log axis), one line per horizon L (a colour) and planner
     (a line style: the agent name before its budget, RSActor solid, CEMActor dashed: Fig. 10)."""
@@ -97,13 +103,13 @@ def grid(rows: Sequence[TableRow], path: Path, title: str = "") -> Optional[Path
     families = list(dict.fromkeys(r.agent.split("(")[0] for r in pts))
     styles = ("-", "--", ":", "-.")
     cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    colour = {L: cycle[i % len(cycle)] for i, L in enumerate(sorted({r.budget["L"] for r in pts}))}
+    colour = {L: cycle[i % len(cycle)] for i, L in enumerate(sorted({_budget(r)["L"] for r in pts}))}
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for k, family in enumerate(families):
-        for L in sorted({r.budget["L"] for r in pts if r.agent.split("(")[0] == family}):
-            sel = sorted((r for r in pts if r.budget["L"] == L and r.agent.split("(")[0] == family),
-                         key=lambda r: r.budget["n"])
-            n = [r.budget["n"] for r in sel]
+        for L in sorted({_budget(r)["L"] for r in pts if r.agent.split("(")[0] == family}):
+            sel = sorted((r for r in pts if _budget(r)["L"] == L and r.agent.split("(")[0] == family),
+                         key=lambda r: _budget(r)["n"])
+            n = [_budget(r)["n"] for r in sel]
             mean = np.array([r.pooled.mar_mean_ci[0] for r in sel])
             ci = np.array([r.pooled.mar_mean_ci[1] for r in sel])
             label = f"L={L}" if len(families) == 1 else f"{family} L={L}"

@@ -44,12 +44,14 @@ class FixedLengthEpisodes(gym.Wrapper):
         obs = np.asarray(obs, dtype=np.float32)
         if terminated and not self.system.ignore_termination:
             raise RuntimeError(f"{self.system.name} terminated before T")
-        last = self.rec.obs[-1]
-        self.rec.add(action, obs)
+        rec = self.rec
+        assert rec is not None, "step() before reset()"
+        last = rec.obs[-1]
+        rec.add(action, obs)
         r = float(self.system.reward_np(last[None], np.asarray([action]), obs[None])[0])
-        if len(self.rec) >= self.T:  # the VecEnv resets us before callbacks run: keep the episode
-            self.finished = self.rec.trace()
-        return obs, r, False, len(self.rec) >= self.T, info
+        if len(rec) >= self.T:  # the VecEnv resets us before callbacks run: keep the episode
+            self.finished = rec.trace()
+        return obs, r, False, len(rec) >= self.T, info
 
 
 class _EpisodeEnd(BaseCallback):
@@ -59,7 +61,9 @@ class _EpisodeEnd(BaseCallback):
 
     def _on_step(self) -> bool:
         if self.locals["dones"][0]:
-            self.on_episode(self.tau, self.wrapper.finished)
+            finished = self.wrapper.finished
+            assert finished is not None, "an episode ends only once T steps are recorded"
+            self.on_episode(self.tau, finished)
             self.tau += 1
         return True
 

@@ -34,7 +34,11 @@ _G = 9.8
 MAX_VEL_1, MAX_VEL_2 = 4 * math.pi, 9 * math.pi
 
 
-def _dsdt(theta1, theta2, dtheta1, dtheta2, torque):
+_State = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
+
+
+def _dsdt(theta1: torch.Tensor, theta2: torch.Tensor, dtheta1: torch.Tensor,
+          dtheta2: torch.Tensor, torque: torch.Tensor) -> _State:
     """gymnasium's ``AcrobotEnv._dsdt`` ("book" equations), elementwise over a batch."""
     cos2, sin2 = torch.cos(theta2), torch.sin(theta2)
     d1 = _M1 * _LC1**2 + _M2 * (_L1**2 + _LC2**2 + 2 * _L1 * _LC2 * cos2) + _I1 + _I2
@@ -48,6 +52,12 @@ def _dsdt(theta1, theta2, dtheta1, dtheta2, torque):
                 / (_M2 * _LC2**2 + _I2 - d2**2 / d1))
     ddtheta1 = -(d2 * ddtheta2 + phi1) / d1
     return dtheta1, dtheta2, ddtheta1, ddtheta2
+
+
+def _euler(y: _State, k: _State, h: float) -> _State:
+    """y + h k, component by component (one RK4 stage's argument)."""
+    a, b, c, d = (yi + h * ki for yi, ki in zip(y, k, strict=True))
+    return a, b, c, d
 
 
 def _wrap(x: torch.Tensor) -> torch.Tensor:
@@ -67,13 +77,13 @@ def dynamics(obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
     x = obs.to(torch.float64)
     theta1 = torch.atan2(x[:, 1], x[:, 0])
     theta2 = torch.atan2(x[:, 3], x[:, 2])
-    y = (theta1, theta2, x[:, 4], x[:, 5])
+    y: _State = (theta1, theta2, x[:, 4], x[:, 5])
     torque = act.reshape(-1).to(torch.float64) - 1.0  # actions {0, 1, 2} -> torques {−1, 0, 1}
     h = DT / 2.0
     k1 = _dsdt(*y, torque)
-    k2 = _dsdt(*(yi + h * ki for yi, ki in zip(y, k1, strict=True)), torque)
-    k3 = _dsdt(*(yi + h * ki for yi, ki in zip(y, k2, strict=True)), torque)
-    k4 = _dsdt(*(yi + DT * ki for yi, ki in zip(y, k3, strict=True)), torque)
+    k2 = _dsdt(*_euler(y, k1, h), torque)
+    k3 = _dsdt(*_euler(y, k2, h), torque)
+    k4 = _dsdt(*_euler(y, k3, DT), torque)
     th1, th2, dth1, dth2 = (yi + DT / 6.0 * (a + 2 * b + 2 * c + d)
                             for yi, a, b, c, d in zip(y, k1, k2, k3, k4, strict=True))
     # wrapping changes no cos/sin but keeps the float64 angles gymnasium would hold

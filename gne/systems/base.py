@@ -48,20 +48,25 @@ class System:
 
     @property
     def n_actions(self) -> int:
-        if not self.discrete:
+        space = self.env.action_space
+        if not isinstance(space, gym.spaces.Discrete):  # == not self.discrete
             raise AttributeError("continuous system has no finite action set")
-        return int(self.env.action_space.n)
+        return int(space.n)
 
     @property
     def obs_dim(self) -> int:
-        return int(np.prod(self.env.observation_space.shape))
+        shape = self.env.observation_space.shape
+        assert shape is not None, "the observation space has no shape"
+        return int(np.prod(shape))
 
     @property
     def act_dim(self) -> int:
         """Width of the action as the model sees it (one-hot for discrete actions)."""
         if self.discrete:
             return self.n_actions
-        return int(np.prod(self.env.action_space.shape))
+        shape = self.env.action_space.shape
+        assert shape is not None, "the action space has no shape"
+        return int(np.prod(shape))
 
     def reset(self, seed: int) -> np.ndarray:
         obs, _ = self.env.reset(seed=seed)
