@@ -90,14 +90,10 @@ def _keys_of(object_type: Any) -> Optional[str]:
 
 def one_line(exc: BaseException) -> Optional[str]:
     """A one-line message for a config / input error, or None when ``exc`` is not one."""
-    from hydra.errors import (ConfigCompositionException, MissingConfigException,
-                              OverrideParseException)
+    from hydra.errors import ConfigCompositionException, MissingConfigException, OverrideParseException
     from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
 
-    try:
-        from gne.config import ConfigError
-    except ImportError:  # pragma: no cover - config mid-refactor
-        ConfigError = ()  # type: ignore[assignment]
+    from gne.config import ConfigError
 
     if isinstance(exc, MissingConfigException):
         missing = exc.missing_cfg_file or ""
@@ -131,7 +127,7 @@ def one_line(exc: BaseException) -> Optional[str]:
         key = getattr(exc, "full_key", None)
         why = _first_line(getattr(exc, "msg", exc))
         return f"{key}: {why}" if key and key not in why else why
-    if ConfigError and isinstance(exc, ConfigError):
+    if isinstance(exc, ConfigError):
         return _first_line(exc)
     return None
 

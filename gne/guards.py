@@ -10,7 +10,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import torch
 
-from gne.errors import RewardError, ResumeError
+from gne.errors import ResumeError, RewardError
 
 BATCH = (5, 3)  # the leading dims the probe uses: batched rewards must keep them
 

@@ -40,7 +40,8 @@ def _sweep() -> str:
         hc = HydraConfig.get()
     except ValueError:  # not under Hydra (tests call run() directly)
         return "single"
-    return str(hc.sweep.dir) if hc.mode.name == "MULTIRUN" else "single"
+    multirun = hc.mode is not None and hc.mode.name == "MULTIRUN"
+    return str(hc.sweep.dir) if multirun else "single"
 
 
 def _action_example(space):
@@ -82,7 +83,7 @@ def run(cfg: DictConfig) -> float:
     rec.start(resume=resumable)
     # "test": nothing is learned (model=oracle), every episode after τ = 0 is a test episode
     episodes = getattr(runner, "episodes", "learning")
-    rec.client.set_tag(rec.run_id, "gne.episodes", episodes)
+    rec.client.set_tag(rec.rid, "gne.episodes", episodes)
     log.info("%s MLflow run %s in %s", tag, rec.run_id, rec.uri)
     with rec.running():
         mr = runner.run(EpisodeLog(rec, tag, c.budget.N, c.progress), traces)

@@ -160,8 +160,8 @@ def rerun_commands(config: DictConfig, failed: list[dict]) -> list[str]:
         else:
             groups.setdefault(tuple(rest), []).append(seed)
     cmds = []
-    for rest, seeds in groups.items():
-        cmds.append(shlex.join(["python", "-m", "gne.run", "-m", *hydra_overrides, *rest,
+    for group, seeds in groups.items():
+        cmds.append(shlex.join(["python", "-m", "gne.run", "-m", *hydra_overrides, *group,
                                 f"seed={','.join(seeds)}"]))
     for rest in singles:
         cmds.append(shlex.join(["python", "-m", "gne.run", "-m", *hydra_overrides, *rest]))

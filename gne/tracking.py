@@ -255,7 +255,9 @@ def _prepare(uri: str, experiment: str) -> str:
             exp_id = client.create_experiment(experiment, artifact_location=artifact_location(uri, experiment),
                                               tags={EXPERIMENT_KIND_TAG: EXPERIMENT_KIND})
         except mlflow.exceptions.MlflowException:  # created by a concurrent process meanwhile
-            exp_id = client.get_experiment_by_name(experiment).experiment_id
+            exp = client.get_experiment_by_name(experiment)
+            assert exp is not None, f"experiment {experiment!r} vanished from {uri}"
+            exp_id = exp.experiment_id
         exp = client.get_experiment(exp_id)
     if EXPERIMENT_KIND_TAG not in exp.tags:  # made before gne tagged experiments, or elsewhere
         client.set_experiment_tag(exp.experiment_id, EXPERIMENT_KIND_TAG, EXPERIMENT_KIND)
@@ -470,7 +472,8 @@ def _in_multirun() -> bool:
     try:
         from hydra.core.hydra_config import HydraConfig
 
-        return HydraConfig.get().mode.name == "MULTIRUN"
+        mode = HydraConfig.get().mode
+        return mode is not None and mode.name == "MULTIRUN"
     except (ImportError, ValueError):
         return False
 
@@ -519,6 +522,12 @@ class Recorder:
         self._beat_thread: Optional[threading.Thread] = None
 
     # -- finding earlier work -------------------------------------------------------------
+    @property
+    def rid(self) -> str:
+        """The id of the run being written (after ``start``)."""
+        assert self.run_id is not None, "Recorder.start() has not been called"
+        return self.run_id
+
     def previous(self) -> tuple[Optional[Run], Optional[Run]]:
         """(FINISHED run to reuse, unfinished run to resume) of this config and seed; with
         ``tracking.rerun=true`` neither: the seed starts afresh in a new run. Use
@@ -637,13 +646,13 @@ class Recorder:
         self._hold(run.info.run_id)
         params = [mlflow.entities.Param(k, str(v)[:6000]) for k, v in flatten(cfg).items()]
         for i in range(0, len(params), 100):  # MLflow takes at most 100 params a batch
-            self.client.log_batch(self.run_id, params=params[i:i + 100])
-        self.client.log_text(self.run_id, self.resolved_yaml, "config.yaml")
+            self.client.log_batch(self.rid, params=params[i:i + 100])
+        self.client.log_text(self.rid, self.resolved_yaml, "config.yaml")
         if tags.get("mlflow.source.git.dirty") == "true":
             diff = provenance.git_diff(root)
             if diff:
-                self.client.log_text(self.run_id, diff, "provenance/git_diff.patch")
-        return self.run_id
+                self.client.log_text(self.rid, diff, "provenance/git_diff.patch")
+        return self.rid
 
     def _yield_to_earlier(self, mine: Run) -> None:
         """Two processes created this (config, seed) at once: the earliest live run wins."""
@@ -679,11 +688,11 @@ class Recorder:
         self.client.update_run(run.info.run_id, status="RUNNING")
         self._hold(run.info.run_id)
         self._check_owner()  # another process that took it over at the same moment wins
-        return self.run_id
+        return self.rid
 
     def _check_owner(self) -> None:
         """Raise :class:`OwnerLost` when another process has taken this run over."""
-        run = self.client.get_run(self.run_id)
+        run = self.client.get_run(self.rid)
         if self.owner is None or run.data.tags.get(TOKEN_TAG) != self.owner.token:
             theirs = Owner.of(run)
             self._release()
@@ -735,13 +744,13 @@ class Recorder:
                 torch.save({"episode": tau, **state}, ckpt)
                 self.client.log_artifact(self.run_id, str(ckpt), "checkpoint")
         ts = int(time.time() * 1000)
-        self.client.log_batch(self.run_id, metrics=[
+        self.client.log_batch(self.rid, metrics=[
             mlflow.entities.Metric(k, float(v), ts, tau) for k, v in metrics.items()],
             tags=[mlflow.entities.RunTag(HEARTBEAT_TAG, f"{time.time():.3f}")])
 
     def summary(self, metrics: dict[str, float]) -> None:
         for k, v in metrics.items():
-            self.client.log_metric(self.run_id, k, float(v))
+            self.client.log_metric(self.rid, k, float(v))
 
     def end(self, status: str = "FINISHED") -> None:
         self._release()
@@ -760,7 +769,7 @@ class Recorder:
             else:
                 self.client.set_tag(self.run_id, ERROR_TAG, describe(exc)[:5000])
                 text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
-                self.client.log_text(self.run_id, text, ERROR_ARTIFACT)
+                self.client.log_text(self.rid, text, ERROR_ARTIFACT)
         except Exception as err:  # noqa: BLE001 - keep the original error the one raised
             log.warning("could not record the error in run %s: %s", self.run_id, describe(err))
         try:

@@ -11,10 +11,10 @@ import subprocess
 import sys
 import textwrap
 import time
+import typing
 from dataclasses import fields, is_dataclass
 from pathlib import Path
 from types import SimpleNamespace
-import typing
 
 import numpy as np
 import pytest
@@ -24,8 +24,8 @@ from mlflow.tracking import MlflowClient
 from gne import tracking
 from gne.errors import OwnerError, OwnerLost, ResumeError, RewardError, StoreError
 from gne.guards import check_reward
-from gne.tracking import Owner, Recorder, live_owner, mean_rewards
 from gne.traces import Trace
+from gne.tracking import Owner, Recorder, live_owner, mean_rewards
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable

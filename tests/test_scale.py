@@ -202,7 +202,7 @@ def test_two_processes_on_one_config_make_one_run(tmp_path):
     assert len(rs) == 1, [r.info.run_id for r in rs]
     run = rs[0]
     assert run.info.status == "FINISHED" and points(client, run.info.run_id) == n + 1
-    loser = [o for p, o in zip((a, b), outs) if p.returncode != 0]
+    loser = [o for p, o in zip((a, b), outs, strict=True) if p.returncode != 0]
     if codes == [0, 0]:  # the second only looked after the first had finished: reused
         assert any("reusing FINISHED run" in o[1] for o in outs)
     else:
