@@ -11,8 +11,6 @@ import subprocess
 import sys
 import textwrap
 import time
-import typing
-from dataclasses import fields, is_dataclass
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -30,7 +28,6 @@ from gne.tracking import Owner, Recorder, live_owner, mean_rewards
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
 AGENT = "RSActor(n=16,L=4)"
-KINDS = {"guide": "none", "explorer": "random", "value": "total"}
 
 
 @pytest.fixture(scope="session")
@@ -48,24 +45,11 @@ def store(tmp_path, _empty_store):
 
 
 def make_config(uri: str, seed: int = 0, **tracking_kw):
-    """A Config of the base schemas: enough for the Recorder (hash, params, tags)."""
-    from gne import config as C
+    """The composed smoke config (RSActor on Acrobot) into the store ``uri``."""
+    from gne.config import compose
 
-    hints = typing.get_type_hints(C.Config)
-    values = {}
-    for f in fields(C.Config):
-        t = hints[f.name]
-        if f.name == "env":
-            values[f.name] = C.EnvConfig(name="acrobot", id="Acrobot-v1",
-                                         reward="gne.systems.acrobot:reward")
-        elif f.name == "budget":
-            values[f.name] = C.BudgetConfig(N=3, T=40, n=16, L=4)
-        elif f.name == "tracking":
-            values[f.name] = C.TrackingConfig(uri=uri, **tracking_kw)
-        elif is_dataclass(t) and "kind" in {x.name for x in fields(t)}:
-            values[f.name] = t(kind=KINDS.get(f.name, "test"))
-    values["seed"] = seed
-    return C.Config(**values)
+    extra = [f"tracking.{k}={v}" for k, v in tracking_kw.items()]
+    return compose("budget=smoke", f"tracking.uri={uri}", f"seed={seed}", *extra)
 
 
 def trace(T: int = 40, width: int = 6) -> Trace:
