@@ -1,0 +1,422 @@
+"""Model prediction error on held-out real Acrobot data against dataset size and fit settings.
+
+    nice -n 5 .venv/bin/python bench/bench_model_error.py [--seeds 0 1 2] [--only NAME ...]
+        [--out docs/model_error.md]
+
+Why do the first ~15 episodes learn slower than the paper's? The planner scores rollouts
+by the model's rewards, so what matters is how good p̂ is after 1, 2, 5, 10, 20 episodes.
+
+Data (per data seed): the real system is gymnasium ``Acrobot-v1`` through ``gne.systems``
+with the reward ``gne.systems.acrobot:reward``, episodes of T = 200. The training set is
+loop-like: episode 0 is the random policy, episodes 1.. come from a decent policy, random
+shooting (n=100, L=10, as RSActor) planned on the *true* dynamics (gymnasium's Acrobot
+equations, batched here in numpy and checked against gymnasium at start-up). Held out: 3
+more planner episodes and 2 random episodes (other seeds).
+
+Fit: ``gne.models.mdn.Model`` (today's API: ``Model(cfg, obs_dim, act_dim, n_actions)``,
+``fit(s, a, s2)``) on ``gne.traces.transitions(traces[:k], first, last)``. With warm start
+the same model is refitted along the ladder of sizes (1, 2, 5, 10, 20 episodes), as the loop
+refits it after every episode (the row ``default, refit every episode`` checks that the
+ladder is a fair stand-in for a refit after each of the 20 episodes).
+
+Metrics, on the held-out planner episodes (mean over data seeds):
+  1s-state   RMSE of s_{t+1} over the 6 observation dims, one step
+  1s-rew     mean |r̂ − r| of one step (r on the predicted next observation)
+  10s-state  RMSE of s_{t+10} after 10 open-loop model steps along the real actions
+  10s-ret    mean |Σ_10 r̂ − Σ_10 r|, the 10-step return the planner scores (open loop)
+  regret     the planner's loss: from held-out states, 100 random action sequences of 10
+             steps (RSActor's rollouts) are scored by the model and by the true dynamics;
+             regret = max true return − true return of the model's pick (10-step sum;
+             0 = perfect model; picking at random gives the `random pick` line)
+  1s-rand    one-step state RMSE on the held-out random-policy episodes
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import platform
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # this checkout's gne, not whichever one the venv installed
+
+from gne.config import EnvConfig  # noqa: E402
+from gne.models import mdn  # noqa: E402
+from gne.systems import make_system  # noqa: E402
+from gne.traces import Trace, transitions  # noqa: E402
+T = 200
+SIZES = (1, 2, 5, 10, 20)
+N_TEST_PLAN, N_TEST_RAND = 3, 2
+N_PLAN, L_PLAN = 100, 10  # RSActor's budget, for the oracle planner and the regret metric
+
+
+@dataclass
+class FitSettings:
+    """The fit knobs ``gne.models.mdn.Model`` reads from its config (the ModelConfig of
+    main before the refactor), with their defaults; conf/model/acrobot.yaml overrides them."""
+
+    kind: str = "dmdn"
+    K: int = 1
+    hidden: list[int] = field(default_factory=lambda: [128, 128])
+    sampling: str = "det"
+    lr: float = 1e-3
+    beta: float = 0.5
+    batch_size: int = 256
+    max_epochs: int = 300
+    patience: int = 10
+    lr_drops: int = 0
+    lr_factor: float = 0.3
+    valid_frac: float = 0.1
+    first: Optional[int] = None
+    last: Optional[int] = None
+    warm_start: bool = True
+
+
+def new_model(cfg: FitSettings, system):
+    """Today's API (``Model(cfg, obs_dim, act_dim, n_actions)``, ``fit(s, a, s2)``), or the
+    refactored one (``MDNConfig``, ``Model(cfg, system)``, ``fit_transitions(s, a, s2)``);
+    returns (model, fit(s, a, s2) -> FitReport)."""
+    if hasattr(mdn, "MDNConfig"):
+        model = mdn.Model(mdn.MDNConfig(**dataclasses.asdict(cfg)), system)
+        return model, model.fit_transitions
+    model = mdn.Model(cfg, system.obs_dim, system.act_dim, system.n_actions)
+    return model, model.fit
+
+
+def default_settings() -> FitSettings:
+    yaml = OmegaConf.to_container(OmegaConf.load(ROOT / "conf/model/acrobot.yaml"))
+    names = {f.name for f in dataclasses.fields(FitSettings)}
+    return FitSettings(**{k: v for k, v in yaml.items() if k in names})
+
+
+# one factor at a time around today's default, then combinations; "_every": refit after
+# every episode (not only at the sizes of the ladder); "_sizes": another ladder
+GRID: dict[str, dict] = {
+    "default (acrobot.yaml)": {},
+    "default, refit every episode": {"_every": True},
+    "cold start": {"warm_start": False},
+    "batch 64": {"batch_size": 64},
+    "batch 32": {"batch_size": 32},
+    "patience 30": {"patience": 30},
+    "no early stop (300 ep)": {"patience": 300},
+    "max_epochs 100": {"max_epochs": 100},
+    "lr 3e-4": {"lr": 3e-4},
+    "lr 3e-3": {"lr": 3e-3},
+    "lr_drops 2 (x0.3)": {"lr_drops": 2},
+    "beta 0": {"beta": 0.0},
+    "beta 1": {"beta": 1.0},
+    "K 3": {"K": 3},
+    # "_batch_n": batch size = clip(n_transitions / 30, 32, 256), about 30 gradient steps
+    # per epoch whatever the data (no such knob in mdn.py: emulated by setting the model's
+    # batch_size before each fit)
+    "batch n/30 (32..256)": {"_batch_n": 30},
+    "batch n/30, lr_drops 2": {"_batch_n": 30, "lr_drops": 2},
+    "batch n/30, patience 30, lr_drops 2": {"_batch_n": 30, "patience": 30, "lr_drops": 2},
+    # first 2000 + last 3000 only binds beyond 25 episodes (5000 transitions): compare the
+    # cap with all transitions on a 20 -> 40 episode ladder (cold at 20, warm at 40)
+    "cap@40: default (2000+3000)": {"_sizes": (20, 40)},
+    "cap@40: all transitions": {"_sizes": (20, 40), "first": None, "last": None},
+}
+
+
+# -- the true dynamics, batched (gymnasium's AcrobotEnv, book dynamics, dt = 0.2, RK4) --------
+M1 = M2 = 1.0
+L1 = 1.0
+LC1 = LC2 = 0.5
+I1 = I2 = 1.0
+G = 9.8
+DT = 0.2
+MAX_VEL_1, MAX_VEL_2 = 4 * math.pi, 9 * math.pi
+TORQUE = np.array([-1.0, 0.0, 1.0])
+
+
+def _dsdt(s: np.ndarray, a: np.ndarray) -> np.ndarray:
+    t1, t2, d1_, d2_ = s[..., 0], s[..., 1], s[..., 2], s[..., 3]
+    d1 = M1 * LC1**2 + M2 * (L1**2 + LC2**2 + 2 * L1 * LC2 * np.cos(t2)) + I1 + I2
+    d2 = M2 * (LC2**2 + L1 * LC2 * np.cos(t2)) + I2
+    phi2 = M2 * LC2 * G * np.cos(t1 + t2 - math.pi / 2.0)
+    phi1 = (-M2 * L1 * LC2 * d2_**2 * np.sin(t2) - 2 * M2 * L1 * LC2 * d2_ * d1_ * np.sin(t2)
+            + (M1 * LC1 + M2 * L1) * G * np.cos(t1 - math.pi / 2) + phi2)
+    dd2 = ((a + d2 / d1 * phi1 - M2 * L1 * LC2 * d1_**2 * np.sin(t2) - phi2)
+           / (M2 * LC2**2 + I2 - d2**2 / d1))
+    dd1 = -(d2 * dd2 + phi1) / d1
+    return np.stack([d1_, d2_, dd1, dd2], -1)
+
+
+def _wrap(x: np.ndarray) -> np.ndarray:
+    return (x + math.pi) % (2 * math.pi) - math.pi
+
+
+def true_step(state: np.ndarray, action: np.ndarray) -> np.ndarray:
+    """Angles state [..., 4] (θ1, θ2, θ̇1, θ̇2), actions in {0, 1, 2} -> next state."""
+    a = TORQUE[action]
+    k1 = _dsdt(state, a)
+    k2 = _dsdt(state + DT / 2 * k1, a)
+    k3 = _dsdt(state + DT / 2 * k2, a)
+    k4 = _dsdt(state + DT * k3, a)
+    ns = state + DT / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return np.stack([_wrap(ns[..., 0]), _wrap(ns[..., 1]), np.clip(ns[..., 2], -MAX_VEL_1, MAX_VEL_1),
+                     np.clip(ns[..., 3], -MAX_VEL_2, MAX_VEL_2)], -1)
+
+
+def obs_of(state: np.ndarray) -> np.ndarray:
+    return np.stack([np.cos(state[..., 0]), np.sin(state[..., 0]), np.cos(state[..., 1]),
+                     np.sin(state[..., 1]), state[..., 2], state[..., 3]], -1)
+
+
+def state_of(obs: np.ndarray) -> np.ndarray:
+    return np.stack([np.arctan2(obs[..., 1], obs[..., 0]), np.arctan2(obs[..., 3], obs[..., 2]),
+                     obs[..., 4], obs[..., 5]], -1).astype(np.float64)
+
+
+def reward_np(next_obs: np.ndarray) -> np.ndarray:
+    """gne.systems.acrobot:reward in numpy (checked against it at start-up)."""
+    c1, s1, c2, s2 = next_obs[..., 0], next_obs[..., 1], next_obs[..., 2], next_obs[..., 3]
+    return 2.0 - c1 - (c1 * c2 - s1 * s2)
+
+
+def true_returns(obs0: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """Σ_t r along action sequences: obs0 [M, 6], actions [M, n, L] -> [M, n]."""
+    s = np.broadcast_to(state_of(obs0)[:, None], actions.shape[:2] + (4,)).copy()
+    total = np.zeros(actions.shape[:2])
+    for t in range(actions.shape[2]):
+        s = true_step(s, actions[..., t])
+        total += reward_np(obs_of(s))
+    return total
+
+
+# -- real data --------------------------------------------------------------------------------
+def run_episodes(env: EnvConfig, seeds: list[int], planner: bool, rng: np.random.Generator) -> list[Trace]:
+    """T-step episodes on the real (gymnasium) system, one per seed, stepped in lockstep:
+    the random policy, or random shooting (n=100, L=10) planned on the true dynamics (all
+    episodes' plans in one batched call)."""
+    systems = [make_system(env, T) for _ in seeds]
+    obs = [[sy.reset(seed=s)] for sy, s in zip(systems, seeds)]
+    actions: list[list[int]] = [[] for _ in seeds]
+    for sy, s in zip(systems, seeds):
+        sy.env.action_space.seed(s)
+    for _ in range(T):
+        if planner:
+            now = np.stack([o[-1] for o in obs])
+            seqs = rng.integers(3, size=(len(seeds), N_PLAN, L_PLAN))
+            best = np.argmax(true_returns(now, seqs), 1)
+            acts = [int(seqs[e, best[e], 0]) for e in range(len(seeds))]
+        else:
+            acts = [int(sy.env.action_space.sample()) for sy in systems]
+        for e, sy in enumerate(systems):
+            nxt, _ = sy.step(acts[e])
+            obs[e].append(nxt)
+            actions[e].append(acts[e])
+    out = []
+    for e, sy in enumerate(systems):
+        o = np.stack(obs[e]).astype(np.float32)
+        act = np.asarray(actions[e])
+        out.append(Trace(obs=o, actions=act, rewards=sy.reward_np(o[:-1], act, o[1:])))
+    return out
+
+
+def check_dynamics(system) -> float:
+    """Max |gymnasium − batched numpy| over a 200-step random episode, one step at a time."""
+    system.reset(seed=123)
+    space = system.env.action_space
+    space.seed(123)
+    worst = 0.0
+    for _ in range(T):
+        s = np.asarray(system.env.unwrapped.state, dtype=np.float64)
+        a = int(space.sample())
+        nxt, _ = system.step(a)
+        mine = obs_of(true_step(s, np.asarray(a)))
+        worst = max(worst, float(np.abs(mine - nxt).max()))
+    o = np.random.default_rng(0).normal(size=(50, 6)).astype(np.float32)
+    r_gne = system.reward(torch.as_tensor(o), torch.zeros(50), torch.as_tensor(o)).numpy()
+    worst = max(worst, float(np.abs(r_gne - reward_np(o)).max()))
+    return worst
+
+
+@dataclass
+class Data:
+    train: list[Trace]  # random episode, then planner episodes
+    test_plan: list[Trace]
+    test_rand: list[Trace]
+    regret_obs: np.ndarray  # [M, 6] held-out planner states for the regret metric
+    regret_actions: np.ndarray  # [M, n, L]
+    regret_true: np.ndarray  # [M, n] true 10-step returns
+
+
+def make_data(env: EnvConfig, seed: int, n_train: int) -> Data:
+    rng = np.random.default_rng([seed, 7])
+    base = 1000 * (seed + 1)
+    plan = run_episodes(env, [base + i for i in range(1, n_train)]
+                        + [base + 500 + i for i in range(N_TEST_PLAN)], True, rng)
+    rand = run_episodes(env, [base] + [base + 600 + i for i in range(N_TEST_RAND)], False, rng)
+    train, test_plan, test_rand = [rand[0]] + plan[:n_train - 1], plan[n_train - 1:], rand[1:]
+    obs = np.concatenate([tr.obs[5:T:10] for tr in test_plan])
+    acts = rng.integers(3, size=(len(obs), N_PLAN, L_PLAN))
+    return Data(train, test_plan, test_rand, obs, acts, true_returns(obs, acts))
+
+
+# -- metrics ----------------------------------------------------------------------------------
+def _reward_t(obs: torch.Tensor) -> torch.Tensor:
+    return torch.as_tensor(reward_np(obs.numpy()))
+
+
+@torch.inference_mode()
+def evaluate(model, data: Data) -> dict[str, float]:
+    out: dict[str, float] = {}
+    # one step, planner episodes
+    s = torch.as_tensor(np.concatenate([tr.obs[:-1] for tr in data.test_plan]))
+    a = torch.as_tensor(np.concatenate([tr.actions for tr in data.test_plan]))
+    s2 = torch.as_tensor(np.concatenate([tr.obs[1:] for tr in data.test_plan]))
+    p = model.step(s, a)
+    out["1s-state"] = float(((p - s2) ** 2).mean().sqrt())
+    out["1s-rew"] = float((_reward_t(p) - _reward_t(s2)).abs().mean())
+    # ten steps open loop along the real actions
+    H = 10
+    starts = range(0, T - H + 1, 5)
+    o = torch.as_tensor(np.stack([tr.obs[t] for tr in data.test_plan for t in starts]))
+    acts = np.stack([tr.actions[t:t + H] for tr in data.test_plan for t in starts])
+    real = np.stack([tr.obs[t + 1:t + H + 1] for tr in data.test_plan for t in starts])
+    ret_hat = torch.zeros(len(o))
+    for h in range(H):
+        o = model.step(o, torch.as_tensor(acts[:, h]))
+        ret_hat += _reward_t(o)
+    ret = reward_np(real).sum(1)
+    out["10s-state"] = float(np.sqrt(((o.numpy() - real[:, -1]) ** 2).mean()))
+    out["10s-ret"] = float(np.abs(ret_hat.numpy() - ret).mean())
+    # the planner's regret on RSActor's rollouts
+    M, n, L = data.regret_actions.shape
+    ob = torch.as_tensor(data.regret_obs, dtype=torch.float32).repeat_interleave(n, 0)
+    acts = torch.as_tensor(data.regret_actions.reshape(M * n, L))
+    g = torch.zeros(M * n)
+    for h in range(L):
+        ob = model.step(ob, acts[:, h])
+        g += _reward_t(ob)
+    pick = g.reshape(M, n).argmax(1).numpy()
+    tr_ = data.regret_true
+    out["regret"] = float((tr_.max(1) - tr_[np.arange(M), pick]).mean())
+    # one step, random episodes
+    s = torch.as_tensor(np.concatenate([tr.obs[:-1] for tr in data.test_rand]))
+    a = torch.as_tensor(np.concatenate([tr.actions for tr in data.test_rand]))
+    s2 = torch.as_tensor(np.concatenate([tr.obs[1:] for tr in data.test_rand]))
+    out["1s-rand"] = float(((model.step(s, a) - s2) ** 2).mean().sqrt())
+    return out
+
+
+METRICS = ("1s-state", "1s-rew", "10s-state", "10s-ret", "regret", "1s-rand")
+
+
+def batch_for(n: int, per: int) -> int:
+    """The ``_batch_n`` rule: about ``per`` gradient steps per epoch, batch in [32, 256]."""
+    return int(min(256, max(32, round(n / per))))
+
+
+def run_setting(system, data: Data, cfg: FitSettings, sizes, every: bool, seed: int,
+                batch_n: Optional[int] = None):
+    """Fit along the size ladder (warm start carries the net from one size to the next);
+    returns {k: metrics + fit seconds/epochs}."""
+    torch.manual_seed(10_000 + seed)
+    model, fit = new_model(cfg, system)
+    res = {}
+    ladder = range(1, max(sizes) + 1) if every else sizes
+    for k in ladder:
+        s, a, s2 = transitions(data.train[:k], cfg.first, cfg.last)
+        if batch_n:  # the model reads its config at every fit
+            model.cfg = dataclasses.replace(model.cfg, batch_size=batch_for(len(s), batch_n))
+        c0 = time.process_time()
+        rep = fit(s, a, s2)
+        cpu = time.process_time() - c0  # one thread: the fit's CPU cost, robust to load
+        if k in sizes:
+            m = evaluate(model, data)
+            m["fit s"], m["epochs"] = cpu, float(rep.epochs)
+            res[k] = m
+    return res
+
+
+def fmt_row(cells, widths):
+    return " ".join(f"{c:>{w}}" for c, w in zip(cells, widths))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--only", nargs="*", help="grid rows whose name contains one of these")
+    ap.add_argument("--out", default=None, help="also write the tables (markdown) here")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    t_start, c_start = time.perf_counter(), time.process_time()
+    env = EnvConfig(**OmegaConf.to_container(OmegaConf.load(ROOT / "conf/env/acrobot.yaml")))
+    system = make_system(env, T)
+    err = check_dynamics(system)
+    assert err < 1e-4, f"batched Acrobot dynamics differ from gymnasium's by {err}"
+    base = default_settings()
+    rows = [k for k in GRID if not args.only or any(o in k for o in args.only)]
+    n_train = max(max(GRID[r].get("_sizes", SIZES)) for r in rows)
+    datas = {}
+    for seed in args.seeds:
+        datas[seed] = make_data(env, seed, n_train)
+    t_data = time.perf_counter() - t_start
+    lines: list[str] = []
+
+    def say(line: str = "") -> None:
+        print(line, flush=True)
+        lines.append(line)
+
+    plan_mr = np.mean([tr.mean_reward for d in datas.values() for tr in d.train[1:]])
+    rand_mr = np.mean([d.train[0].mean_reward for d in datas.values()])
+    rpick = np.mean([(d.regret_true.max(1) - d.regret_true.mean(1)).mean() for d in datas.values()])
+    say(f"torch threads=1, data seeds {args.seeds}; defaults {dataclasses.asdict(base)}")
+    say(f"data: random episode MR {rand_mr:.3f}, true-dynamics RS(n=100,L=10) episodes MR {plan_mr:.3f};"
+        f" numpy dynamics vs gymnasium max |diff| {err:.1e}; data took {t_data:.0f} s")
+    say(f"regret reference: random pick {rpick:.3f}, perfect model 0 (10-step return, reward ∈ [0, 4]/step)")
+    results: dict[str, dict[int, dict[str, float]]] = {}
+    for name in rows:
+        over = dict(GRID[name])
+        every = over.pop("_every", False)
+        sizes = tuple(over.pop("_sizes", SIZES))
+        batch_n = over.pop("_batch_n", None)
+        cfg = dataclasses.replace(base, **over)
+        t0 = time.perf_counter()
+        per_seed = [run_setting(system, datas[s], cfg, sizes, every, s, batch_n) for s in args.seeds]
+        results[name] = {k: {m: float(np.mean([r[k][m] for r in per_seed])) for m in per_seed[0][k]}
+                         for k in sizes}
+        print(f"  [{name}: {time.perf_counter() - t0:.0f} s]", file=sys.stderr, flush=True)
+
+    cols = ("setting", "eps") + METRICS + ("fit s", "epochs")  # fit s: CPU seconds of the fit
+    widths = (34, 3, 8, 7, 9, 7, 7, 7, 6, 6)
+    say()
+    say("## Full table (mean over data seeds; errors on held-out planner episodes unless -rand)")
+    say()
+    say("```")
+    say(fmt_row(cols, widths))
+    for name in rows:
+        for k, m in results[name].items():
+            say(fmt_row((name, k, *(f"{m[c]:.4f}" for c in METRICS), f"{m['fit s']:.2f}",
+                         f"{m['epochs']:.0f}"), widths))
+    say("```")
+    for metric in ("10s-ret", "regret", "1s-state"):
+        say()
+        say(f"## {metric} by episodes of data (lower is better)")
+        say()
+        say("| setting | " + " | ".join(f"{k} ep" for k in SIZES) + " |")
+        say("|---|" + "---:|" * len(SIZES))
+        for name in rows:
+            if all(k in results[name] for k in SIZES):
+                say(f"| {name} | " + " | ".join(f"{results[name][k][metric]:.3f}" for k in SIZES) + " |")
+    say()
+    say(f"total {time.perf_counter() - t_start:.0f} s wall, {time.process_time() - c_start:.0f} s CPU "
+        f"({platform.node()}, shared and loaded: 2 cores, several agents)")
+    if args.out:
+        Path(args.out).write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
