@@ -1,0 +1,338 @@
+"""Where a DQN guide's training step goes, and what LeanDQN (gne/guides/sb3_fast.py) saves.
+
+    nice -n 5 .venv/bin/python bench/profile_guide.py [--repeats 3] [--out FILE]
+
+Setup as the loop has it: a DMDN(1) model fitted on 5 random Acrobot episodes, the
+``ModelVecEnv`` around it, SB3 DQN with the knobs of conf/guide/dqn.yaml (our default: 16
+envs, 1 gradient step of batch 256 per VecEnv step, MLP(128,128)) and conf/guide/dqn_paper.yaml
+(Table 3: 1 env, 10 gradient steps of batch 128 every 4 steps, MLP(256,256)). Each
+measurement first fills the buffer (``learning_starts``), then times a ``learn`` call in
+which every VecEnv step is followed by training.
+
+1. Breakdown: ms per gradient step by component, from timers wrapped around SB3's pieces
+   (self time: a component's time excludes the components timed inside it).
+2. cProfile of SB3 DQN's ``learn`` (default schedule), top functions by own time.
+3. Speed: gradient steps/s of SB3 DQN, LeanDQN with SB3's Adam, LeanDQN (fused Adam), run
+   interleaved in one process on the same data; ``learn`` end to end and ``train`` alone
+   (buffer filled, ``train(gradient_steps=...)``), medians over the repeats and the median
+   of the per-repeat ratios.
+4. Equivalence: Q-values after the same ``learn`` from the same seed.
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import cProfile
+import io
+import platform
+import pstats
+import statistics
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+from stable_baselines3 import DQN
+
+BENCH = Path(__file__).resolve().parent
+ROOT = BENCH.parent
+sys.path.insert(0, str(ROOT))  # this checkout's gne, not whichever one the venv installed
+
+from bench_model_error import default_settings, new_model  # noqa: E402
+from gne.config import EnvConfig  # noqa: E402
+from gne.guides.sb3_fast import LeanDQN  # noqa: E402
+from gne.loop import random_policy  # noqa: E402
+from gne.models.model_env import ModelVecEnv  # noqa: E402
+from gne.systems import make_system  # noqa: E402
+from gne.traces import rollout, transitions  # noqa: E402
+
+DQN_KEYS = ("learning_rate", "buffer_size", "learning_starts", "batch_size", "tau", "gamma",
+            "train_freq", "gradient_steps", "target_update_interval", "exploration_fraction",
+            "exploration_final_eps")
+SCHEDULES = {"default": "conf/guide/dqn.yaml", "paper": "conf/guide/dqn_paper.yaml"}
+# model steps timed per learn call (after the buffer is filled): ~1000 gradient steps for
+# the default, ~2500 for the paper's schedule
+TIMED_STEPS = {"default": 16_000, "paper": 1_000}
+AGENTS = {"SB3 DQN": (DQN, {}), "LeanDQN, SB3 Adam": (LeanDQN, {"fused_adam": False}),
+          "LeanDQN": (LeanDQN, {})}
+
+
+def load_schedule(name: str) -> dict:
+    raw = OmegaConf.to_container(OmegaConf.load(ROOT / SCHEDULES[name]))
+    return {k: v for k, v in raw.items() if k != "defaults"}
+
+
+class Setup:
+    def __init__(self):
+        env = EnvConfig(**OmegaConf.to_container(OmegaConf.load(ROOT / "conf/env/acrobot.yaml")))
+        self.system = make_system(env, 200)
+        self.traces = [rollout(random_policy(self.system, s), self.system, 200, seed=s) for s in range(5)]
+        torch.manual_seed(0)
+        self.model, fit = new_model(default_settings(), self.system)
+        fit(*transitions(self.traces))
+        self.starts = np.concatenate([tr.obs for tr in self.traces])
+
+    def env(self, sched: dict, seed: int = 0) -> ModelVecEnv:
+        sp = self.system.env
+        return ModelVecEnv(self.model.step, self.system.reward, self.starts, sched["n_envs"],
+                           sched["horizon"], copy.deepcopy(sp.observation_space),
+                           copy.deepcopy(sp.action_space), seed=seed)
+
+    def agent(self, cls, extra: dict, sched: dict, seed: int = 0):
+        kw = {k: sched[k] for k in DQN_KEYS}
+        return cls("MlpPolicy", self.env(sched, seed), **kw, **extra,
+                   policy_kwargs={"net_arch": list(sched["net_arch"])}, seed=seed, device="cpu",
+                   verbose=0)
+
+
+def warm(agent, sched: dict) -> None:
+    """Fill the buffer to learning_starts (+ one VecEnv step), so that every later step trains."""
+    agent.learn(sched["learning_starts"] + sched["n_envs"], progress_bar=False)
+
+
+def timed_learn(agent, steps: int) -> tuple[float, int]:
+    n0, t0 = agent._n_updates, time.perf_counter()
+    agent.learn(steps, reset_num_timesteps=False, progress_bar=False)
+    return time.perf_counter() - t0, agent._n_updates - n0
+
+
+def timed_train(agent, sched: dict, grad_steps: int) -> float:
+    t0 = time.perf_counter()
+    agent.train(gradient_steps=grad_steps, batch_size=sched["batch_size"])
+    return time.perf_counter() - t0
+
+
+# -- 1. breakdown: timers around SB3's pieces -------------------------------------------------
+class Clock:
+    """Self-time accumulators: a wrapped call's time minus the wrapped calls inside it."""
+
+    def __init__(self):
+        self.acc: dict[str, float] = defaultdict(float)
+        self.stack: list[float] = []
+        self.in_train = False
+
+    def wrap(self, label, fn, when=None):
+        def timed(*args, **kwargs):
+            if when is not None and not when():
+                return fn(*args, **kwargs)
+            t0 = time.perf_counter()
+            self.stack.append(0.0)
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                dt = time.perf_counter() - t0
+                child = self.stack.pop()
+                self.acc[label] += dt - child
+                if self.stack:
+                    self.stack[-1] += dt
+        return timed
+
+
+COMPONENTS = [
+    ("train: replay sampling", "replay sample"),
+    ("train: target forward (no grad)", "target fwd"),
+    ("train: Q forward", "q fwd"),
+    ("train: Huber loss", "loss"),
+    ("train: zero_grad", "zero_grad"),
+    ("train: backward", "backward"),
+    ("train: grad-norm clip", "clip"),
+    ("train: optimiser step", "opt step"),
+    ("train: loss.item()", "item"),
+    ("train: lr schedule", "lr"),
+    ("train: rest of train() (target math, gather, loop)", "train"),
+    ("collect: model env step (DMDN + reward)", "env step"),
+    ("collect: action (ε-greedy, Q forward)", "action"),
+    ("collect: store transition", "store"),
+    ("collect: _on_step (target update, ε)", "on_step"),
+    ("collect: callbacks + info buffer", "callbacks"),
+    ("collect: rest of collect_rollouts", "collect"),
+    ("logger.record (everywhere)", "record"),
+    ("set_training_mode", "mode"),
+    ("learn: loop + setup", "learn"),
+]
+
+
+def breakdown(setup: Setup, cls, extra: dict, sched: dict, steps: int) -> tuple[dict[str, float], int, float]:
+    agent = setup.agent(cls, extra, sched)
+    warm(agent, sched)
+    clock = Clock()
+    in_train = lambda: clock.in_train  # noqa: E731
+    saved = {}
+
+    def patch(obj, name, label, when=None):
+        saved[(obj, name)] = getattr(obj, name)
+        setattr(obj, name, clock.wrap(label, getattr(obj, name), when))
+
+    def train_wrapper(fn):
+        def run(*a, **k):
+            clock.in_train = True
+            try:
+                return fn(*a, **k)
+            finally:
+                clock.in_train = False
+        return run
+
+    # instance-level wraps (the agent's own methods and objects)
+    agent.train = train_wrapper(clock.wrap("train", agent.train))
+    agent.collect_rollouts = clock.wrap("collect", agent.collect_rollouts)
+    agent._sample_action = clock.wrap("action", agent._sample_action)
+    agent._store_transition = clock.wrap("store", agent._store_transition)
+    agent._on_step = clock.wrap("on_step", agent._on_step)
+    agent._update_info_buffer = clock.wrap("callbacks", agent._update_info_buffer)
+    agent._update_learning_rate = clock.wrap("lr", agent._update_learning_rate)
+    agent.replay_buffer.sample = clock.wrap("replay sample", agent.replay_buffer.sample)
+    if hasattr(agent, "_lean_sample"):
+        agent._lean_sample = clock.wrap("replay sample", agent._lean_sample)
+    agent.env.step_wait = clock.wrap("env step", agent.env.step_wait)
+    agent.q_net.forward = clock.wrap("q fwd", agent.q_net.forward, in_train)
+    agent.q_net_target.forward = clock.wrap("target fwd", agent.q_net_target.forward)
+    opt = agent.policy.optimizer
+    opt.step = clock.wrap("opt step", opt.step)
+    opt.zero_grad = clock.wrap("zero_grad", opt.zero_grad)
+    agent.policy.set_training_mode = clock.wrap("mode", agent.policy.set_training_mode)
+    # module-level functions SB3 and LeanDQN look up at call time
+    import gne.guides.sb3_fast as fast
+    patch(torch.nn.functional, "smooth_l1_loss", "loss")
+    patch(torch.nn.utils, "clip_grad_norm_", "clip")
+    patch(torch.Tensor, "backward", "backward")
+    patch(torch.Tensor, "item", "item", in_train)
+    patch(fast, "update_learning_rate", "lr")
+    learn = clock.wrap("learn", agent.learn)
+    try:
+        t0 = time.perf_counter()
+        n0 = agent._n_updates
+        # the callback list is made inside learn: time its on_step through the class
+        from stable_baselines3.common.callbacks import BaseCallback
+        patch(BaseCallback, "on_step", "callbacks")
+        patch(BaseCallback, "update_locals", "callbacks")
+        from stable_baselines3.common.logger import Logger
+        patch(Logger, "record", "record")  # learn() makes a new logger
+        learn(steps, reset_num_timesteps=False, progress_bar=False)
+        wall = time.perf_counter() - t0
+        grads = agent._n_updates - n0
+    finally:
+        for (obj, name), fn in saved.items():
+            setattr(obj, name, fn)
+    return {label: clock.acc.get(key, 0.0) * 1e3 / grads for label, key in COMPONENTS}, grads, wall
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--train-steps", type=int, default=1000, help="gradient steps per train-only timing")
+    ap.add_argument("--out", default=None, help="also write the output here")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    t_start, c_start = time.perf_counter(), time.process_time()
+    lines: list[str] = []
+
+    def say(line: str = "") -> None:
+        print(line, flush=True)
+        lines.append(line)
+
+    setup = Setup()
+    scheds = {name: load_schedule(name) for name in SCHEDULES}
+    say(f"torch {torch.__version__}, threads=1, {platform.processor() or platform.machine()}; "
+        f"machine shared and loaded (2 cores, several agents): compare within a column or by ratio")
+    for name, s in scheds.items():
+        say(f"  {name}: n_envs {s['n_envs']}, train_freq {s['train_freq']}, gradient_steps "
+            f"{s['gradient_steps']}, batch {s['batch_size']}, net {s['net_arch']}, buffer {s['buffer_size']}")
+
+    # 1. breakdown
+    say()
+    say("## 1. ms per gradient step by component (self time; one instrumented learn per cell)")
+    say()
+    cells = {}
+    for sname, sched in scheds.items():
+        for aname in ("SB3 DQN", "LeanDQN"):
+            cls, extra = AGENTS[aname]
+            cells[(sname, aname)] = breakdown(setup, cls, extra, sched, TIMED_STEPS[sname])
+    heads = [f"{s} / {a}" for s, a in cells]
+    say("| component | " + " | ".join(heads) + " |")
+    say("|---|" + "---:|" * len(heads))
+    for label, _ in COMPONENTS:
+        say(f"| {label} | " + " | ".join(f"{cells[c][0][label]:.3f}" for c in cells) + " |")
+    say("| **sum of components** | " + " | ".join(f"**{sum(cells[c][0].values()):.3f}**" for c in cells) + " |")
+    say("| wall / gradient step (instrumented) | " + " | ".join(
+        f"{cells[c][2] * 1e3 / cells[c][1]:.3f}" for c in cells) + " |")
+    say("| gradient steps timed | " + " | ".join(str(cells[c][1]) for c in cells) + " |")
+
+    # 2. cProfile
+    say()
+    say("## 2. cProfile, SB3 DQN learn, default schedule: top 20 functions by own time")
+    say()
+    agent = setup.agent(DQN, {}, scheds["default"])
+    warm(agent, scheds["default"])
+    prof = cProfile.Profile()
+    n0 = agent._n_updates
+    prof.enable()
+    agent.learn(TIMED_STEPS["default"], reset_num_timesteps=False, progress_bar=False)
+    prof.disable()
+    grads = agent._n_updates - n0
+    st = pstats.Stats(prof)
+    rows = sorted(st.stats.items(), key=lambda kv: -kv[1][2])[:20]
+    say("```")
+    say(f"{'own ms/grad':>11s} {'cum ms/grad':>11s} {'calls/grad':>10s}  function")
+    for (fname, line, func), (cc, nc, tt, ct, _) in rows:
+        where = f"{Path(fname).name}:{line}({func})" if line else func
+        say(f"{tt * 1e3 / grads:11.3f} {ct * 1e3 / grads:11.3f} {nc / grads:10.1f}  {where}")
+    say("```")
+    say(f"({grads} gradient steps; cProfile's own overhead inflates small calls)")
+
+    # 3. speed, interleaved
+    say()
+    say(f"## 3. gradient steps/s, interleaved in one process, {args.repeats} repeats (median)")
+    say()
+    speeds = {(s, a, kind): [] for s in scheds for a in AGENTS for kind in ("learn", "train")}
+    final = {}
+    for rep in range(args.repeats):
+        for sname, sched in scheds.items():
+            for aname, (cls, extra) in AGENTS.items():
+                agent = setup.agent(cls, extra, sched)
+                warm(agent, sched)
+                dt, g = timed_learn(agent, TIMED_STEPS[sname])
+                speeds[(sname, aname, "learn")].append(g / dt)
+                dt = timed_train(agent, sched, args.train_steps)
+                speeds[(sname, aname, "train")].append(args.train_steps / dt)
+                if rep == 0:
+                    final[(sname, aname)] = agent
+    say("| schedule | measure | " + " | ".join(AGENTS) + " | LeanDQN / SB3 | LeanDQN, SB3 Adam / SB3 |")
+    say("|---|---|" + "---:|" * (len(AGENTS) + 2))
+    for sname in scheds:
+        for kind, label in (("learn", "learn (collect + train)"), ("train", "train() alone")):
+            med = {a: statistics.median(speeds[(sname, a, kind)]) for a in AGENTS}
+            ratio = lambda a: statistics.median(  # noqa: E731
+                x / y for x, y in zip(speeds[(sname, a, kind)], speeds[(sname, "SB3 DQN", kind)]))
+            say(f"| {sname} | {label} | " + " | ".join(f"{med[a]:.0f}" for a in AGENTS)
+                + f" | **{ratio('LeanDQN'):.2f}×** | {ratio('LeanDQN, SB3 Adam'):.2f}× |")
+    say()
+    say("per-repeat gradient steps/s: " + "; ".join(
+        f"{s}/{a}/{k}: " + ", ".join(f"{v:.0f}" for v in vals) for (s, a, k), vals in speeds.items()))
+
+    # 4. equivalence
+    say()
+    say("## 4. equivalence after the same learn (repeat 1, same seed, same data)")
+    say()
+    for sname in scheds:
+        ref = final[(sname, "SB3 DQN")]
+        obs = torch.as_tensor(ref.replay_buffer.observations[:ref.replay_buffer.pos].reshape(
+            -1, ref.observation_space.shape[0])[:5000])
+        with torch.no_grad():
+            q_ref = ref.q_net(obs)
+            for aname in ("LeanDQN, SB3 Adam", "LeanDQN"):
+                q = final[(sname, aname)].q_net(obs)
+                agree = float((q.argmax(1) == q_ref.argmax(1)).float().mean())
+                say(f"{sname}: {aname} vs SB3 DQN after {ref._n_updates} gradient steps: max |ΔQ| "
+                    f"{float((q - q_ref).abs().max()):.2e} (|Q| ≤ {float(q_ref.abs().max()):.1f}), "
+                    f"greedy action agreement {agree:.1%} on {len(obs)} buffer states")
+    say()
+    say(f"total {time.perf_counter() - t_start:.0f} s wall, {time.process_time() - c_start:.0f} s CPU")
+    if args.out:
+        Path(args.out).write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
