@@ -9,14 +9,18 @@ envs, 1 gradient step of batch 256 per VecEnv step, MLP(128,128)) and conf/guide
 measurement first fills the buffer (``learning_starts``), then times a ``learn`` call in
 which every VecEnv step is followed by training.
 
-1. Breakdown: ms per gradient step by component, from timers wrapped around SB3's pieces
-   (self time: a component's time excludes the components timed inside it).
+All times are CPU time of this (single) thread, ``time.thread_time``: the machine is shared
+and loaded, and wall time there mostly measures the other jobs.
+
+1. Breakdown: CPU ms per gradient step by component, from timers wrapped around SB3's
+   pieces (self time: a component's time excludes the components timed inside it).
 2. cProfile of SB3 DQN's ``learn`` (default schedule), top functions by own time.
-3. Speed: gradient steps/s of SB3 DQN, LeanDQN with SB3's Adam, LeanDQN (fused Adam), run
-   interleaved in one process on the same data; ``learn`` end to end and ``train`` alone
-   (buffer filled, ``train(gradient_steps=...)``), medians over the repeats and the median
-   of the per-repeat ratios.
-4. Equivalence: Q-values after the same ``learn`` from the same seed.
+3. Speed: gradient steps per CPU second of SB3 DQN, LeanDQN with SB3's Adam, LeanDQN (fused
+   Adam), three agents alive in one process on the same model, timed round-robin in short
+   chunks (``learn`` end to end, and ``train`` alone on the filled buffer); medians over
+   the rounds of steps/s and of the per-round ratios.
+4. Equivalence: Q-values after the same ``learn`` from the same seed, one run after the
+   other (SB3 seeds the global RNGs when an agent is built).
 """
 from __future__ import annotations
 
@@ -93,16 +97,19 @@ def warm(agent, sched: dict) -> None:
     agent.learn(sched["learning_starts"] + sched["n_envs"], progress_bar=False)
 
 
+CLOCK = time.thread_time  # CPU time of this thread
+
+
 def timed_learn(agent, steps: int) -> tuple[float, int]:
-    n0, t0 = agent._n_updates, time.perf_counter()
+    n0, t0 = agent._n_updates, CLOCK()
     agent.learn(steps, reset_num_timesteps=False, progress_bar=False)
-    return time.perf_counter() - t0, agent._n_updates - n0
+    return CLOCK() - t0, agent._n_updates - n0
 
 
 def timed_train(agent, sched: dict, grad_steps: int) -> float:
-    t0 = time.perf_counter()
+    t0 = CLOCK()
     agent.train(gradient_steps=grad_steps, batch_size=sched["batch_size"])
-    return time.perf_counter() - t0
+    return CLOCK() - t0
 
 
 # -- 1. breakdown: timers around SB3's pieces -------------------------------------------------
@@ -118,12 +125,12 @@ class Clock:
         def timed(*args, **kwargs):
             if when is not None and not when():
                 return fn(*args, **kwargs)
-            t0 = time.perf_counter()
+            t0 = CLOCK()
             self.stack.append(0.0)
             try:
                 return fn(*args, **kwargs)
             finally:
-                dt = time.perf_counter() - t0
+                dt = CLOCK() - t0
                 child = self.stack.pop()
                 self.acc[label] += dt - child
                 if self.stack:
@@ -153,6 +160,8 @@ COMPONENTS = [
     ("set_training_mode", "mode"),
     ("learn: loop + setup", "learn"),
 ]
+# timed per round: model steps of learn, gradient steps of train alone
+CHUNK = {"default": (4000, 250), "paper": (400, 1000)}
 
 
 def breakdown(setup: Setup, cls, extra: dict, sched: dict, steps: int) -> tuple[dict[str, float], int, float]:
@@ -202,7 +211,7 @@ def breakdown(setup: Setup, cls, extra: dict, sched: dict, steps: int) -> tuple[
     patch(fast, "update_learning_rate", "lr")
     learn = clock.wrap("learn", agent.learn)
     try:
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         n0 = agent._n_updates
         # the callback list is made inside learn: time its on_step through the class
         from stable_baselines3.common.callbacks import BaseCallback
@@ -211,12 +220,21 @@ def breakdown(setup: Setup, cls, extra: dict, sched: dict, steps: int) -> tuple[
         from stable_baselines3.common.logger import Logger
         patch(Logger, "record", "record")  # learn() makes a new logger
         learn(steps, reset_num_timesteps=False, progress_bar=False)
-        wall = time.perf_counter() - t0
+        wall = CLOCK() - t0
         grads = agent._n_updates - n0
     finally:
         for (obj, name), fn in saved.items():
             setattr(obj, name, fn)
-    return {label: clock.acc.get(key, 0.0) * 1e3 / grads for label, key in COMPONENTS}, grads, wall
+    for name in ("train", "collect_rollouts", "_sample_action", "_store_transition", "_on_step",
+                 "_update_info_buffer", "_update_learning_rate", "_lean_sample"):
+        agent.__dict__.pop(name, None)
+    for obj, name in ((agent.replay_buffer, "sample"), (agent.env, "step_wait"), (agent.q_net, "forward"),
+                      (agent.q_net_target, "forward"), (opt, "step"), (opt, "zero_grad"),
+                      (agent.policy, "set_training_mode")):
+        obj.__dict__.pop(name, None)
+    plain, plain_grads = timed_learn(agent, steps)  # the same agent, uninstrumented
+    comps = {label: clock.acc.get(key, 0.0) * 1e3 / grads for label, key in COMPONENTS}
+    return comps, grads, wall, plain * 1e3 / plain_grads
 
 
 def main() -> None:
@@ -243,7 +261,7 @@ def main() -> None:
 
     # 1. breakdown
     say()
-    say("## 1. ms per gradient step by component (self time; one instrumented learn per cell)")
+    say("## 1. CPU ms per gradient step by component (self time; one instrumented learn per cell)")
     say()
     cells = {}
     for sname, sched in scheds.items():
@@ -256,8 +274,10 @@ def main() -> None:
     for label, _ in COMPONENTS:
         say(f"| {label} | " + " | ".join(f"{cells[c][0][label]:.3f}" for c in cells) + " |")
     say("| **sum of components** | " + " | ".join(f"**{sum(cells[c][0].values()):.3f}**" for c in cells) + " |")
-    say("| wall / gradient step (instrumented) | " + " | ".join(
+    say("| CPU / gradient step, instrumented learn | " + " | ".join(
         f"{cells[c][2] * 1e3 / cells[c][1]:.3f}" for c in cells) + " |")
+    say("| CPU / gradient step, same learn uninstrumented | " + " | ".join(
+        f"{cells[c][3]:.3f}" for c in cells) + " |")
     say("| gradient steps timed | " + " | ".join(str(cells[c][1]) for c in cells) + " |")
 
     # 2. cProfile
@@ -282,23 +302,25 @@ def main() -> None:
     say("```")
     say(f"({grads} gradient steps; cProfile's own overhead inflates small calls)")
 
-    # 3. speed, interleaved
+    # 3. speed, round-robin
     say()
-    say(f"## 3. gradient steps/s, interleaved in one process, {args.repeats} repeats (median)")
+    say(f"## 3. gradient steps per CPU second, round-robin in one process, {args.repeats} rounds (median)")
     say()
     speeds = {(s, a, kind): [] for s in scheds for a in AGENTS for kind in ("learn", "train")}
-    final = {}
-    for rep in range(args.repeats):
-        for sname, sched in scheds.items():
-            for aname, (cls, extra) in AGENTS.items():
-                agent = setup.agent(cls, extra, sched)
-                warm(agent, sched)
-                dt, g = timed_learn(agent, TIMED_STEPS[sname])
+    for sname, sched in scheds.items():
+        agents = {}
+        for aname, (cls, extra) in AGENTS.items():
+            agents[aname] = setup.agent(cls, extra, sched)
+            warm(agents[aname], sched)
+        names = list(AGENTS)
+        for rnd in range(args.repeats):
+            order = names[rnd % len(names):] + names[:rnd % len(names)]  # rotate who goes first
+            for aname in order:
+                dt, g = timed_learn(agents[aname], CHUNK[sname][0])
                 speeds[(sname, aname, "learn")].append(g / dt)
-                dt = timed_train(agent, sched, args.train_steps)
-                speeds[(sname, aname, "train")].append(args.train_steps / dt)
-                if rep == 0:
-                    final[(sname, aname)] = agent
+            for aname in order:
+                dt = timed_train(agents[aname], sched, CHUNK[sname][1])
+                speeds[(sname, aname, "train")].append(CHUNK[sname][1] / dt)
     say("| schedule | measure | " + " | ".join(AGENTS) + " | LeanDQN / SB3 | LeanDQN, SB3 Adam / SB3 |")
     say("|---|---|" + "---:|" * (len(AGENTS) + 2))
     for sname in scheds:
@@ -309,25 +331,34 @@ def main() -> None:
             say(f"| {sname} | {label} | " + " | ".join(f"{med[a]:.0f}" for a in AGENTS)
                 + f" | **{ratio('LeanDQN'):.2f}×** | {ratio('LeanDQN, SB3 Adam'):.2f}× |")
     say()
-    say("per-repeat gradient steps/s: " + "; ".join(
-        f"{s}/{a}/{k}: " + ", ".join(f"{v:.0f}" for v in vals) for (s, a, k), vals in speeds.items()))
+    say("per-round gradient steps per CPU second:")
+    for (sname, aname, kind), vals in speeds.items():
+        say(f"  {sname:7s} {kind:5s} {aname:18s} " + " ".join(f"{v:5.0f}" for v in vals))
 
     # 4. equivalence
     say()
-    say("## 4. equivalence after the same learn (repeat 1, same seed, same data)")
+    say("## 4. equivalence: the same learn from the same seed, one agent after the other")
     say()
-    for sname in scheds:
-        ref = final[(sname, "SB3 DQN")]
-        obs = torch.as_tensor(ref.replay_buffer.observations[:ref.replay_buffer.pos].reshape(
-            -1, ref.observation_space.shape[0])[:5000])
+    for sname, sched in scheds.items():
+        final = {}
+        for aname, (cls, extra) in AGENTS.items():
+            agent = setup.agent(cls, extra, sched)
+            warm(agent, sched)
+            agent.learn(TIMED_STEPS[sname], reset_num_timesteps=False, progress_bar=False)
+            final[aname] = agent
+        ref = final["SB3 DQN"]
+        rb = ref.replay_buffer
+        obs = torch.as_tensor(rb.observations[:rb.pos].reshape(-1, ref.observation_space.shape[0])[-5000:])
         with torch.no_grad():
             q_ref = ref.q_net(obs)
             for aname in ("LeanDQN, SB3 Adam", "LeanDQN"):
-                q = final[(sname, aname)].q_net(obs)
+                q = final[aname].q_net(obs)
                 agree = float((q.argmax(1) == q_ref.argmax(1)).float().mean())
+                same_buf = np.array_equal(final[aname].replay_buffer.actions, rb.actions)
                 say(f"{sname}: {aname} vs SB3 DQN after {ref._n_updates} gradient steps: max |ΔQ| "
-                    f"{float((q - q_ref).abs().max()):.2e} (|Q| ≤ {float(q_ref.abs().max()):.1f}), "
-                    f"greedy action agreement {agree:.1%} on {len(obs)} buffer states")
+                    f"{float((q - q_ref).abs().max()):.2e} (max |Q| {float(q_ref.abs().max()):.2f}), "
+                    f"greedy action agreement {agree:.1%} on the last {len(obs)} buffer states; "
+                    f"same actions in the buffer: {same_buf}")
     say()
     say(f"total {time.perf_counter() - t_start:.0f} s wall, {time.process_time() - c_start:.0f} s CPU")
     if args.out:

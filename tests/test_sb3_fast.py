@@ -128,6 +128,14 @@ def test_learn_is_sb3s_learn_with_sb3_adam():
     assert ref._n_updates == lean._n_updates > 0
     assert np.array_equal(ref.replay_buffer.actions, lean.replay_buffer.actions)
     assert max_diff(params(ref), params(lean)) <= 1e-5
+    # the lean mode switch leaves every module in SB3's mode, after collection and training
+    assert type(lean.policy).__name__ == "LeanMlpPolicy"
+    for mode in (True, False):
+        ref.policy.set_training_mode(mode)
+        lean.policy.set_training_mode(mode)
+        assert [m.training for m in ref.policy.modules()] == [m.training for m in lean.policy.modules()]
+        assert all(m.training is mode for m in lean.q_net.modules())
+        assert not any(m.training for m in lean.q_net_target.modules())  # SB3: target in eval
 
 
 @pytest.mark.parametrize("seed", [0, 1])

@@ -20,6 +20,9 @@ the exploration schedule is the same. What goes:
   ``rollout/exploration_rate`` every env step; LeanDQN keeps the loss as a tensor sum and
   records these when SB3 dumps its logs (``train/loss`` is then the mean since the last
   dump rather than over the last ``train()`` call);
+* **mode switches only when needed**: the policy (``LeanMlpPolicy`` for "MlpPolicy") sets
+  train/eval mode on its modules only when a mode differs, without ``nn.Module.train``'s
+  recursion;
 * **collection without SB3's generic wrappers**: ``predict`` for a batch of Box
   observations is one Q forward and an argmax (SB3's ε-greedy draw kept as it is), and
   storing a transition skips a ``deepcopy`` of the observations.
@@ -37,7 +40,45 @@ from gymnasium import spaces
 from stable_baselines3 import DQN
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.utils import polyak_update, update_learning_rate
+from stable_baselines3.dqn.policies import CnnPolicy, DQNPolicy, MultiInputPolicy
+from torch import nn
 from torch.nn import functional as F
+
+
+class _LeanModeMixin:
+    """DQNPolicy's ``set_training_mode`` (the online Q-net's modules and the policy's flag;
+    the target net stays in eval mode), walking the modules once and only when a mode
+    differs: SB3 calls it up to three times per env step plus gradient step (collect,
+    predict, train), and ``nn.Module.train``'s recursion is a measurable part of a small
+    net's step. The modes it leaves are the ones SB3 leaves."""
+
+    def set_training_mode(self, mode: bool) -> None:
+        cache = self.__dict__.get("_lean_modules")
+        if cache is None or cache[0] is not self.q_net:
+            mods = list(self.q_net.modules())
+            plain = all(type(m).train is nn.Module.train for m in mods)
+            cache = self.__dict__["_lean_modules"] = (self.q_net, mods, plain)
+        _, mods, plain = cache
+        if self.training is mode and all(m.training is mode for m in mods):
+            return
+        if plain:
+            for m in mods:
+                m.__dict__["training"] = mode
+        else:  # a module with its own train(): let it run
+            self.q_net.set_training_mode(mode)
+        self.training = mode
+
+
+class LeanMlpPolicy(_LeanModeMixin, DQNPolicy):
+    pass
+
+
+class LeanCnnPolicy(_LeanModeMixin, CnnPolicy):
+    pass
+
+
+class LeanMultiInputPolicy(_LeanModeMixin, MultiInputPolicy):
+    pass
 
 
 class LeanDQN(DQN):
@@ -47,6 +88,9 @@ class LeanDQN(DQN):
     to ``policy_kwargs["optimizer_kwargs"]`` unless the caller set ``fused`` or another
     optimiser class). Saved and loaded like any SB3 model (``LeanDQN.load``).
     """
+
+    policy_aliases = {"MlpPolicy": LeanMlpPolicy, "CnnPolicy": LeanCnnPolicy,
+                      "MultiInputPolicy": LeanMultiInputPolicy}
 
     def __init__(self, policy: Any, env: Any, *args: Any, fused_adam: bool = True, **kwargs: Any):
         policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
