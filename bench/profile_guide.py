@@ -140,8 +140,8 @@ class Clock:
 
 COMPONENTS = [
     ("train: replay sampling", "replay sample"),
-    ("train: target forward (no grad)", "target fwd"),
-    ("train: Q forward", "q fwd"),
+    ("train: target MLP forward (no grad)", "target fwd"),
+    ("train: Q MLP forward", "q fwd"),
     ("train: Huber loss", "loss"),
     ("train: zero_grad", "zero_grad"),
     ("train: backward", "backward"),
@@ -149,7 +149,7 @@ COMPONENTS = [
     ("train: optimiser step", "opt step"),
     ("train: loss.item()", "item"),
     ("train: lr schedule", "lr"),
-    ("train: rest of train() (target math, gather, loop)", "train"),
+    ("train: rest of train() (QNetwork wrapping, target math, gather, loop)", "train"),
     ("collect: model env step (DMDN + reward)", "env step"),
     ("collect: action (ε-greedy, Q forward)", "action"),
     ("collect: store transition", "store"),
@@ -196,8 +196,10 @@ def breakdown(setup: Setup, cls, extra: dict, sched: dict, steps: int) -> tuple[
     if hasattr(agent, "_lean_sample"):
         agent._lean_sample = clock.wrap("replay sample", agent._lean_sample)
     agent.env.step_wait = clock.wrap("env step", agent.env.step_wait)
-    agent.q_net.forward = clock.wrap("q fwd", agent.q_net.forward, in_train)
-    agent.q_net_target.forward = clock.wrap("target fwd", agent.q_net_target.forward)
+    # the MLPs inside the QNetworks (SB3's QNetwork / features-extractor wrapping is then
+    # part of "rest of train()")
+    agent.q_net.q_net.forward = clock.wrap("q fwd", agent.q_net.q_net.forward, in_train)
+    agent.q_net_target.q_net.forward = clock.wrap("target fwd", agent.q_net_target.q_net.forward)
     opt = agent.policy.optimizer
     opt.step = clock.wrap("opt step", opt.step)
     opt.zero_grad = clock.wrap("zero_grad", opt.zero_grad)
@@ -228,8 +230,8 @@ def breakdown(setup: Setup, cls, extra: dict, sched: dict, steps: int) -> tuple[
     for name in ("train", "collect_rollouts", "_sample_action", "_store_transition", "_on_step",
                  "_update_info_buffer", "_update_learning_rate", "_lean_sample"):
         agent.__dict__.pop(name, None)
-    for obj, name in ((agent.replay_buffer, "sample"), (agent.env, "step_wait"), (agent.q_net, "forward"),
-                      (agent.q_net_target, "forward"), (opt, "step"), (opt, "zero_grad"),
+    for obj, name in ((agent.replay_buffer, "sample"), (agent.env, "step_wait"), (agent.q_net.q_net, "forward"),
+                      (agent.q_net_target.q_net, "forward"), (opt, "step"), (opt, "zero_grad"),
                       (agent.policy, "set_training_mode")):
         obj.__dict__.pop(name, None)
     plain, plain_grads = timed_learn(agent, steps)  # the same agent, uninstrumented

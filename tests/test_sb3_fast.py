@@ -161,6 +161,11 @@ def test_logs_save_load_and_continue(tmp_path):
     back.load_replay_buffer(buf)
     assert back.policy.optimizer.param_groups[0]["fused"] is True
     assert max_diff(params(back), params(lean)) == 0.0
+    # a resumed run trains as the uninterrupted one (fused Adam state saved and restored)
+    for a in (lean, back):
+        np.random.seed(11)
+        a.train(gradient_steps=5, batch_size=32)
+    assert max_diff(params(back), params(lean)) == 0.0
     back.learn(300, reset_num_timesteps=False)  # the lean views follow the loaded buffer
     assert back._n_updates > lean._n_updates
     assert back._lean_state()["src"][0] is back.replay_buffer

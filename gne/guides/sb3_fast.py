@@ -20,6 +20,8 @@ the exploration schedule is the same. What goes:
   ``rollout/exploration_rate`` every env step; LeanDQN keeps the loss as a tensor sum and
   records these when SB3 dumps its logs (``train/loss`` is then the mean since the last
   dump rather than over the last ``train()`` call);
+* **fewer module calls**: for flat Box observations the Q-values come from the MLP
+  directly (SB3's ``preprocess_obs`` is then ``obs.float()`` and its flatten the identity);
 * **mode switches only when needed**: the policy (``LeanMlpPolicy`` for "MlpPolicy") sets
   train/eval mode on its modules only when a mode differs, without ``nn.Module.train``'s
   recursion;
@@ -39,6 +41,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3 import DQN
 from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.utils import polyak_update, update_learning_rate
 from stable_baselines3.dqn.policies import CnnPolicy, DQNPolicy, MultiInputPolicy
 from torch import nn
@@ -111,6 +114,21 @@ class LeanDQN(DQN):
     def _excluded_save_params(self) -> list[str]:
         return super()._excluded_save_params() + ["_lean"]
 
+    def _lean_q_fn(self, net):
+        """``net(obs)`` for a QNetwork; for flat Box observations through SB3's
+        FlattenExtractor, straight to its MLP: ``preprocess_obs`` is ``obs.float()`` and
+        flattening a [B, d] tensor is the identity, so the Q-values are the same tensors."""
+        st = self._lean_state()
+        key = ("q_fn", id(net))
+        fn = st.get(key)
+        if fn is None or fn[0] is not net:
+            space = self.observation_space
+            direct = (isinstance(space, spaces.Box) and len(space.shape) == 1
+                      and type(net.features_extractor) is FlattenExtractor)
+            mlp = net.q_net
+            fn = st[key] = (net, (lambda obs: mlp(obs.float())) if direct else net)
+        return fn[1]
+
     # -- replay sampling ----------------------------------------------------------------------
     def _lean_views(self) -> Optional[tuple[th.Tensor, ...]]:
         """Flat, zero-copy torch views of the replay buffer's arrays; None when the buffer
@@ -158,7 +176,7 @@ class LeanDQN(DQN):
             # (its policy.parameters() adds the target net's, whose .grad is always None)
             st["params"] = (opt, [p for g in opt.param_groups for p in g["params"]])
         params = st["params"][1]
-        q_net, q_target, gamma = self.q_net, self.q_net_target, self.gamma
+        q_net, q_target, gamma = self._lean_q_fn(self.q_net), self._lean_q_fn(self.q_net_target), self.gamma
         loss_sum = None
         for _ in range(gradient_steps):
             obs, actions, next_obs, dones, rewards = self._lean_sample(batch_size, views)
@@ -206,7 +224,7 @@ class LeanDQN(DQN):
             return np.array([self.action_space.sample() for _ in range(len(observation))]), state
         self.policy.set_training_mode(False)
         with th.no_grad():
-            q = self.q_net(th.as_tensor(observation, device=self.device))
+            q = self._lean_q_fn(self.q_net)(th.as_tensor(observation, device=self.device))
         return q.argmax(dim=1).cpu().numpy(), state
 
     def _store_transition(self, replay_buffer, buffer_action, new_obs, reward, dones, infos) -> None:
