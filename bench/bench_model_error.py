@@ -125,6 +125,18 @@ GRID: dict[str, dict] = {
     # cap with all transitions on a 20 -> 40 episode ladder (cold at 20, warm at 40)
     "cap@40: default (2000+3000)": {"_sizes": (20, 40)},
     "cap@40: all transitions": {"_sizes": (20, 40), "first": None, "last": None},
+    # added after the first full run (run with --only "rec" "p30"):
+    "patience 30, lr_drops 2": {"patience": 30, "lr_drops": 2},
+    "batch 64, patience 30, lr_drops 2": {"batch_size": 64, "patience": 30, "lr_drops": 2},
+    "rec: batch n/30, patience 30, lr_drops 2, refit every episode": {
+        "_batch_n": 30, "patience": 30, "lr_drops": 2, "_every": True},
+    "cap@40 rec: batch n/30, patience 30, lr_drops 2": {
+        "_sizes": (20, 40), "_batch_n": 30, "patience": 30, "lr_drops": 2},
+}
+# --loop: RSActor(n=100, L=10) in gne.loop.iterated_mbrl with these fits
+LOOP_SETTINGS = {
+    "default (acrobot.yaml)": {},
+    "batch n/30, patience 30, lr_drops 2": {"_batch_n": 30, "patience": 30, "lr_drops": 2},
 }
 
 
@@ -325,7 +337,7 @@ def run_setting(system, data: Data, cfg: FitSettings, sizes, every: bool, seed: 
     returns {k: metrics + fit seconds/epochs}."""
     torch.manual_seed(10_000 + seed)
     model, fit = new_model(cfg, system)
-    res = {}
+    res, cum = {}, 0.0
     ladder = range(1, max(sizes) + 1) if every else sizes
     for k in ladder:
         s, a, s2 = transitions(data.train[:k], cfg.first, cfg.last)
@@ -334,11 +346,94 @@ def run_setting(system, data: Data, cfg: FitSettings, sizes, every: bool, seed: 
         c0 = time.process_time()
         rep = fit(s, a, s2)
         cpu = time.process_time() - c0  # one thread: the fit's CPU cost, robust to load
+        cum += cpu
         if k in sizes:
             m = evaluate(model, data)
-            m["fit s"], m["epochs"] = cpu, float(rep.epochs)
+            m["fit s"], m["epochs"], m["cum fit s"] = cpu, float(rep.epochs), cum
             res[k] = m
     return res
+
+
+# -- --loop: the fits inside ITERATEDMBRL with RSActor ----------------------------------------
+class _LoopModel:
+    """The model as gne.loop sees it (fit(s, a, s2), step); applies the _batch_n rule and
+    counts the fits' CPU."""
+
+    def __init__(self, model, fit, batch_n):
+        self.model, self._fit, self.batch_n, self.cpu = model, fit, batch_n, 0.0
+
+    def fit(self, s, a, s2):
+        if self.batch_n:
+            self.model.cfg = dataclasses.replace(self.model.cfg, batch_size=batch_for(len(s), self.batch_n))
+        c0 = time.process_time()
+        rep = self._fit(s, a, s2)
+        self.cpu += time.process_time() - c0
+        return rep
+
+    def step(self, obs, act):
+        return self.model.step(obs, act)
+
+
+class _RSActor:
+    """RSACTOR(n, L): random shooting on the learned model, as gne's PlanningActor with
+    explorer=random (gne.planning.trajopt + gne.explorers.base.RandomExplorer)."""
+
+    def __init__(self, system, n: int, L: int):
+        from gne.explorers.base import RandomExplorer
+        self.system, self.n, self.L = system, n, L
+        self.explorer = RandomExplorer(system.env.action_space)
+
+    def update(self, model, traces):
+        from gne.planning import trajopt
+        sy, ex, n, L = self.system, self.explorer, self.n, self.L
+        return lambda s: int(trajopt(torch.from_numpy(s), model.step, sy.reward, ex, n, L).action)
+
+
+def tau_star(mr, rbar: float, window: int = 5):
+    """First τ whose centred 5-episode mean of MR exceeds r̄ (full windows), else None."""
+    smooth = np.convolve(np.asarray(mr, float), np.ones(window) / window, mode="valid")
+    above = np.flatnonzero(smooth > rbar)
+    return int(above[0]) + window // 2 if len(above) else None
+
+
+def run_loops(env: EnvConfig, base: FitSettings, seeds, N: int, say) -> None:
+    from gne.loop import iterated_mbrl
+    say(f"## ITERATEDMBRL with RSActor(n={N_PLAN}, L={L_PLAN}), N={N}, T={T}, seeds {list(seeds)}")
+    say()
+    say("MRCP(1.8): T·τ* (paper, Section 3.5) and T·(τ*+1) (gne.metrics today); τ* the first "
+        "episode whose centred 5-episode mean MR > 1.8")
+    say()
+    curves = {}
+    for name, over in LOOP_SETTINGS.items():
+        over = dict(over)
+        batch_n = over.pop("_batch_n", None)
+        cfg = dataclasses.replace(base, **over)
+        per_seed = []
+        for seed in seeds:
+            system = make_system(env, T)
+            torch.manual_seed(seed)
+            model, fit = new_model(cfg, system)
+            lm = _LoopModel(model, fit, batch_n)
+            t0 = time.process_time()
+            traces = iterated_mbrl(system, lm, _RSActor(system, N_PLAN, L_PLAN), N, T, seed,
+                                   first=cfg.first, last=cfg.last)
+            mr = [tr.mean_reward for tr in traces]
+            ts = tau_star(mr, 1.8)
+            per_seed.append((mr, ts, lm.cpu, time.process_time() - t0))
+            print(f"  [{name} seed {seed}: τ* {ts}, fit CPU {lm.cpu:.0f} s]", file=sys.stderr, flush=True)
+        curves[name] = per_seed
+        paper = [T * ts if ts is not None else math.inf for _, ts, _, _ in per_seed]
+        gne_ = [T * (ts + 1) if ts is not None else math.inf for _, ts, _, _ in per_seed]
+        say(f"**{name}**: MRCP(1.8) paper {np.mean(paper):.0f} (per seed {paper}), gne today "
+            f"{np.mean(gne_):.0f}; fit CPU per seed {np.mean([c for *_, c, _ in per_seed]):.0f} s "
+            f"of {np.mean([t for *_, t in per_seed]):.0f} s")
+    say()
+    say("mean MR over seeds by episode τ:")
+    say()
+    say("| τ | " + " | ".join(curves) + " |")
+    say("|---:|" + "---:|" * len(curves))
+    for tau in range(N + 1):
+        say(f"| {tau} | " + " | ".join(f"{np.mean([r[0][tau] for r in c]):.3f}" for c in curves.values()) + " |")
 
 
 def fmt_row(cells, widths):
@@ -350,6 +445,8 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--only", nargs="*", help="grid rows whose name contains one of these")
     ap.add_argument("--out", default=None, help="also write the tables (markdown) here")
+    ap.add_argument("--loop", type=int, default=0, metavar="N",
+                    help="instead of the grid: N episodes of ITERATEDMBRL with RSActor per LOOP_SETTINGS fit")
     args = ap.parse_args()
     torch.set_num_threads(1)
     t_start, c_start = time.perf_counter(), time.process_time()
@@ -358,6 +455,20 @@ def main() -> None:
     err = check_dynamics(system)
     assert err < 1e-4, f"batched Acrobot dynamics differ from gymnasium's by {err}"
     base = default_settings()
+    if args.loop:
+        lines_: list[str] = []
+
+        def say_(line: str = "") -> None:
+            print(line, flush=True)
+            lines_.append(line)
+        say_(f"torch threads=1; defaults {dataclasses.asdict(base)}")
+        run_loops(env, base, args.seeds, args.loop, say_)
+        say_()
+        say_(f"total {time.perf_counter() - t_start:.0f} s wall, {time.process_time() - c_start:.0f} s CPU "
+             f"({platform.node()}, shared and loaded: 2 cores, several agents)")
+        if args.out:
+            Path(args.out).write_text("\n".join(lines_) + "\n")
+        return
     rows = [k for k in GRID if not args.only or any(o in k for o in args.only)]
     n_train = max(max(GRID[r].get("_sizes", SIZES)) for r in rows)
     datas = {}
@@ -390,8 +501,10 @@ def main() -> None:
                          for k in sizes}
         print(f"  [{name}: {time.perf_counter() - t0:.0f} s]", file=sys.stderr, flush=True)
 
-    cols = ("setting", "eps") + METRICS + ("fit s", "epochs")  # fit s: CPU seconds of the fit
-    widths = (34, 3, 8, 7, 9, 7, 7, 7, 6, 6)
+    # fit s: CPU seconds of the fit at that size; cum: of all fits up to it (the ladder's, or
+    # every episode's)
+    cols = ("setting", "eps") + METRICS + ("fit s", "epochs", "cum s")
+    widths = (max(34, *map(len, rows)), 3, 8, 7, 9, 7, 7, 7, 6, 6, 6)
     say()
     say("## Full table (mean over data seeds; errors on held-out planner episodes unless -rand)")
     say()
@@ -400,7 +513,7 @@ def main() -> None:
     for name in rows:
         for k, m in results[name].items():
             say(fmt_row((name, k, *(f"{m[c]:.4f}" for c in METRICS), f"{m['fit s']:.2f}",
-                         f"{m['epochs']:.0f}"), widths))
+                         f"{m['epochs']:.0f}", f"{m['cum fit s']:.1f}"), widths))
     say("```")
     for metric in ("10s-ret", "regret", "1s-state"):
         say()
