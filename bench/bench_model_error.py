@@ -443,7 +443,7 @@ def fmt_row(cells, widths):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--only", nargs="*", help="grid rows whose name contains one of these")
+    ap.add_argument("--only", nargs="*", help="grid rows named so, or whose name contains one of these")
     ap.add_argument("--out", default=None, help="also write the tables (markdown) here")
     ap.add_argument("--loop", type=int, default=0, metavar="N",
                     help="instead of the grid: N episodes of ITERATEDMBRL with RSActor per LOOP_SETTINGS fit")
@@ -469,7 +469,8 @@ def main() -> None:
         if args.out:
             Path(args.out).write_text("\n".join(lines_) + "\n")
         return
-    rows = [k for k in GRID if not args.only or any(o in k for o in args.only)]
+    # --only: a row's exact name selects it; anything else selects the rows that contain it
+    rows = [k for k in GRID if not args.only or any(o == k or (o not in GRID and o in k) for o in args.only)]
     n_train = max(max(GRID[r].get("_sizes", SIZES)) for r in rows)
     datas = {}
     for seed in args.seeds:
