@@ -57,8 +57,8 @@ DQN_KEYS = ("learning_rate", "buffer_size", "learning_starts", "batch_size", "ta
             "train_freq", "gradient_steps", "target_update_interval", "exploration_fraction",
             "exploration_final_eps")
 SCHEDULES = {"default": "conf/guide/dqn.yaml", "paper": "conf/guide/dqn_paper.yaml"}
-# model steps timed per learn call (after the buffer is filled): ~1000 gradient steps for
-# the default, ~2500 for the paper's schedule
+# model steps of the single learn in sections 2 and 4 (after the buffer is filled): ~1000
+# gradient steps for the default, ~2500 for the paper's schedule
 TIMED_STEPS = {"default": 16_000, "paper": 1_000}
 AGENTS = {"SB3 DQN": (DQN, {}), "LeanDQN, SB3 Adam": (LeanDQN, {"fused_adam": False}),
           "LeanDQN": (LeanDQN, {})}
@@ -121,21 +121,86 @@ class Clock:
         self.stack: list[float] = []
         self.in_train = False
 
-    def wrap(self, label, fn, when=None):
-        def timed(*args, **kwargs):
-            if when is not None and not when():
-                return fn(*args, **kwargs)
-            t0 = CLOCK()
-            self.stack.append(0.0)
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                dt = CLOCK() - t0
-                child = self.stack.pop()
-                self.acc[label] += dt - child
-                if self.stack:
-                    self.stack[-1] += dt
-        return timed
+
+ACTIVE: list = [None]  # the clock of the agent being timed; None: timers pass through
+
+
+def timed(label: str, fn, when=None):
+    def run(*args, **kwargs):
+        clock = ACTIVE[0]
+        if clock is None or (when is not None and not when(clock)):
+            return fn(*args, **kwargs)
+        t0 = CLOCK()
+        clock.stack.append(0.0)
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            dt = CLOCK() - t0
+            child = clock.stack.pop()
+            clock.acc[label] += dt - child
+            if clock.stack:
+                clock.stack[-1] += dt
+    return run
+
+
+def _flag_train(fn):
+    def run(*args, **kwargs):
+        clock = ACTIVE[0]
+        if clock is not None:
+            clock.in_train = True
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            if clock is not None:
+                clock.in_train = False
+    return run
+
+
+def instrument(agent) -> None:
+    """Timers on this agent's own methods and objects (instance attributes)."""
+    in_train = lambda c: c.in_train  # noqa: E731
+    agent.learn = timed("learn", agent.learn)
+    agent.train = _flag_train(timed("train", agent.train))
+    agent.collect_rollouts = timed("collect", agent.collect_rollouts)
+    agent._sample_action = timed("action", agent._sample_action)
+    agent._store_transition = timed("store", agent._store_transition)
+    agent._on_step = timed("on_step", agent._on_step)
+    agent._update_info_buffer = timed("callbacks", agent._update_info_buffer)
+    agent._update_learning_rate = timed("lr", agent._update_learning_rate)
+    agent.replay_buffer.sample = timed("replay sample", agent.replay_buffer.sample)
+    if hasattr(agent, "_lean_sample"):
+        agent._lean_sample = timed("replay sample", agent._lean_sample)
+    agent.env.step_wait = timed("env step", agent.env.step_wait)
+    # the MLPs inside the QNetworks (SB3's QNetwork / features-extractor wrapping is then
+    # part of "rest of train()")
+    agent.q_net.q_net.forward = timed("q fwd", agent.q_net.q_net.forward, in_train)
+    agent.q_net_target.q_net.forward = timed("target fwd", agent.q_net_target.q_net.forward)
+    opt = agent.policy.optimizer
+    opt.step = timed("opt step", opt.step)
+    opt.zero_grad = timed("zero_grad", opt.zero_grad)
+    agent.policy.set_training_mode = timed("mode", agent.policy.set_training_mode)
+
+
+def global_patches() -> list:
+    """Timers on the module-level functions SB3 and LeanDQN look up at call time; returns
+    what to restore."""
+    import gne.guides.sb3_fast as fast
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import Logger
+    in_train = lambda c: c.in_train  # noqa: E731
+    todo = [(torch.nn.functional, "smooth_l1_loss", "loss", None),
+            (torch.nn.utils, "clip_grad_norm_", "clip", None),
+            (torch.Tensor, "backward", "backward", None),
+            (torch.Tensor, "item", "item", in_train),
+            (fast, "update_learning_rate", "lr", None),
+            (BaseCallback, "on_step", "callbacks", None),  # the callback list is made in learn
+            (BaseCallback, "update_locals", "callbacks", None),
+            (Logger, "record", "record", None)]  # learn() makes a new logger
+    saved = []
+    for obj, name, label, when in todo:
+        saved.append((obj, name, getattr(obj, name)))
+        setattr(obj, name, timed(label, getattr(obj, name), when))
+    return saved
 
 
 COMPONENTS = [
@@ -161,82 +226,42 @@ COMPONENTS = [
     ("learn: loop + setup", "learn"),
 ]
 # timed per round: model steps of learn, gradient steps of train alone
-CHUNK = {"default": (4000, 250), "paper": (400, 1000)}
+CHUNK = {"default": (4000, 250), "paper": (400, 500)}
 
 
-def breakdown(setup: Setup, cls, extra: dict, sched: dict, steps: int) -> tuple[dict[str, float], int, float]:
-    agent = setup.agent(cls, extra, sched)
-    warm(agent, sched)
-    clock = Clock()
-    in_train = lambda: clock.in_train  # noqa: E731
-    saved = {}
-
-    def patch(obj, name, label, when=None):
-        saved[(obj, name)] = getattr(obj, name)
-        setattr(obj, name, clock.wrap(label, getattr(obj, name), when))
-
-    def train_wrapper(fn):
-        def run(*a, **k):
-            clock.in_train = True
-            try:
-                return fn(*a, **k)
-            finally:
-                clock.in_train = False
-        return run
-
-    # instance-level wraps (the agent's own methods and objects)
-    agent.train = train_wrapper(clock.wrap("train", agent.train))
-    agent.collect_rollouts = clock.wrap("collect", agent.collect_rollouts)
-    agent._sample_action = clock.wrap("action", agent._sample_action)
-    agent._store_transition = clock.wrap("store", agent._store_transition)
-    agent._on_step = clock.wrap("on_step", agent._on_step)
-    agent._update_info_buffer = clock.wrap("callbacks", agent._update_info_buffer)
-    agent._update_learning_rate = clock.wrap("lr", agent._update_learning_rate)
-    agent.replay_buffer.sample = clock.wrap("replay sample", agent.replay_buffer.sample)
-    if hasattr(agent, "_lean_sample"):
-        agent._lean_sample = clock.wrap("replay sample", agent._lean_sample)
-    agent.env.step_wait = clock.wrap("env step", agent.env.step_wait)
-    # the MLPs inside the QNetworks (SB3's QNetwork / features-extractor wrapping is then
-    # part of "rest of train()")
-    agent.q_net.q_net.forward = clock.wrap("q fwd", agent.q_net.q_net.forward, in_train)
-    agent.q_net_target.q_net.forward = clock.wrap("target fwd", agent.q_net_target.q_net.forward)
-    opt = agent.policy.optimizer
-    opt.step = clock.wrap("opt step", opt.step)
-    opt.zero_grad = clock.wrap("zero_grad", opt.zero_grad)
-    agent.policy.set_training_mode = clock.wrap("mode", agent.policy.set_training_mode)
-    # module-level functions SB3 and LeanDQN look up at call time
-    import gne.guides.sb3_fast as fast
-    patch(torch.nn.functional, "smooth_l1_loss", "loss")
-    patch(torch.nn.utils, "clip_grad_norm_", "clip")
-    patch(torch.Tensor, "backward", "backward")
-    patch(torch.Tensor, "item", "item", in_train)
-    patch(fast, "update_learning_rate", "lr")
-    learn = clock.wrap("learn", agent.learn)
+def breakdown(setup: Setup, sched: dict, sname: str, rounds: int) -> dict:
+    """SB3 DQN and LeanDQN on one schedule, timed round-robin in chunks: per agent the
+    components (ms per gradient step), and CPU per gradient step with timers on and off."""
+    names = ("SB3 DQN", "LeanDQN")
+    agents = {}
+    for aname in names:
+        cls, extra = AGENTS[aname]
+        agents[aname] = setup.agent(cls, extra, sched)
+        warm(agents[aname], sched)
+        instrument(agents[aname])
+    clocks = {a: Clock() for a in names}
+    on = {a: [0.0, 0] for a in names}
+    off = {a: [0.0, 0] for a in names}
+    saved = global_patches()
     try:
-        t0 = CLOCK()
-        n0 = agent._n_updates
-        # the callback list is made inside learn: time its on_step through the class
-        from stable_baselines3.common.callbacks import BaseCallback
-        patch(BaseCallback, "on_step", "callbacks")
-        patch(BaseCallback, "update_locals", "callbacks")
-        from stable_baselines3.common.logger import Logger
-        patch(Logger, "record", "record")  # learn() makes a new logger
-        learn(steps, reset_num_timesteps=False, progress_bar=False)
-        wall = CLOCK() - t0
-        grads = agent._n_updates - n0
+        for rnd in range(rounds):
+            for aname in (names if rnd % 2 == 0 else names[::-1]):
+                for acc, clock in ((on, clocks[aname]), (off, None)):
+                    ACTIVE[0] = clock
+                    dt, g = timed_learn(agents[aname], CHUNK[sname][0])
+                    ACTIVE[0] = None
+                    acc[aname][0] += dt
+                    acc[aname][1] += g
     finally:
-        for (obj, name), fn in saved.items():
+        ACTIVE[0] = None
+        for obj, name, fn in saved:
             setattr(obj, name, fn)
-    for name in ("train", "collect_rollouts", "_sample_action", "_store_transition", "_on_step",
-                 "_update_info_buffer", "_update_learning_rate", "_lean_sample"):
-        agent.__dict__.pop(name, None)
-    for obj, name in ((agent.replay_buffer, "sample"), (agent.env, "step_wait"), (agent.q_net.q_net, "forward"),
-                      (agent.q_net_target.q_net, "forward"), (opt, "step"), (opt, "zero_grad"),
-                      (agent.policy, "set_training_mode")):
-        obj.__dict__.pop(name, None)
-    plain, plain_grads = timed_learn(agent, steps)  # the same agent, uninstrumented
-    comps = {label: clock.acc.get(key, 0.0) * 1e3 / grads for label, key in COMPONENTS}
-    return comps, grads, wall, plain * 1e3 / plain_grads
+    out = {}
+    for a in names:
+        grads = on[a][1]
+        comps = {label: clocks[a].acc.get(key, 0.0) * 1e3 / grads for label, key in COMPONENTS}
+        out[a] = (comps, grads, on[a][0] * 1e3 / grads, off[a][0] * 1e3 / off[a][1])
+    return out
 
 
 def main() -> None:
@@ -263,24 +288,23 @@ def main() -> None:
 
     # 1. breakdown
     say()
-    say("## 1. CPU ms per gradient step by component (self time; one instrumented learn per cell)")
+    say(f"## 1. CPU ms per gradient step by component (self time; SB3 DQN and LeanDQN timed "
+        f"round-robin, {args.repeats} chunks each)")
     say()
     cells = {}
     for sname, sched in scheds.items():
-        for aname in ("SB3 DQN", "LeanDQN"):
-            cls, extra = AGENTS[aname]
-            cells[(sname, aname)] = breakdown(setup, cls, extra, sched, TIMED_STEPS[sname])
+        for aname, cell in breakdown(setup, sched, sname, args.repeats).items():
+            cells[(sname, aname)] = cell
     heads = [f"{s} / {a}" for s, a in cells]
     say("| component | " + " | ".join(heads) + " |")
     say("|---|" + "---:|" * len(heads))
     for label, _ in COMPONENTS:
         say(f"| {label} | " + " | ".join(f"{cells[c][0][label]:.3f}" for c in cells) + " |")
     say("| **sum of components** | " + " | ".join(f"**{sum(cells[c][0].values()):.3f}**" for c in cells) + " |")
-    say("| CPU / gradient step, instrumented learn | " + " | ".join(
-        f"{cells[c][2] * 1e3 / cells[c][1]:.3f}" for c in cells) + " |")
-    say("| CPU / gradient step, same learn uninstrumented | " + " | ".join(
+    say("| CPU / gradient step, timers on (= sum) | " + " | ".join(f"{cells[c][2]:.3f}" for c in cells) + " |")
+    say("| CPU / gradient step, timers off (same agents, alternate chunks) | " + " | ".join(
         f"{cells[c][3]:.3f}" for c in cells) + " |")
-    say("| gradient steps timed | " + " | ".join(str(cells[c][1]) for c in cells) + " |")
+    say("| gradient steps timed (timers on) | " + " | ".join(str(cells[c][1]) for c in cells) + " |")
 
     # 2. cProfile
     say()
