@@ -53,6 +53,7 @@ from gne.config import EnvConfig  # noqa: E402
 from gne.models import mdn  # noqa: E402
 from gne.systems import make_system  # noqa: E402
 from gne.traces import Trace, transitions  # noqa: E402
+
 T = 200
 SIZES = (1, 2, 5, 10, 20)
 N_TEST_PLAN, N_TEST_RAND = 3, 2
@@ -212,9 +213,9 @@ def run_episodes(env: EnvConfig, seeds: list[int], planner: bool, rng: np.random
     the random policy, or random shooting (n=100, L=10) planned on the true dynamics (all
     episodes' plans in one batched call)."""
     systems = [make_system(env, T) for _ in seeds]
-    obs = [[sy.reset(seed=s)] for sy, s in zip(systems, seeds)]
+    obs = [[sy.reset(seed=s)] for sy, s in zip(systems, seeds, strict=True)]
     actions: list[list[int]] = [[] for _ in seeds]
-    for sy, s in zip(systems, seeds):
+    for sy, s in zip(systems, seeds, strict=True):
         sy.env.action_space.seed(s)
     for _ in range(T):
         if planner:
@@ -359,10 +360,18 @@ class _LoopModel:
     """The model as gne.loop sees it (fit(s, a, s2), step); applies the _batch_n rule and
     counts the fits' CPU."""
 
-    def __init__(self, model, fit, batch_n):
-        self.model, self._fit, self.batch_n, self.cpu = model, fit, batch_n, 0.0
+    LEARNS = True
 
-    def fit(self, s, a, s2):
+    def __init__(self, model, fit, batch_n, first=None, last=None):
+        self.model, self._fit, self.batch_n, self.cpu = model, fit, batch_n, 0.0
+        self.first, self.last = first, last
+
+    def fit(self, traces):
+        """gne.loop's LEARN(traces): this model's subset of the transitions."""
+        self.fit_transitions(*transitions(traces, self.first, self.last))
+        return {}
+
+    def fit_transitions(self, s, a, s2):
         if self.batch_n:
             self.model.cfg = dataclasses.replace(self.model.cfg, batch_size=batch_for(len(s), self.batch_n))
         c0 = time.process_time()
@@ -379,14 +388,18 @@ class _RSActor:
     explorer=random (gne.planning.trajopt + gne.explorers.base.RandomExplorer)."""
 
     def __init__(self, system, n: int, L: int):
-        from gne.explorers.base import RandomExplorer
+        from gne.explorers import Pi0
         self.system, self.n, self.L = system, n, L
-        self.explorer = RandomExplorer(system.env.action_space)
+        self.explorer = Pi0(system.env.action_space)
 
     def update(self, model, traces):
-        from gne.planning import trajopt
+        from gne.planning import total_reward, trajopt
         sy, ex, n, L = self.system, self.explorer, self.n, self.L
-        return lambda s: int(trajopt(torch.from_numpy(s), model.step, sy.reward, ex, n, L).action)
+
+        def score(rewards, last):
+            return total_reward(rewards)
+
+        return (lambda s: int(trajopt(torch.from_numpy(s), model.step, sy.reward, ex, n, L, score).action)), {}
 
 
 def tau_star(mr, rbar: float, window: int = 5):
@@ -413,10 +426,9 @@ def run_loops(env: EnvConfig, base: FitSettings, seeds, N: int, say) -> None:
             system = make_system(env, T)
             torch.manual_seed(seed)
             model, fit = new_model(cfg, system)
-            lm = _LoopModel(model, fit, batch_n)
+            lm = _LoopModel(model, fit, batch_n, cfg.first, cfg.last)
             t0 = time.process_time()
-            traces = iterated_mbrl(system, lm, _RSActor(system, N_PLAN, L_PLAN), N, T, seed,
-                                   first=cfg.first, last=cfg.last)
+            traces = iterated_mbrl(system, lm, _RSActor(system, N_PLAN, L_PLAN), N, T, seed)
             mr = [tr.mean_reward for tr in traces]
             ts = tau_star(mr, 1.8)
             per_seed.append((mr, ts, lm.cpu, time.process_time() - t0))
@@ -437,7 +449,7 @@ def run_loops(env: EnvConfig, base: FitSettings, seeds, N: int, say) -> None:
 
 
 def fmt_row(cells, widths):
-    return " ".join(f"{c:>{w}}" for c, w in zip(cells, widths))
+    return " ".join(f"{c:>{w}}" for c, w in zip(cells, widths, strict=True))
 
 
 def main() -> None:

@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import copy
 import cProfile
-import io
 import platform
 import pstats
 import statistics
@@ -46,9 +45,10 @@ ROOT = BENCH.parent
 sys.path.insert(0, str(ROOT))  # this checkout's gne, not whichever one the venv installed
 
 from bench_model_error import default_settings, new_model  # noqa: E402
+
 from gne.config import EnvConfig  # noqa: E402
+from gne.explorers import Pi0  # noqa: E402
 from gne.guides.sb3_fast import LeanDQN  # noqa: E402
-from gne.loop import random_policy  # noqa: E402
 from gne.models.model_env import ModelVecEnv  # noqa: E402
 from gne.systems import make_system  # noqa: E402
 from gne.traces import rollout, transitions  # noqa: E402
@@ -73,7 +73,8 @@ class Setup:
     def __init__(self):
         env = EnvConfig(**OmegaConf.to_container(OmegaConf.load(ROOT / "conf/env/acrobot.yaml")))
         self.system = make_system(env, 200)
-        self.traces = [rollout(random_policy(self.system, s), self.system, 200, seed=s) for s in range(5)]
+        self.traces = [rollout(Pi0(self.system.env.action_space).on_system(s), self.system, 200, seed=s)
+                       for s in range(5)]
         torch.manual_seed(0)
         self.model, fit = new_model(default_settings(), self.system)
         fit(*transitions(self.traces))
@@ -184,9 +185,10 @@ def instrument(agent) -> None:
 def global_patches() -> list:
     """Timers on the module-level functions SB3 and LeanDQN look up at call time; returns
     what to restore."""
-    import gne.guides.sb3_fast as fast
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.logger import Logger
+
+    import gne.guides.sb3_fast as fast
     in_train = lambda c: c.in_train  # noqa: E731
     todo = [(torch.nn.functional, "smooth_l1_loss", "loss", None),
             (torch.nn.utils, "clip_grad_norm_", "clip", None),
@@ -353,7 +355,7 @@ def main() -> None:
         for kind, label in (("learn", "learn (collect + train)"), ("train", "train() alone")):
             med = {a: statistics.median(speeds[(sname, a, kind)]) for a in AGENTS}
             ratio = lambda a: statistics.median(  # noqa: E731
-                x / y for x, y in zip(speeds[(sname, a, kind)], speeds[(sname, "SB3 DQN", kind)]))
+                x / y for x, y in zip(speeds[(sname, a, kind)], speeds[(sname, "SB3 DQN", kind)], strict=True))
             say(f"| {sname} | {label} | " + " | ".join(f"{med[a]:.0f}" for a in AGENTS)
                 + f" | **{ratio('LeanDQN'):.2f}×** | {ratio('LeanDQN, SB3 Adam'):.2f}× |")
     say()

@@ -59,7 +59,7 @@ def params(a) -> list[torch.Tensor]:
 
 
 def max_diff(p, q) -> float:
-    return max(float((x - y).abs().max()) for x, y in zip(p, q))
+    return max(float((x - y).abs().max()) for x, y in zip(p, q, strict=True))
 
 
 def filled_pair(**lean_kw):

@@ -55,6 +55,9 @@ class _LeanModeMixin:
     predict, train), and ``nn.Module.train``'s recursion is a measurable part of a small
     net's step. The modes it leaves are the ones SB3 leaves."""
 
+    q_net: Any  # the mixin's host is SB3's DQNPolicy (its QNetwork)
+    training: bool
+
     def set_training_mode(self, mode: bool) -> None:
         cache = self.__dict__.get("_lean_modules")
         if cache is None or cache[0] is not self.q_net:
@@ -101,7 +104,8 @@ class LeanDQN(DQN):
             opt_kwargs = dict(policy_kwargs.get("optimizer_kwargs") or {})
             opt_kwargs.setdefault("fused", True)
             policy_kwargs["optimizer_kwargs"] = opt_kwargs
-        super().__init__(policy, env, *args, policy_kwargs=policy_kwargs, **kwargs)
+        kwargs["policy_kwargs"] = policy_kwargs
+        super().__init__(policy, env, *args, **kwargs)
 
     # -- state that lives outside SB3's saved attributes -------------------------------------
     def _lean_state(self) -> dict:
@@ -139,7 +143,7 @@ class LeanDQN(DQN):
             return None
         st = self._lean_state()
         src = (rb, rb.observations, rb.next_observations, rb.actions, rb.rewards, rb.dones, rb.timeouts)
-        if st["src"] is None or any(a is not b for a, b in zip(st["src"], src)):
+        if st["src"] is None or any(a is not b for a, b in zip(st["src"], src, strict=True)):
             n = rb.buffer_size * rb.n_envs
             flat = lambda arr, *shape: th.from_numpy(arr.reshape(n, *shape))  # noqa: E731
             st["views"] = (flat(rb.observations, *rb.obs_shape), flat(rb.next_observations, *rb.obs_shape),
@@ -151,13 +155,14 @@ class LeanDQN(DQN):
     def _lean_sample(self, batch_size: int, views: tuple[th.Tensor, ...]):
         """SB3's ``ReplayBuffer.sample`` (same RNG draws, same transitions), one gather each."""
         rb = self.replay_buffer
+        assert rb is not None, "sampling before the replay buffer exists"
         upper = rb.buffer_size if rb.full else rb.pos
         batch_inds = np.random.randint(0, upper, size=batch_size)
         env_inds = np.random.randint(0, high=rb.n_envs, size=(batch_size,))
         idx = th.from_numpy(batch_inds * rb.n_envs + env_inds)
         obs, next_obs, actions, rewards, dones, timeouts = (v.index_select(0, idx) for v in views)
         dones = (dones * (1 - timeouts)).reshape(-1, 1)
-        out = obs, actions, next_obs, dones, rewards.reshape(-1, 1)
+        out: tuple[th.Tensor, ...] = (obs, actions, next_obs, dones, rewards.reshape(-1, 1))
         if self.device.type != "cpu":
             out = tuple(t.to(self.device, non_blocking=True) for t in out)
         return out
