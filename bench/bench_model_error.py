@@ -1,7 +1,10 @@
 """Model prediction error on held-out real Acrobot data against dataset size and fit settings.
 
-    nice -n 5 .venv/bin/python bench/bench_model_error.py [--seeds 0 1 2] [--only NAME ...]
-        [--out docs/model_error.md]
+    nice -n 5 .venv/bin/python bench/bench_model_error.py [--seeds 0 1 2] [--all | --only ROW ...]
+    nice -n 5 .venv/bin/python bench/bench_model_error.py --loop 25     # RSActor in the loop
+
+(about 10 CPU minutes for the grid on this machine, 25 with --all; results in
+docs/model_error.md). Every row sees the same data, whatever rows are chosen.
 
 Why do the first ~15 episodes learn slower than the paper's? The planner scores rollouts
 by the model's rewards, so what matters is how good p̂ is after 1, 2, 5, 10, 20 episodes.
@@ -19,6 +22,10 @@ the same model is refitted along the ladder of sizes (1, 2, 5, 10, 20 episodes),
 refits it after every episode (the row ``default, refit every episode`` checks that the
 ladder is a fair stand-in for a refit after each of the 20 episodes).
 
+``--loop N`` runs instead ITERATEDMBRL itself (``gne.loop.iterated_mbrl``) with RSActor
+(n=100, L=10, random shooting on the learned model) for N episodes and the fits of
+LOOP_SETTINGS, per seed, and prints MRCP(1.8) and the mean MR curve.
+
 Metrics, on the held-out planner episodes (mean over data seeds):
   1s-state   RMSE of s_{t+1} over the 6 observation dims, one step
   1s-rew     mean |r̂ − r| of one step (r on the predicted next observation)
@@ -29,6 +36,8 @@ Metrics, on the held-out planner episodes (mean over data seeds):
              regret = max true return − true return of the model's pick (10-step sum;
              0 = perfect model; picking at random gives the `random pick` line)
   1s-rand    one-step state RMSE on the held-out random-policy episodes
+  fit s      CPU seconds of the fit at that size (epochs: its epochs); cum s: CPU seconds
+             of all the fits up to it (the ladder's, or every episode's)
 """
 from __future__ import annotations
 
@@ -133,6 +142,9 @@ GRID: dict[str, dict] = {
     "cap@40 rec: batch n/30, patience 30, lr_drops 2": {
         "_sizes": (20, 40), "_batch_n": 30, "patience": 30, "lr_drops": 2},
 }
+# the dearest rows (about 10 CPU minutes together here): only with --all or named in --only
+EXTRA = {"batch n/30, lr_drops 2", "batch 64, patience 30, lr_drops 2",
+         "rec: batch n/30, patience 30, lr_drops 2, refit every episode"}
 # --loop: RSActor(n=100, L=10) in gne.loop.iterated_mbrl with these fits
 LOOP_SETTINGS = {
     "default (acrobot.yaml)": {},
@@ -445,6 +457,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--only", nargs="*", help="grid rows named so, or whose name contains one of these")
     ap.add_argument("--out", default=None, help="also write the tables (markdown) here")
+    ap.add_argument("--all", action="store_true", help="also the EXTRA rows (about 25 CPU min in all)")
     ap.add_argument("--loop", type=int, default=0, metavar="N",
                     help="instead of the grid: N episodes of ITERATEDMBRL with RSActor per LOOP_SETTINGS fit")
     args = ap.parse_args()
@@ -470,8 +483,11 @@ def main() -> None:
             Path(args.out).write_text("\n".join(lines_) + "\n")
         return
     # --only: a row's exact name selects it; anything else selects the rows that contain it
-    rows = [k for k in GRID if not args.only or any(o == k or (o not in GRID and o in k) for o in args.only)]
-    n_train = max(max(GRID[r].get("_sizes", SIZES)) for r in rows)
+    rows = [k for k in GRID if any(o == k or (o not in GRID and o in k) for o in args.only)] if args.only \
+        else [k for k in GRID if args.all or k not in EXTRA]
+    # the data do not depend on the rows chosen: the lockstep planner's draws depend on
+    # how many episodes are made, so always make the most any row uses
+    n_train = max(max(GRID[r].get("_sizes", SIZES)) for r in GRID)
     datas = {}
     for seed in args.seeds:
         datas[seed] = make_data(env, seed, n_train)
