@@ -58,9 +58,10 @@ from omegaconf import OmegaConf
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # this checkout's gne, not whichever one the venv installed
 
+from gne import metrics  # noqa: E402
 from gne.config import EnvConfig  # noqa: E402
 from gne.models import mdn  # noqa: E402
-from gne.systems import make_system  # noqa: E402
+from gne.systems import acrobot, make_system  # noqa: E402
 from gne.traces import Trace, transitions  # noqa: E402
 
 T = 200
@@ -153,70 +154,25 @@ LOOP_SETTINGS = {
 }
 
 
-# -- the true dynamics, batched (gymnasium's AcrobotEnv, book dynamics, dt = 0.2, RK4) --------
-M1 = M2 = 1.0
-L1 = 1.0
-LC1 = LC2 = 0.5
-I1 = I2 = 1.0
-G = 9.8
-DT = 0.2
-MAX_VEL_1, MAX_VEL_2 = 4 * math.pi, 9 * math.pi
-TORQUE = np.array([-1.0, 0.0, 1.0])
-
-
-def _dsdt(s: np.ndarray, a: np.ndarray) -> np.ndarray:
-    t1, t2, d1_, d2_ = s[..., 0], s[..., 1], s[..., 2], s[..., 3]
-    d1 = M1 * LC1**2 + M2 * (L1**2 + LC2**2 + 2 * L1 * LC2 * np.cos(t2)) + I1 + I2
-    d2 = M2 * (LC2**2 + L1 * LC2 * np.cos(t2)) + I2
-    phi2 = M2 * LC2 * G * np.cos(t1 + t2 - math.pi / 2.0)
-    phi1 = (-M2 * L1 * LC2 * d2_**2 * np.sin(t2) - 2 * M2 * L1 * LC2 * d2_ * d1_ * np.sin(t2)
-            + (M1 * LC1 + M2 * L1) * G * np.cos(t1 - math.pi / 2) + phi2)
-    dd2 = ((a + d2 / d1 * phi1 - M2 * L1 * LC2 * d1_**2 * np.sin(t2) - phi2)
-           / (M2 * LC2**2 + I2 - d2**2 / d1))
-    dd1 = -(d2 * dd2 + phi1) / d1
-    return np.stack([d1_, d2_, dd1, dd2], -1)
-
-
-def _wrap(x: np.ndarray) -> np.ndarray:
-    return (x + math.pi) % (2 * math.pi) - math.pi
-
-
-def true_step(state: np.ndarray, action: np.ndarray) -> np.ndarray:
-    """Angles state [..., 4] (θ1, θ2, θ̇1, θ̇2), actions in {0, 1, 2} -> next state."""
-    a = TORQUE[action]
-    k1 = _dsdt(state, a)
-    k2 = _dsdt(state + DT / 2 * k1, a)
-    k3 = _dsdt(state + DT / 2 * k2, a)
-    k4 = _dsdt(state + DT * k3, a)
-    ns = state + DT / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return np.stack([_wrap(ns[..., 0]), _wrap(ns[..., 1]), np.clip(ns[..., 2], -MAX_VEL_1, MAX_VEL_1),
-                     np.clip(ns[..., 3], -MAX_VEL_2, MAX_VEL_2)], -1)
-
-
-def obs_of(state: np.ndarray) -> np.ndarray:
-    return np.stack([np.cos(state[..., 0]), np.sin(state[..., 0]), np.cos(state[..., 1]),
-                     np.sin(state[..., 1]), state[..., 2], state[..., 3]], -1)
-
-
-def state_of(obs: np.ndarray) -> np.ndarray:
-    return np.stack([np.arctan2(obs[..., 1], obs[..., 0]), np.arctan2(obs[..., 3], obs[..., 2]),
-                     obs[..., 4], obs[..., 5]], -1).astype(np.float64)
-
-
+# -- the true dynamics: the project's own batched Acrobot oracle (gymnasium's equations;
+# parity with gymnasium is tested in tests/test_oracle.py) and the system's reward ---------
 def reward_np(next_obs: np.ndarray) -> np.ndarray:
-    """gne.systems.acrobot:reward in numpy (checked against it at start-up)."""
-    c1, s1, c2, s2 = next_obs[..., 0], next_obs[..., 1], next_obs[..., 2], next_obs[..., 3]
-    return 2.0 - c1 - (c1 * c2 - s1 * s2)
+    """gne.systems.acrobot:reward on numpy observations."""
+    return acrobot.reward(None, None, torch.as_tensor(next_obs)).numpy()
 
 
+@torch.inference_mode()
 def true_returns(obs0: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """Σ_t r along action sequences: obs0 [M, 6], actions [M, n, L] -> [M, n]."""
-    s = np.broadcast_to(state_of(obs0)[:, None], actions.shape[:2] + (4,)).copy()
-    total = np.zeros(actions.shape[:2])
-    for t in range(actions.shape[2]):
-        s = true_step(s, actions[..., t])
-        total += reward_np(obs_of(s))
-    return total
+    """Σ_t r along action sequences on the true dynamics: obs0 [M, 6], actions [M, n, L] -> [M, n]."""
+    M, n, L = actions.shape
+    obs = torch.as_tensor(np.repeat(obs0[:, None], n, 1).reshape(M * n, -1), dtype=torch.float64)
+    acts = torch.as_tensor(actions.reshape(M * n, L))
+    total = torch.zeros(M * n, dtype=torch.float64)
+    for t in range(L):  # all M·n sequences in one batched step
+        nxt = acrobot.dynamics(obs, acts[:, t])
+        total += acrobot.reward(obs, acts[:, t], nxt)
+        obs = nxt
+    return total.reshape(M, n).numpy()
 
 
 # -- real data --------------------------------------------------------------------------------
@@ -247,24 +203,6 @@ def run_episodes(env: EnvConfig, seeds: list[int], planner: bool, rng: np.random
         act = np.asarray(actions[e])
         out.append(Trace(obs=o, actions=act, rewards=sy.reward_np(o[:-1], act, o[1:])))
     return out
-
-
-def check_dynamics(system) -> float:
-    """Max |gymnasium − batched numpy| over a 200-step random episode, one step at a time."""
-    system.reset(seed=123)
-    space = system.env.action_space
-    space.seed(123)
-    worst = 0.0
-    for _ in range(T):
-        s = np.asarray(system.env.unwrapped.state, dtype=np.float64)
-        a = int(space.sample())
-        nxt, _ = system.step(a)
-        mine = obs_of(true_step(s, np.asarray(a)))
-        worst = max(worst, float(np.abs(mine - nxt).max()))
-    o = np.random.default_rng(0).normal(size=(50, 6)).astype(np.float32)
-    r_gne = system.reward(torch.as_tensor(o), torch.zeros(50), torch.as_tensor(o)).numpy()
-    worst = max(worst, float(np.abs(r_gne - reward_np(o)).max()))
-    return worst
 
 
 @dataclass
@@ -414,11 +352,10 @@ class _RSActor:
         return (lambda s: int(trajopt(torch.from_numpy(s), model.step, sy.reward, ex, n, L, score).action)), {}
 
 
-def tau_star(mr, rbar: float, window: int = 5):
-    """First τ whose centred 5-episode mean of MR exceeds r̄ (full windows), else None."""
-    smooth = np.convolve(np.asarray(mr, float), np.ones(window) / window, mode="valid")
-    above = np.flatnonzero(smooth > rbar)
-    return int(above[0]) + window // 2 if len(above) else None
+def tau_star(mr, rbar: float):
+    """τ* of gne.metrics.mrcp (the paper's MRCP is T·τ*), None when never reached."""
+    m = metrics.mrcp(mr, rbar, 1)
+    return None if math.isinf(m) else int(m)
 
 
 def run_loops(env: EnvConfig, base: FitSettings, seeds, N: int, say) -> None:
@@ -477,8 +414,6 @@ def main() -> None:
     t_start, c_start = time.perf_counter(), time.process_time()
     env = EnvConfig(**OmegaConf.to_container(OmegaConf.load(ROOT / "conf/env/acrobot.yaml")))
     system = make_system(env, T)
-    err = check_dynamics(system)
-    assert err < 1e-4, f"batched Acrobot dynamics differ from gymnasium's by {err}"
     base = default_settings()
     if args.loop:
         lines_: list[str] = []
@@ -515,7 +450,7 @@ def main() -> None:
     rpick = np.mean([(d.regret_true.max(1) - d.regret_true.mean(1)).mean() for d in datas.values()])
     say(f"torch threads=1, data seeds {args.seeds}; defaults {dataclasses.asdict(base)}")
     say(f"data: random episode MR {rand_mr:.3f}, true-dynamics RS(n=100,L=10) episodes MR {plan_mr:.3f};"
-        f" numpy dynamics vs gymnasium max |diff| {err:.1e}; data took {t_data:.0f} s")
+        f" true dynamics: gne.systems.acrobot:dynamics; data took {t_data:.0f} s")
     say(f"regret reference: random pick {rpick:.3f}, perfect model 0 (10-step return, reward ∈ [0, 4]/step)")
     results: dict[str, dict[int, dict[str, float]]] = {}
     for name in rows:

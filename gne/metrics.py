@@ -34,6 +34,15 @@ def mar(mr: Sequence[float]) -> float:
     return float(x[N - half + 1:].mean())
 
 
+def test_mean(mr: Sequence[float]) -> float:
+    """The score of a run that learns nothing (planning on the true dynamics): every τ >= 1
+    is an independent test episode, so their mean (MRCP does not apply)."""
+    values = np.asarray(mr, dtype=float)
+    if len(values) < 2:
+        raise ValueError("a test score needs the random episode plus at least one test episode")
+    return float(values[1:].mean())
+
+
 def mrcp(mr: Sequence[float], rbar: float, T: int, window: int = 5) -> float:
     """Mean reward convergence pace: T·τ*, τ* the first episode (τ = 0 the random one) whose
     centred ``window``-episode mean of MR exceeds r̄ (strictly); ``inf`` if none does.

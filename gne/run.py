@@ -80,10 +80,9 @@ def run(cfg: DictConfig) -> float:
         log.info("%s resuming run %s after episode %d", tag, resumable.info.run_id, state["episode"])
     else:
         resumable = None
-    rec.start(resume=resumable)
     # "test": nothing is learned (model=oracle), every episode after τ = 0 is a test episode
     episodes = getattr(runner, "episodes", "learning")
-    rec.client.set_tag(rec.rid, "gne.episodes", episodes)
+    rec.start(resume=resumable, tags={"gne.episodes": episodes})
     log.info("%s MLflow run %s in %s", tag, rec.run_id, rec.uri)
     with rec.running():
         mr = runner.run(EpisodeLog(rec, tag, c.budget.N, c.progress), traces)
@@ -92,7 +91,7 @@ def run(cfg: DictConfig) -> float:
 
 def _finish(c: Config, rec: Recorder, mr: list[float], test: bool = False) -> float:
     if test:  # independent test episodes: their mean; no learning curve, so no MRCP
-        summary = {"mar": float(np.mean(mr[1:])), "mrcp": float("nan")}
+        summary = {"mar": metrics.test_mean(mr), "mrcp": float("nan")}
     else:
         summary = {"mar": metrics.mar(mr), "mrcp": metrics.mrcp(mr, c.env.rbar, c.budget.T)}
     rec.summary({k: v for k, v in summary.items() if np.isfinite(v)})

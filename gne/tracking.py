@@ -622,8 +622,9 @@ class Recorder:
         if self.owner is not None:
             _HELD.discard(self.owner.token)
 
-    def start(self, resume: Optional[Run] = None) -> str:
-        """Create the run (or take over ``resume``) and become its owner.
+    def start(self, resume: Optional[Run] = None, tags: Optional[dict[str, str]] = None) -> str:
+        """Create the run (or take over ``resume``) and become its owner; ``tags`` are the
+        runner's own (e.g. ``gne.episodes``), set on a new run.
 
         Taking over is refused with :class:`OwnerError` while the run's owner is alive
         (:func:`live_owner`); of two processes that create the same (config, seed) at once
@@ -636,6 +637,7 @@ class Recorder:
             "gne.config_hash": self.chash, "gne.group": group_hash(cfg), "gne.value": cfg.value.kind,
             "gne.sweep": self.sweep,
             "mlflow.runName": f"{self.agent}-seed{cfg.seed}",
+            **(tags or {}),
         }
         root = str(project_root())
         tags.update(provenance.tags(root))

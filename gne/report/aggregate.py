@@ -52,7 +52,7 @@ def pool(histories: Sequence[Sequence[float]], seeds: Sequence[int], rbar: Optio
             continue
         out.seeds.append(int(seed))
         if test_episodes:
-            out.mar.append(float(np.mean(mr[1:])))
+            out.mar.append(metrics.test_mean(mr))
             out.mrcp.append(math.nan)
             continue
         out.mar.append(metrics.mar(mr))
