@@ -127,8 +127,8 @@ GRID: dict[str, dict] = {
     "beta 1": {"beta": 1.0},
     "K 3": {"K": 3},
     # "_batch_n": batch size = clip(n_transitions / 30, 32, 256), about 30 gradient steps
-    # per epoch whatever the data (no such knob in mdn.py: emulated by setting the model's
-    # batch_size before each fit)
+    # per epoch whatever the data: mdn.py's `epoch_steps: 30` (emulated here by setting the
+    # model's batch_size before each fit, the same rule, so the bench runs on older trees)
     "batch n/30 (32..256)": {"_batch_n": 30},
     "batch n/30, lr_drops 2": {"_batch_n": 30, "lr_drops": 2},
     "batch n/30, patience 30, lr_drops 2": {"_batch_n": 30, "patience": 30, "lr_drops": 2},

@@ -56,6 +56,10 @@ class ModelConfig:
 
 # field metadata of a guide knob that only the Dyna schedule on the model uses
 DYNA = {"dyna": True}
+# field metadata of a knob added after runs were stored whose default reproduces the
+# earlier behaviour: at its default it is left out of the config hash, so those runs stay
+# reusable and resumable (gne.tracking.relevant)
+NEUTRAL = {"neutral": True}
 
 
 @dataclass
@@ -203,10 +207,12 @@ def compose(*overrides: str) -> Config:
         return validate(hydra_compose("config", overrides=list(overrides)))
 
 
-def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
-    """Flatten a (dataclass or dict) config to dotted keys, for MLflow params."""
+def flatten(obj: Any, prefix: str = "", hashing: bool = False) -> dict[str, Any]:
+    """Flatten a (dataclass or dict) config to dotted keys, for MLflow params; ``hashing``
+    leaves out the :data:`NEUTRAL` knobs that are at their default."""
     if is_dataclass(obj):
-        items = [(f.name, getattr(obj, f.name)) for f in fields(obj)]
+        items = [(f.name, getattr(obj, f.name)) for f in fields(obj)
+                 if not (hashing and f.metadata.get("neutral") and getattr(obj, f.name) == f.default)]
     elif isinstance(obj, dict):
         items = list(obj.items())
     else:
@@ -215,7 +221,7 @@ def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
     for key, value in items:
         name = f"{prefix}.{key}" if prefix else str(key)
         if is_dataclass(value) or (isinstance(value, dict) and value):
-            out.update(flatten(value, name))
+            out.update(flatten(value, name, hashing))
         else:
             out[name] = value
     return out

@@ -317,7 +317,7 @@ def relevant(cfg: Config) -> dict[str, Any]:
     and tracking, threads and progress never count."""
     keep: dict[str, Any] = {"seed": cfg.seed}
     for group, obj in RUNNERS.get(cfg.runner).uses(cfg).items():
-        keep.update(flatten(obj, group))
+        keep.update(flatten(obj, group, hashing=True))
     return keep
 
 

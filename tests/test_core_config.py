@@ -92,3 +92,27 @@ def test_config_hash_ignores_the_device(make_cfg):
 
     assert config_hash(validate(make_cfg("budget=smoke"))) == config_hash(
         validate(make_cfg("budget=smoke", "device=auto")))
+
+
+def test_a_neutral_knob_at_its_default_leaves_the_hash_alone(make_cfg):
+    # a knob added after runs were stored (metadata NEUTRAL) must not orphan them at its
+    # default, and must count as soon as it is set
+    from gne.tracking import config_hash, relevant
+
+    base = validate(make_cfg("env=cartpole", "budget=smoke"))
+    assert base.model.epoch_steps is None
+    assert not any(k.startswith("model.epoch_steps") or k == "model.min_batch" for k in relevant(base))
+    assert config_hash(base) != config_hash(validate(make_cfg("env=cartpole", "budget=smoke",
+                                                              "model.epoch_steps=30")))
+    acrobot = validate(make_cfg("budget=smoke"))
+    assert relevant(acrobot)["model.epoch_steps"] == 30  # the Acrobot preset sets it
+
+
+def test_model_epoch_steps_sets_the_minibatch(make_cfg):
+    from gne.models.mdn import Model
+
+    c = validate(make_cfg("budget=smoke"))  # epoch_steps 30, batch 32..256
+    model = Model.for_dims(c.model, 6, 3, 3)
+    assert [model.batch_size(n) for n in (200, 1200, 3000, 5000, 20000)] == [32, 40, 100, 167, 256]
+    with pytest.raises(ConfigError, match="model.epoch_steps"):
+        validate(make_cfg("model.epoch_steps=0"))

@@ -154,3 +154,22 @@ def test_dqn_guide_learns_the_known_optimal_action():
     cfg.steps_per_episode = 800
     guide.learn(ToyModel(), traces)
     assert guide.agent.num_timesteps == steps + 800
+
+
+def test_dqn_guide_puts_the_real_transitions_in_its_buffer():
+    torch.manual_seed(0)
+    system = System(env=ToyEnv(), reward=toy_reward, name="toy")
+    obs = np.linspace(-1, 1, 41, dtype=np.float32).reshape(-1, 1)
+    acts = np.tile([0, 1, 2, 2], 10)
+    traces = [Trace(obs=obs, actions=acts, rewards=np.zeros(40, np.float32))]
+    cfg = DQNConfig(steps_per_episode=0, n_envs=4, horizon=5, real_transitions=True, net_arch=[8])
+    guide = DQNGuide(cfg, system, seed=0)
+    stats = guide.learn(ToyModel(), traces)
+    assert stats["guide_real_transitions"] == 40  # 10 rows of 4 envs, no padding
+    rb = guide.agent.replay_buffer
+    assert rb.pos == 10
+    assert np.array_equal(rb.observations[:10].reshape(-1, 1), obs[:-1])
+    assert np.array_equal(rb.actions[:10].reshape(-1), acts)
+    assert np.allclose(rb.rewards[:10].reshape(-1), -np.abs(obs[1:, 0]))
+    assert "guide_real_transitions" not in DQNGuide(DQNConfig(steps_per_episode=0, n_envs=4, net_arch=[8]),
+                                                    system, seed=0).learn(ToyModel(), traces)

@@ -3,6 +3,8 @@
 The same SB3 DQN (network, replay buffer, step counter) is continued every episode for
 ``steps_per_episode`` model steps on a ``ModelVecEnv`` around the newest model. The guide
 exposes Categorical(Q̃) — the action distribution the explorers heat — and V(s) = max_a Q.
+With ``real_transitions`` the real traces go into the same replay buffer before each
+episode's training, as the SAC guide does.
 """
 from __future__ import annotations
 
@@ -17,7 +19,8 @@ import torch
 from stable_baselines3 import DQN
 
 from gne.bricks import GUIDES
-from gne.config import DYNA, GuideConfig, positive, require
+from gne.config import DYNA, NEUTRAL, GuideConfig, positive, require
+from gne.guides.replay import add_real_transitions
 from gne.models.model_env import ModelVecEnv
 from gne.systems import System
 
@@ -31,6 +34,9 @@ class DQNConfig(GuideConfig):
     steps_per_episode: int = field(default=40_000, metadata=DYNA)  # model steps per episode
     n_envs: int = field(default=16, metadata=DYNA)  # model envs stepped in one forward
     horizon: int = field(default=200, metadata=DYNA)  # model rollout length before truncation
+    # every real transition of the traces in the replay buffer before each episode's training
+    # (paper Sec. 4.3; gne.guides.replay), beside the model rollouts
+    real_transitions: bool = field(default=False, metadata={**DYNA, **NEUTRAL})
     learning_rate: float = 1e-3
     buffer_size: int = 100_000
     learning_starts: int = 1000
@@ -104,9 +110,13 @@ class DQNGuide:
         # the exploration draws come from the agent's own action space: reseed it from the
         # episode's RNG so that a resumed run matches an uninterrupted one
         self.agent.action_space.seed(int(torch.randint(2**31 - 1, ()).item()))
+        stats = {}
+        if self.cfg.real_transitions:
+            n_real = add_real_transitions(self.agent.replay_buffer, traces, self.system.reward)
+            stats["guide_real_transitions"] = float(n_real)
         self.agent.learn(self.cfg.steps_per_episode, reset_num_timesteps=reset, progress_bar=False)
         self.train_seconds = time.perf_counter() - t0
-        return {"guide_seconds": self.train_seconds}
+        return {"guide_seconds": self.train_seconds, **stats}
 
     @torch.inference_mode()
     def q_values(self, obs: torch.Tensor) -> torch.Tensor:

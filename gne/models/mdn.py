@@ -24,7 +24,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from gne.bricks import MODELS
-from gne.config import ModelConfig, positive, require
+from gne.config import NEUTRAL, ModelConfig, positive, require
 
 LOG_SIGMA_MIN, LOG_SIGMA_MAX = -7.0, 2.0
 # a mixture's (logits [B, K], μ [B, K, D], log σ [B, K, D])
@@ -163,7 +163,16 @@ class MDNConfig(ModelConfig):
     sampling: str = "det"  # det (mixture mean) | stochastic
     lr: float = 1e-3
     beta: float = 0.5  # β-NLL exponent (0 = plain NLL); validation/early stopping use plain NLL
-    batch_size: int = 256
+    batch_size: int = 256  # the largest minibatch
+    # about this many gradient steps per epoch whatever the data: minibatch =
+    # clip(n / epoch_steps, min_batch, batch_size), n the fit's transitions; null = always
+    # batch_size. On the few hundred transitions of the first episodes batch_size alone
+    # gives 1-5 steps an epoch and early stopping halts an under-trained fit
+    # (docs/model_error.md).
+    epoch_steps: Optional[int] = field(default=None, metadata=NEUTRAL)
+    min_batch: int = field(default=32, metadata=NEUTRAL)
+    # torch's fused Adam: the same update in one kernel, ≈ 1.2-1.8x faster fit steps here
+    fused_adam: bool = field(default=False, metadata=NEUTRAL)
     max_epochs: int = 300
     patience: int = 10  # epochs without validation improvement before the lr drops / stop
     lr_drops: int = 0  # on a plateau multiply lr by lr_factor, this many times, then stop
@@ -178,7 +187,10 @@ class MDNConfig(ModelConfig):
         require(self.kind in ("dmdn", "darmdn"), f"model.kind={self.kind!r} is not one of dmdn, darmdn")
         require(self.sampling in ("det", "stochastic"),
                 f"model.sampling={self.sampling!r} is not one of det, stochastic")
-        positive(self, "model", "K", "batch_size", "max_epochs", "patience")
+        positive(self, "model", "K", "batch_size", "min_batch", "max_epochs", "patience")
+        require(self.epoch_steps is None or self.epoch_steps >= 1,
+                f"model.epoch_steps must be >= 1 or null, got {self.epoch_steps}")
+        require(self.lr_drops >= 0, f"model.lr_drops must be >= 0, got {self.lr_drops}")
         require(all(h >= 1 for h in self.hidden), f"model.hidden must be positive layer sizes, got {self.hidden}")
         require(0.0 < self.valid_frac < 1.0, f"model.valid_frac must be in (0, 1), got {self.valid_frac}")
         for key in ("first", "last"):
@@ -262,15 +274,16 @@ class Model:
         vi, ti = perm[:n_valid], perm[n_valid:]
         if not cfg.warm_start or not self.fitted:
             self.net = self._new_net()
-        opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr)
+        batch = self.batch_size(n)
+        opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, fused=cfg.fused_adam or None)
         best, best_state, bad, epoch, train_loss = float("inf"), None, 0, 0, float("nan")
         drops = 0
         for epoch in range(1, cfg.max_epochs + 1):
             self.net.train()
             order = ti[torch.randperm(len(ti)).to(dev)]
             total = 0.0
-            for start in range(0, len(order), cfg.batch_size):
-                idx = order[start:start + cfg.batch_size]
+            for start in range(0, len(order), batch):
+                idx = order[start:start + batch]
                 loss = self.net.nll(x[idx], y[idx], cfg.beta).mean()
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
@@ -302,6 +315,13 @@ class Model:
         self.net.eval()
         self.fitted = True
         return FitReport(len(ti), n_valid, epoch, train_loss, best, time.perf_counter() - t0)
+
+    def batch_size(self, n: int) -> int:
+        """The minibatch of a fit on ``n`` transitions (see ``epoch_steps``)."""
+        cfg = self.cfg
+        if cfg.epoch_steps is None:
+            return cfg.batch_size
+        return int(min(cfg.batch_size, max(min(cfg.min_batch, cfg.batch_size), round(n / cfg.epoch_steps))))
 
     # -- prediction -------------------------------------------------------------------------
     @torch.inference_mode()
