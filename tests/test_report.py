@@ -182,11 +182,13 @@ def test_collect_pools_a_planned_row_as_the_report_cli_does(filled):
 
 
 def test_figure_kinds_dispatch_through_the_registry(tmp_path, capsys):
-    assert set(FIGURES) == {"table", "curves", "grid", "selected_param"} and FIGURES["table"] is None
+    assert set(FIGURES) == {"table", "curves", "grid", "selected_param", "frontier"}
+    assert FIGURES["table"] is None
     rows = [TableRow("acrobot", f"RS(n={n},L={L})", pool([MR0, MR1], [0, 1], 1.8, 200), rbar=1.8,
-                     budget={"N": 10, "T": 200, "n": n, "L": L}, histories={0: MR0, 1: MR1})
+                     budget={"N": 10, "T": 200, "n": n, "L": L}, histories={0: MR0, 1: MR1},
+                     wall_min=[n / 10 + L, n / 10 + L + 1], paper=Ref(2.0, 0.1, 100, 10))
             for n in (10, 100) for L in (1, 5)]
-    for kind in ("curves", "grid"):
+    for kind in ("curves", "grid", "frontier"):
         figure(Experiment("e", "t", rows=[], kind=kind), rows, tmp_path / kind, "unused", kind)
         assert (tmp_path / f"{kind}.png").stat().st_size > 1000
     figure(Experiment("e", "t", rows=[]), rows, tmp_path / "table", "unused", "t")
@@ -195,7 +197,7 @@ def test_figure_kinds_dispatch_through_the_registry(tmp_path, capsys):
     figure(Experiment("e", "t", rows=[], kind="curves"), [empty], tmp_path / "none", "unused", "t")
     assert "e: nothing to plot yet" in capsys.readouterr().out
     # an unknown kind is refused before anything is planned or run
-    with pytest.raises(SystemExit, match="kinds: table, curves, grid, selected_param"):
+    with pytest.raises(SystemExit, match="kinds: table, curves, grid, frontier, selected_param"):
         make(Experiment("e", "t", rows=[Row("x")], kind="histogram"), f"sqlite:///{tmp_path / 'm.db'}")
 
 
@@ -286,7 +288,20 @@ def test_rows_that_fail_are_reported_and_the_table_still_renders(store, tmp_path
 
 def test_experiment_definitions_compose(store):
     names = available()
-    assert {"table1", "table6", "fig6", "fig8", "fig9"} <= set(names)
+    assert {"table1", "table6", "fig6", "fig8", "fig9", "frontier"} <= set(names)
+    fr = load_experiment("frontier")  # its 40k rows are Table 1's runs (the guide default)
+    assert [r.label for r in fr.rows if r.label.endswith("40k")] == [
+        "MBPO(DQN) 40k", "DQN(n=100,L=10)-Guide&Explore 40k"]
+    from gne.tracking import config_hash
+
+    def hashes(name):
+        return {p.row.label: config_hash(p.config)
+                for p in plan(load_experiment(name), store, EXP, seeds=[0], check_actor=False)
+                if p.config is not None}
+
+    h1, hf = hashes("table1"), hashes("frontier")
+    assert hf["MBPO(DQN) 40k"] == h1["MBPO(DQN)"] != hf["MBPO(DQN) 10k"]
+    assert hf["DQN(n=100,L=10)-Guide&Explore 40k"] == h1["DQN(n=100,L=10)-Guide&Explore"]
     t1 = load_experiment("table1")
     assert t1.quick == ("budget.N=10", "guide.steps_per_episode=2000")
     assert next(r for r in t1.rows if r.label == "RSActor(n=100K,L=20)").gpu

@@ -1,5 +1,5 @@
 """Figures (matplotlib, Agg): learning curves (Fig. 6), selected ε per timestep (Fig. 8),
-RSActor / CEM (n, L) grids (Figs. 9-10)."""
+RSActor / CEM (n, L) grids (Figs. 9-10), the guide's compute frontier."""
 from __future__ import annotations
 
 import math
@@ -120,6 +120,42 @@ def grid(rows: Sequence[TableRow], path: Path, title: str = "") -> Optional[Path
     ax.set_ylabel("MAR")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8 if len(families) > 1 else None)
+    if title:
+        ax.set_title(title)
+    return _save(fig, path)
+
+
+def frontier(rows: Sequence[TableRow], path: Path, title: str = "",
+             lines: Optional[dict[str, tuple[str, str]]] = None) -> Optional[Path]:
+    """MAR ± 90 % CI against the median wall minutes of a seed, one line per agent (its
+    points ordered by cost), the paper's MAR of each agent as a dashed line of the same
+    colour. ``lines``: row label -> (line, point label); rows not in it are their own line."""
+    lines = lines or {}
+    pts = [r for r in rows if r.pooled.m and r.wall_min]
+    if not pts:
+        return None
+    line = {r.label: lines.get(r.label, (r.label, ""))[0] for r in pts}
+    point = {r.label: lines.get(r.label, (r.label, ""))[1] for r in pts}
+    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for k, agent in enumerate(dict.fromkeys(line[r.label] for r in pts)):
+        sel = sorted((r for r in pts if line[r.label] == agent), key=lambda r: float(np.median(r.wall_min)))
+        x = [float(np.median(r.wall_min)) for r in sel]
+        mean = np.array([r.pooled.mar_mean_ci[0] for r in sel])
+        ci = np.array([r.pooled.mar_mean_ci[1] for r in sel])
+        colour = cycle[k % len(cycle)]
+        ax.errorbar(x, mean, yerr=np.where(np.isnan(ci), 0.0, ci), marker="o", capsize=3,
+                    color=colour, label=agent)
+        for xi, yi, r in zip(x, mean, sel, strict=True):
+            if point[r.label]:
+                ax.annotate(point[r.label], (xi, yi), fontsize=8, xytext=(4, -12), textcoords="offset points")
+        paper = sel[0].paper
+        if paper is not None and paper.mar is not None:
+            ax.axhline(paper.mar, ls="--", color=colour, alpha=0.7, label=f"{agent}: paper")
+    ax.set_xlabel("minutes per seed (threads=1)")
+    ax.set_ylabel("MAR")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
     if title:
         ax.set_title(title)
     return _save(fig, path)

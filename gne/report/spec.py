@@ -64,7 +64,7 @@ class Experiment:
     name: str
     title: str
     rows: tuple[Row, ...]
-    kind: str = "table"  # table | curves | selected_param | grid
+    kind: str = "table"  # table | curves | selected_param | grid | frontier
     seeds: tuple[int, ...] = DEFAULT_SEEDS
     quick: tuple[str, ...] = ()  # the reduced-budget override list (`--quick`)
     description: str = ""

@@ -37,6 +37,13 @@ def grid(exp: Experiment, table: Sequence[TableRow], png: Path, uri: str, title:
     return plots.grid(table, png, title)
 
 
+def frontier(exp: Experiment, table: Sequence[TableRow], png: Path, uri: str, title: str) -> Optional[Path]:
+    """MAR against minutes per seed, one line per agent (the guide compute frontier)."""
+    from gne.report import plots
+
+    return plots.frontier(table, png, title, lines=exp.options.get("lines", {}))
+
+
 def selected_param(exp: Experiment, table: Sequence[TableRow], png: Path, uri: str,
                    title: str) -> Optional[Path]:
     """The winning rollout's parameter per timestep for some epochs (Fig. 8), read from the
@@ -69,6 +76,7 @@ FIGURES: dict[str, Optional[FigureWriter]] = {
     "table": None,
     "curves": curves,
     "grid": grid,
+    "frontier": frontier,
     "selected_param": selected_param,
 }
 

@@ -1,0 +1,36 @@
+"""The compute frontier of the DQN guide (issue #9): MBPO(DQN) and DQN-G&E at several guide
+budgets on Acrobot (paper protocol N=100, T=200, n=100, L=10), 3 seeds each.
+
+The guide budget is its model steps per episode (``guide.steps_per_episode``; one gradient
+step of batch 256 per 16-env VecEnv step, so 1/16 as many gradient steps): 10k, 40k (the
+default, shared with Table 1's runs: the same config hash) and 160k. The figure puts MAR
+(± 90 % CI) against the wall minutes of a seed at threads=1 (≈ CPU minutes on a free core;
+the whole run: model fits, guide, decisions), one line per agent, the paper's MAR as dashed
+lines; the table beside it has MRCP(1.8) too. Cost per seed here ≈ 25 / 30 / 50 min per
+row at 10k / 40k / 160k (model fits ≈ 15 min of each).
+"""
+from experiments.common import QUICK, Experiment, Ref, Row
+
+STEPS = (10_000, 40_000, 160_000)
+T1 = "Table 1"
+AGENTS = (
+    ("MBPO(DQN)", ["explorer=none"], Ref(2.113, 0.02, 4140, 720, T1)),
+    ("DQN(n=100,L=10)-Guide&Explore", ["explorer=heating", "value=bootstrap"],
+     Ref(2.404, 0.017, 1800, 290, T1)),
+)
+
+ROWS = tuple(
+    Row(f"{name} {steps // 1000}k", [*overrides, f"guide.steps_per_episode={steps}"], paper=ref)
+    for name, overrides, ref in AGENTS for steps in STEPS)
+# the figure's lines (agent) and point labels (guide budget) of each row
+LINES = {f"{name} {steps // 1000}k": (name, f"{steps // 1000}k") for name, _, _ in AGENTS for steps in STEPS}
+
+EXPERIMENT = Experiment(
+    name="frontier",
+    title="Guide compute frontier on Acrobot: MAR against minutes per seed (guide model steps per episode)",
+    rows=ROWS,
+    kind="frontier",
+    seeds=(0, 1, 2),
+    quick=QUICK,
+    options={"lines": LINES},
+)
