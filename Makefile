@@ -39,6 +39,7 @@ clean-store:
 # (FINISHED runs with the same config hash are reused), then write
 # experiments/results/<name>[.quick].md / .csv / .png. See docs/report.md.
 #   make table1 SEEDS=0,1,2 QUICK=1 JOBS=2      GPU=1: also the rows marked as GPU work
+#   THREADS=1 (torch threads per run; default cores // JOBS, too many on a shared machine)
 #   make table6 DRY=1                            print the plan and the table, run nothing
 #   URI=sqlite:////abs/m.db EXPERIMENT=name SET="budget=smoke" (extra overrides) OUT=prefix
 #   ROWS="RSActor(n=100,L=10);MBPO" (only the rows whose label contains one of these, ;-separated)
@@ -46,10 +47,12 @@ SEEDS ?=
 QUICK ?=
 JOBS ?= 1
 GPU ?=
+THREADS ?=
 DRY ?=
 SET ?=
 yes = $(filter 1 yes true,$(1))
 REPORT_ARGS = $(if $(SEEDS),--seeds $(SEEDS)) $(if $(call yes,$(QUICK)),--quick) --jobs $(JOBS) \
+	$(if $(THREADS),--threads $(THREADS)) \
 	$(if $(call yes,$(GPU)),--gpu) $(if $(call yes,$(DRY)),--dry-run) \
 	$(if $(URI),--uri $(URI)) $(if $(EXPERIMENT),--experiment $(EXPERIMENT)) \
 	$(foreach s,$(SET),--set $(s)) $(if $(OUT),--out $(OUT)) $(if $(ROWS),--rows "$(ROWS)")

@@ -207,7 +207,7 @@ def test_make_cli_arguments(capsys):
     assert a.names == ["table1"] and a.seeds == [0, 1, 2] and a.extra == ["budget=smoke", "threads=2"]
     assert a.jobs == 2 and a.dry_run and not a.quick and a.rows == "RSActor(n=100,L=10);MBPO"
     assert make_cli.parse_args(["fig6", "--seeds", "0-4"]).seeds == [0, 1, 2, 3, 4]
-    for bad in (["table1", "--seeds", "4-2"], ["table1", "--jobs", "0"], []):
+    for bad in (["table1", "--seeds", "4-2"], ["table1", "--jobs", "0"], ["table1", "--threads", "0"], []):
         with pytest.raises(SystemExit):
             make_cli.parse_args(bad)
     capsys.readouterr()
@@ -256,6 +256,7 @@ def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path
     assert cmd[1:5] == ["-m", "gne.run", "-m", "env=acrobot"]
     assert "hydra/launcher=joblib" in cmd and "hydra.launcher.n_jobs=2" in cmd
     assert f"threads={max(1, cores() // 2)}" in cmd and cmd[-1] == "seed=1,2,3"
+    assert "threads=1" in command(rs, store, EXP, jobs=2, sweep_dir=tmp_path / "sweep", threads=1)
     assert f"tracking.uri={store}" in cmd and f"tracking.experiment={EXP}" in cmd
 
     # dry run: nothing is launched, the table renders (one reused seed: CI –, N=3: MRCP inf)

@@ -1,7 +1,9 @@
 """Running what a plan is missing: one Hydra multirun of ``gne.run`` per row, its output
 streamed through; a row that fails is remembered (``RowPlan.failed``) and the others go on.
 
-Every job gets ``threads = cores // workers`` torch threads, so workers × threads ≤ cores.
+Every job gets ``threads = cores // workers`` torch threads, so workers × threads ≤ cores,
+unless ``--threads`` says how many (on a machine shared with other jobs, cores // workers
+oversubscribes it: one thread per job is then the faster choice).
 """
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Sequence
+from typing import Optional, Sequence
 
 from gne.report.plan import RowPlan, reason, seedlist
 from gne.tracking import project_root
@@ -24,11 +26,12 @@ def cores() -> int:
         return os.cpu_count() or 1
 
 
-def command(rp: RowPlan, uri: str, experiment: str, jobs: int, sweep_dir: Path) -> list[str]:
+def command(rp: RowPlan, uri: str, experiment: str, jobs: int, sweep_dir: Path,
+            threads: Optional[int] = None) -> list[str]:
     """The Hydra multirun that runs this row's missing seeds."""
     seeds = [s.seed for s in rp.to_run]
     n_jobs = max(1, min(jobs, len(seeds)))
-    threads = max(1, cores() // n_jobs)
+    threads = threads or max(1, cores() // n_jobs)
     return [sys.executable, "-m", "gne.run", "-m", *rp.overrides,
             f"tracking.uri={uri}", f"tracking.experiment={experiment}", f"threads={threads}",
             "hydra/launcher=joblib", f"hydra.launcher.n_jobs={n_jobs}",
@@ -68,7 +71,8 @@ def execute(rp: RowPlan, cmd: list[str]) -> bool:
     return True
 
 
-def run_missing(plans: Sequence[RowPlan], name: str, uri: str, experiment: str, jobs: int) -> None:
+def run_missing(plans: Sequence[RowPlan], name: str, uri: str, experiment: str, jobs: int,
+                threads: Optional[int] = None) -> None:
     """Run the missing seeds of every selected, available, non-skipped row, one after another
     (sweep folders under ``multirun/report/<time>/<name>-<row>``)."""
     stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
@@ -76,4 +80,4 @@ def run_missing(plans: Sequence[RowPlan], name: str, uri: str, experiment: str, 
         if rp.unavailable or rp.gpu_skipped or not rp.to_run or not rp.selected:
             continue
         sweep = project_root() / "multirun" / "report" / stamp / f"{name}-{i:02d}"
-        execute(rp, command(rp, uri, experiment, jobs, sweep))
+        execute(rp, command(rp, uri, experiment, jobs, sweep, threads))

@@ -49,7 +49,7 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
          seeds: Optional[Sequence[int]] = None, quick: bool = False, extra: Sequence[str] = (),
          jobs: int = 1, gpu: bool = False, dry_run: bool = False, out: Optional[str] = None,
          only: Optional[Sequence[str]] = None, config_dir: Optional[Path] = None,
-         check_actor: bool = True) -> list[TableRow]:
+         check_actor: bool = True, threads: Optional[int] = None) -> list[TableRow]:
     """Plan, run what is missing (unless dry_run), write the artifact; returns its rows.
 
     ``only`` restricts what is run; the artifact still shows every row (what the store has).
@@ -68,7 +68,7 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
                       f"store {uri}, experiment {experiment!r} ({time.perf_counter() - t0:.1f}s to plan)")
 
     if not dry_run:
-        run_missing(plans, exp.name, uri, experiment, jobs)
+        run_missing(plans, exp.name, uri, experiment, jobs, threads)
 
     table = [collect(rp, uri, experiment, len(rp.seeds) or len(seeds_of(rp.row, exp, seeds)), dry_run)
              for rp in plans]
@@ -88,6 +88,8 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
     p.add_argument("--set", dest="extra", action="append", default=[], metavar="OVERRIDE",
                    help="extra Hydra override for every row (repeatable; the table is labelled custom)")
     p.add_argument("--jobs", type=int, default=1, help="parallel runs (joblib workers); threads = cores // jobs")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch threads per run (default cores // jobs; 1 on a machine other jobs share)")
     p.add_argument("--gpu", action="store_true", help="also run the rows marked as GPU work")
     p.add_argument("--uri", default=None, help="MLflow tracking URI (default: sqlite mlflow.db at the project root)")
     p.add_argument("--experiment", default="gne", help="MLflow experiment (default: gne, as gne.run)")
@@ -98,6 +100,8 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
     a = p.parse_args(argv)
     if a.jobs < 1:
         p.error("--jobs must be >= 1")
+    if a.threads is not None and a.threads < 1:
+        p.error("--threads must be >= 1")
     if not a.names and not a.list:
         p.error("name an experiment (" + ", ".join(available()) + ") or --list")
     return a
@@ -125,7 +129,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     only = [s.strip() for s in a.rows.split(";")] if a.rows else None
     for name in names:
         make(load_experiment(name), a.uri, a.experiment, a.seeds, a.quick, a.extra, a.jobs,
-             a.gpu, a.dry_run, a.out, only)
+             a.gpu, a.dry_run, a.out, only, threads=a.threads)
     return 0
 
 
