@@ -1,7 +1,7 @@
 """Decision time per real step: TRAJOPT with n rollouts of horizon L on a fitted DMDN.
 
     .venv/bin/python bench/bench_planning.py [--threads 1] [--decisions 200] [--device cpu]
-        [--grid 100x10 500x20] [--no-loop]
+        [--grid 100x10 500x20] [--no-loop] [--env cartpole] [--breakdown]
 
 For each (n, L) and actor it prints the median ms per decision, and for RS the ratio to the
 same planner written as a Python loop over rollouts (what batching buys, same run).
@@ -53,6 +53,31 @@ def looped_rs(s, model, reward, n, L, n_actions):
     return best
 
 
+def breakdown(decide, parts: dict, reps: int) -> dict[str, float]:
+    """Mean ms per decision inside each callable of ``parts`` (wrapped with timers) and in
+    the rest of TRAJOPT ("planner": buffers, argmax, Python)."""
+    spent = dict.fromkeys(parts, 0.0)
+
+    def timed(name, fn):
+        def wrapper(*a):
+            t0 = time.perf_counter()
+            out = fn(*a)
+            spent[name] += time.perf_counter() - t0
+            return out
+        return wrapper
+
+    wrapped = {k: timed(k, f) for k, f in parts.items()}
+    decide(wrapped)
+    spent = dict.fromkeys(parts, 0.0)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        decide(wrapped)
+    total = time.perf_counter() - t0
+    out = {k: 1e3 * v / reps for k, v in spent.items()}
+    out["planner"] = 1e3 * total / reps - sum(out.values())
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=1)
@@ -61,6 +86,8 @@ def main() -> None:
     ap.add_argument("--grid", nargs="*", default=["100x10", "500x20"], help="n x L cells")
     ap.add_argument("--no-loop", action="store_true", help="skip the Python-loop baseline")
     ap.add_argument("--env", default="acrobot", help="acrobot (DMDN, DQN) or cartpole (DARMDN, SAC)")
+    ap.add_argument("--breakdown", action="store_true",
+                    help="also split G&E's decision into model steps, explorer (guide reads), reward, score")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -98,6 +125,13 @@ def main() -> None:
         }
         for name, fn in cases.items():
             print(f"{name:38s} {n:6d} {L:3d} {median_ms(fn, args.decisions, dev):12.2f}")
+        if args.breakdown:
+            parts = breakdown(lambda f: trajopt(state(), f["model"], f["reward"], f["explorer"], n, L, f["score"]),
+                              {"model": model.step, "reward": system.reward, "explorer": he, "score": boot},
+                              args.decisions)
+            total = sum(parts.values())
+            print("  where G&E's decision goes (ms): " + ", ".join(
+                f"{k} {v:.2f} ({100 * v / total:.0f} %)" for k, v in parts.items()))
         if args.no_loop or n * L > 20_000 or not system.discrete:  # minutes; discrete only
             continue
         batched = median_ms(cases[f"RSActor(n={n},L={L})"], 20)

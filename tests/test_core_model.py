@@ -35,6 +35,19 @@ def test_fit_drives_nll_down_and_predicts(kind, K):
     assert torch.mean((pred - torch.as_tensor(s2t)) ** 2) < 0.01
 
 
+def test_darmdn_fast_det_path_is_the_general_one_bit_for_bit():
+    # the planner's DARMDN(1) det path skips _sample_mixture: it must give the same numbers
+    from gne.models.mdn import DARMDN, _sample_mixture
+
+    torch.manual_seed(0)
+    net = DARMDN(7, 5, 1, [32])
+    x = torch.randn(300, 7)
+    ys = []
+    for j in range(5):
+        ys.append(_sample_mixture(*net._params_j(j, torch.cat([x, *ys], -1)), det=True))
+    assert torch.equal(net.sample(x, det=True), torch.cat(ys, -1))
+
+
 def test_step_is_batched_and_stochastic_sampling_differs():
     s, a, s2 = linear_system(300)
     torch.manual_seed(0)

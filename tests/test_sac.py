@@ -118,6 +118,7 @@ def test_act_dist_value_shapes_and_bounds(toy):
     a, d, v = guide.act(obs), guide.dist(obs), guide.value(obs)
     assert isinstance(d, torch.distributions.Normal)
     assert torch.equal(d.mean, a)
+    assert torch.equal(guide._mean(obs), guide.agent.actor.get_action_dist_params(obs)[0])
     assert torch.all((a >= LOW) & (a <= HIGH)) and torch.all(d.stddev > 0)
     assert v.shape == (17,) and torch.all(torch.isfinite(v))
     # μ is SB3's own deterministic action (tanh-squashed, rescaled to the Box)

@@ -117,13 +117,12 @@ class HeatingExplorer:
         return "Guide&Explore"
 
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
-        dist = self.guide.dist(obs)
         if self.temps.device != obs.device:  # once: the explorer follows the rollouts' device
             self.temps = self.temps.to(obs.device)
             if not self.discrete:
                 self.low, self.high, self.half = (t.to(obs.device) for t in (self.low, self.high, self.half))
         if self.discrete:
-            return torch.multinomial(heated_probs(dist.logits, self.temps), 1).squeeze(-1)
-        mu = dist.mean
+            return torch.multinomial(heated_probs(self.guide.dist(obs).logits, self.temps), 1).squeeze(-1)
+        mu = self.guide.act(obs)  # = dist(obs).mean, without building the distribution
         std = self.temps.unsqueeze(-1) * self.half
         return torch.maximum(torch.minimum(mu + std * torch.randn_like(mu), self.high), self.low)

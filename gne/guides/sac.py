@@ -225,10 +225,17 @@ class SACGuide:
     def _unscale(self, squashed: torch.Tensor) -> torch.Tensor:
         return self._low + (squashed + 1.0) * self._half  # [-1, 1] -> [low, high]
 
+    def _mean(self, obs: torch.Tensor) -> torch.Tensor:
+        """The Gaussian's mean m(s) alone: ``get_action_dist_params``' first steps, without
+        the log σ head the planner does not read (the same arithmetic, bit for bit)."""
+        actor = self._agent().actor
+        features = actor.extract_features(torch.as_tensor(obs, dtype=torch.float32), actor.features_extractor)
+        return actor.mu(actor.latent_pi(features))
+
     @torch.inference_mode()
     def act(self, obs: torch.Tensor) -> torch.Tensor:
         """The greedy guide: μ(s) = low + (tanh(m(s)) + 1)·(high − low)/2, [n, d_a]."""
-        return self._unscale(torch.tanh(self._gaussian(obs)[0]))
+        return self._unscale(torch.tanh(self._mean(obs)))
 
     @torch.inference_mode()
     def dist(self, obs: torch.Tensor) -> torch.distributions.Normal:
@@ -256,7 +263,7 @@ class SACGuide:
         """
         obs = torch.as_tensor(obs, dtype=torch.float32)
         agent = self._agent()
-        squashed = torch.tanh(self._gaussian(obs)[0])  # critics take actions in [-1, 1]
+        squashed = torch.tanh(self._mean(obs))  # critics take actions in [-1, 1]
         return torch.cat(agent.critic(obs, squashed), dim=1).min(dim=1).values
 
     # -- checkpoints: the SB3 zip (weights, optimisers, α, counters) and, for a SAC that is

@@ -138,9 +138,17 @@ class DARMDN(nn.Module):
 
     def sample(self, x: torch.Tensor, det: bool) -> torch.Tensor:
         ys: list[torch.Tensor] = []
+        if det and self.K == 1:
+            # the planner's hot path (D sequential nets per model step): y_j is net j's μ
+            # output, as _sample_mixture returns it, without the σ clamp, the reshapes and
+            # ModuleList indexing (≈ 40 µs a call here); the same arithmetic, bit for bit
+            for net in self.nets:  # iterating, not indexing, a ModuleList is cheap
+                ys.append(net(torch.cat([x, *ys], -1))[:, 1:2])
+            return torch.cat(ys, -1)
         for j in range(self.D):
             ys.append(_sample_mixture(*self._params_j(j, torch.cat([x, *ys], -1)), det=det))
         return torch.cat(ys, -1)
+
 
 
 @dataclass
