@@ -145,6 +145,10 @@ def test_dqn_guide_learns_the_known_optimal_action():
                       exploration_fraction=0.3, net_arch=[32, 32], batch_size=64)
     guide = DQNGuide(cfg, system, seed=0)
     guide.learn(ToyModel(), traces)
+    # SB3's DQN through LeanDQN; SB3's own Adam (bit for bit SB3) unless guide.fused_adam
+    from gne.guides.sb3_fast import LeanDQN
+    assert isinstance(guide.agent, LeanDQN)
+    assert not guide.agent.policy.optimizer.defaults.get("fused")
     probe = torch.tensor([[-0.6], [-0.3], [0.3], [0.6]])
     assert guide.act(probe).tolist() == [2, 2, 0, 0]
     v = guide.value(probe)

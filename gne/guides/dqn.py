@@ -21,6 +21,7 @@ from stable_baselines3 import DQN
 from gne.bricks import GUIDES
 from gne.config import DYNA, NEUTRAL, GuideConfig, positive, require
 from gne.guides.replay import add_real_transitions
+from gne.guides.sb3_fast import LeanDQN
 from gne.models.model_env import ModelVecEnv
 from gne.systems import System
 
@@ -49,6 +50,9 @@ class DQNConfig(GuideConfig):
     exploration_fraction: float = 0.1
     exploration_final_eps: float = 0.01
     net_arch: list[int] = field(default_factory=lambda: [128, 128])
+    # torch's fused Adam in the guide (LeanDQN, docs/guide_profile.md): ≈ 1.1x more gradient
+    # steps per CPU-second again, but not SB3's Adam bit for bit (trajectories drift apart)
+    fused_adam: bool = field(default=False, metadata=NEUTRAL)
 
     def check(self) -> None:
         positive(self, "guide", "n_envs", "horizon", "batch_size", "train_freq",
@@ -80,14 +84,18 @@ class DQNGuide:
 
     @staticmethod
     def sb3(c: DQNConfig, env, seed: int, device: torch.device | str = "cpu") -> DQN:
-        """SB3 DQN with every knob from the guide config (Table 3 names)."""
-        return DQN("MlpPolicy", env, learning_rate=c.learning_rate, buffer_size=c.buffer_size,
-                   learning_starts=c.learning_starts, batch_size=c.batch_size, tau=c.tau,
-                   gamma=c.gamma, train_freq=c.train_freq, gradient_steps=c.gradient_steps,
-                   target_update_interval=c.target_update_interval,
-                   exploration_fraction=c.exploration_fraction,
-                   exploration_final_eps=c.exploration_final_eps,
-                   policy_kwargs={"net_arch": list(c.net_arch)}, seed=seed, device=device, verbose=0)
+        """SB3 DQN with every knob from the guide config (Table 3 names), as LeanDQN: SB3's
+        learning rule without its per-step overhead (bit for bit SB3's DQN unless
+        ``fused_adam``; gne/guides/sb3_fast.py)."""
+        return LeanDQN("MlpPolicy", env, fused_adam=c.fused_adam,
+                       learning_rate=c.learning_rate, buffer_size=c.buffer_size,
+                       learning_starts=c.learning_starts, batch_size=c.batch_size, tau=c.tau,
+                       gamma=c.gamma, train_freq=c.train_freq, gradient_steps=c.gradient_steps,
+                       target_update_interval=c.target_update_interval,
+                       exploration_fraction=c.exploration_fraction,
+                       exploration_final_eps=c.exploration_final_eps,
+                       policy_kwargs={"net_arch": list(c.net_arch)}, seed=seed, device=device,
+                       verbose=0)
 
     def _env(self, model, traces, seed: int) -> ModelVecEnv:
         starts = np.concatenate([tr.obs for tr in traces])
@@ -148,5 +156,5 @@ class DQNGuide:
     def load_state_dict(self, state: Optional[dict]) -> None:
         if state is None:
             return
-        self.agent = DQN.load(io.BytesIO(state["sb3"]), device=self.device)
+        self.agent = LeanDQN.load(io.BytesIO(state["sb3"]), device=self.device)
         self.agent.load_replay_buffer(io.BytesIO(state["buffer"]))
