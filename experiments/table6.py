@@ -32,10 +32,44 @@ ROWS = (
     Row("RSActor(n=100,L=10)", ["explorer=random"], paper=Ref(2.075, 0.01, 2620, 320, T6)),
 )
 
+FIXED = {f"DQN(n=100,L=10)-EpsGreedyExplore(ε={eps:g})": eps for eps in FIXED_EPS}
+MULTI = "DQN(n=100,L=10)-EpsGreedyExplore"
+
+
+def u_shape(table) -> list[str]:
+    """The paper's Appendix B claim, checked on our rows: the fixed-ε MARs trace a U (both
+    ends below the best interior ε by more than their 90 % CIs: the upper end of each end's
+    CI below the lower end of the best's), and the multi-ε row lies within the CI of the
+    best fixed ε. It states what it finds; it is not a test that must pass."""
+    rows = {r.label: r for r in table}
+    fixed = sorted(((FIXED[k], rows[k]) for k in FIXED if k in rows and rows[k].pooled.m >= 2),
+                   key=lambda x: x[0])
+    if len(fixed) < 3:
+        return [f"U check: needs >= 3 fixed-ε rows with >= 2 seeds, have {len(fixed)}"]
+    cell = [(eps, *r.pooled.mar_mean_ci) for eps, r in fixed]
+    best_eps, best, best_ci = max(cell[1:-1], key=lambda c: c[1])
+    ends = [cell[0], cell[-1]]
+    below = [mean + ci < best - best_ci for _, mean, ci in ends]
+    txt = ", ".join(f"ε={e:g}: {m:.3f} ± {c:.3f}" for e, m, c in ends)
+    out = [f"U check: best interior ε={best_eps:g} (MAR {best:.3f} ± {best_ci:.3f}); ends {txt}; "
+           + ("a U: both ends below the best by more than their CIs" if all(below) else
+              f"not a U by the CIs: {sum(below)} of 2 ends clearly below the best")]
+    multi = rows.get(MULTI)
+    if multi is not None and multi.pooled.m >= 2:
+        m, c = multi.pooled.mar_mean_ci
+        inside = best - best_ci <= m <= best + best_ci
+        out.append(f"multi-ε check: MAR {m:.3f} ± {c:.3f} is {'within' if inside else 'outside'} "
+                   f"the CI of the best fixed ε ({best - best_ci:.3f} .. {best + best_ci:.3f})")
+    else:
+        out.append("multi-ε check: the multi-ε row has < 2 seeds")
+    return out
+
+
 EXPERIMENT = Experiment(
     name="table6",
     title="Table 6: importance of the explorer (weak DQN guide, Acrobot; MAR ↑, MRCP(1.8) ↓)",
     rows=ROWS,
     seeds=SEEDS,
     quick=QUICK,
+    checks=(u_shape,),
 )

@@ -339,3 +339,25 @@ def test_selected_epsilon_series_from_traces(store, tmp_path):
     figure(exp, [tr], tmp_path / "fig8", store, "fig8")
     assert (tmp_path / "fig8.png").stat().st_size > 1000
     assert (tmp_path / "fig8.series.csv").exists()
+
+
+def test_table6_u_check_states_what_it_finds():
+    from gne.report.aggregate import Pooled
+
+    t6 = load_experiment("table6")
+    check = t6.checks[0]
+    fixed = [r.label for r in t6.rows if "(ε=" in r.label]  # ε ascending, 9 rows
+
+    def rows(mars, multi):
+        out = [TableRow("acrobot", lab, Pooled([0, 1, 2], [m - 0.01, m, m + 0.01], [1.0] * 3))
+               for lab, m in zip(fixed, mars, strict=True)]
+        out.append(TableRow("acrobot", "DQN(n=100,L=10)-EpsGreedyExplore",
+                            Pooled([0, 1, 2], [multi - 0.01, multi, multi + 0.01], [1.0] * 3)))
+        return out
+
+    u = check(rows([1.5, 1.7, 1.9, 2.0, 2.1, 2.2, 2.15, 2.1, 2.05], 2.2))
+    assert "best interior ε=0.4" in u[0] and "a U: both ends" in u[0]
+    assert "is within the CI" in u[1]
+    flat = check(rows([2.2, 2.1, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0], 1.5))
+    assert "not a U by the CIs: 1 of 2" in flat[0] and "is outside the CI" in flat[1]
+    assert "needs >= 3 fixed-ε rows" in check([])[0]

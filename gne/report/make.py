@@ -74,6 +74,11 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
              for rp in plans]
     notes = [f"seeds {seeds_txt}; store {uri}, experiment {experiment!r}",
              "rows marked 'needs GPU' are run with --gpu (make ... GPU=1)"]
+    for check in exp.checks:
+        found = check(table)
+        for line in found:
+            print(f"{exp.name}: {line}")
+        notes += found
     write_artifact(exp, table, outputs_prefix(exp, quick, extra, out), uri,
                    f"{exp.title} — {proto}", notes)
     return table

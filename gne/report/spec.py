@@ -10,7 +10,7 @@ import pkgutil
 import sys
 from dataclasses import dataclass, field
 from types import ModuleType
-from typing import Any, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 from gne.tracking import project_root
 
@@ -69,11 +69,15 @@ class Experiment:
     quick: tuple[str, ...] = ()  # the reduced-budget override list (`--quick`)
     description: str = ""
     options: dict[str, Any] = field(default_factory=dict)  # figure knobs (epochs, window, ...)
+    # findings printed under the table: each takes the table's rows (gne.report.table.TableRow)
+    # and returns lines; they state what they find, they are not tests (Table 6's U check)
+    checks: tuple[Callable[[Sequence[Any]], list[str]], ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "rows", tuple(self.rows))
         object.__setattr__(self, "seeds", tuple(self.seeds))
         object.__setattr__(self, "quick", tuple(self.quick))
+        object.__setattr__(self, "checks", tuple(self.checks))
         labels = [r.label for r in self.rows]
         dupes = sorted({x for x in labels if labels.count(x) > 1})
         if dupes:
