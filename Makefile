@@ -57,12 +57,12 @@ REPORT_ARGS = $(if $(SEEDS),--seeds $(SEEDS)) $(if $(call yes,$(QUICK)),--quick)
 	$(if $(URI),--uri $(URI)) $(if $(EXPERIMENT),--experiment $(EXPERIMENT)) \
 	$(foreach s,$(SET),--set $(s)) $(if $(OUT),--out $(OUT)) $(if $(ROWS),--rows "$(ROWS)")
 
-.PHONY: table1 table6 fig6 fig8 fig8t fig9 fig9_model fig10 frontier figures report
-table1 table6 fig6 fig8 fig8t fig9 fig9_model fig10 frontier: venv
+.PHONY: table1 table6 fig6 fig6b fig8 fig8t fig9 fig9_model fig10 frontier figures report
+table1 table6 fig6 fig6b fig8 fig8t fig9 fig9_model fig10 frontier: venv
 	$(PY) -m gne.report.make $@ $(REPORT_ARGS)
 
 figures: venv
-	$(PY) -m gne.report.make fig6 fig8 fig8t fig9 fig10 $(REPORT_ARGS)
+	$(PY) -m gne.report.make figures $(REPORT_ARGS)
 
 # any runs of the store as a table + learning curves: make report FILTER="tags.`gne.env` = 'acrobot'"
 export FILTER  # read by the shell as "$$FILTER": its backticks are not command substitution

@@ -34,7 +34,8 @@ from gne.report.write import check_kind, outputs_prefix, protocol, write_artifac
 from gne.seeds import parse_seeds
 from gne.tracking import resolve_uri
 
-FIGURES = ("fig6", "fig8", "fig8t", "fig9", "fig10")  # what `make figures` / the name `figures` stands for
+# what `make figures` / the name `figures` stands for
+FIGURES = ("fig6", "fig6b", "fig8", "fig8t", "fig9", "fig10", "frontier")
 
 
 def selected_rows(exp: Experiment, only: Optional[Sequence[str]]) -> set[str]:
