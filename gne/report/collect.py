@@ -88,7 +88,7 @@ def selected_param_series(tr: TableRow, uri: str, epochs: Sequence[str]) -> tupl
                     notes.append(f"seed {seed} τ={tau}: {reason(err)}")
             if values:
                 length = min(len(v) for v in values)
-                series[f"{name} epoch τ={tau} ({len(values)} seeds)"] = np.mean(
+                series[f"{name} epoch τ={tau} ({len(values)} seed{'s' if len(values) != 1 else ''})"] = np.mean(
                     [v[:length] for v in values], axis=0)
             else:
                 notes.append(f"τ={tau}: no trace with info_winner_param")

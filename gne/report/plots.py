@@ -45,7 +45,7 @@ def learning_curves(rows: Sequence[TableRow], path: Path, title: str = "",
                     ax.axhline(mar, ls="--", lw=1.2, color="gray", label=f"{r.label} (MAR)")
                 continue
             tau, mean, ci, count = curve(hs)
-            line, = ax.plot(tau, mean, lw=1.5, label=f"{r.label} ({len(hs)} seeds)")
+            line, = ax.plot(tau, mean, lw=1.5, label=f"{r.label} ({len(hs)} seed{'s' if len(hs) != 1 else ''})")
             band = np.where(np.isnan(ci), 0.0, ci)
             ax.fill_between(tau, mean - band, mean + band, color=line.get_color(), alpha=0.2)
         ax.set_xlabel("episode τ (0: random)")
