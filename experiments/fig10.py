@@ -60,7 +60,8 @@ def _row(planner: str, n: int, L: int) -> Row:
                ["model=oracle", f"planner={planner}", *extra, "explorer=random",
                 f"budget.N={N_TEST}", f"budget.n={n}", f"budget.L={L}"],
                env="cartpole", gpu=heavy,
-               note="MuJoCo on CPU threads: a many-core machine with threads=16" if heavy else "")
+               note=(f"heavy: ≈ {CPU_MIN_PER_SEED[(planner, n, L)]:g} CPU-min a seed; MuJoCo on CPU "
+                     "threads, run with --gpu on many cores, threads=16") if heavy else "")
 
 
 ROWS = tuple(_row(planner, n, L) for planner in ("rs", "cem") for L in LS for n in NS)

@@ -250,6 +250,11 @@ def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path
     assert ghost.unavailable and "explorer/nonexistent" in ghost.unavailable
     assert big.gpu_skipped and "needs GPU" in describe(big)
     assert plan(exp, store, EXP, gpu=True)[2].gpu_skipped is False
+    # a heavy row can say what it needs instead of a GPU (Fig. 10's MuJoCo cells: cores)
+    import dataclasses
+
+    big.row = dataclasses.replace(big.row, note="heavy: needs cores")
+    assert status(big, 0, 4, False) == "not run (heavy: needs cores)"
 
     # what would be launched for the missing seeds: one multirun, workers x threads <= cores
     cmd = command(rs, store, EXP, jobs=2, sweep_dir=tmp_path / "sweep")

@@ -31,7 +31,8 @@ def status(rp: RowPlan, found: int, planned: int, dry_run: bool) -> str:
     if rp.failed:
         parts.append(f"failed: {rp.failed}")
     if rp.gpu_skipped:
-        parts.append("not run (needs GPU)" if found == 0 else f"{missing} seed(s) not run (needs GPU)")
+        why = rp.row.note or "needs GPU"  # a row may say what its heavy cost needs instead
+        parts.append(f"not run ({why})" if found == 0 else f"{missing} seed(s) not run ({why})")
     elif missing > 0 and not rp.failed:
         parts.append(f"{missing} seed(s) missing")
     return "; ".join(parts)

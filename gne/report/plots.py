@@ -3,6 +3,7 @@ RSActor / CEM (n, L) grids (Figs. 9-10), the guide's compute frontier."""
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -11,10 +12,16 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from gne.report.aggregate import curve  # noqa: E402
 from gne.report.table import TableRow  # noqa: E402
+
+
+def _title(ax: Axes, title: str) -> None:
+    """A long title wrapped over lines, so that it does not squeeze the axes."""
+    ax.set_title(textwrap.fill(title, 80), fontsize=10)
 
 
 def _save(fig: Figure, path: Path) -> Path:
@@ -84,7 +91,7 @@ def selected_param(series: dict[str, np.ndarray], path: Path, window: int, title
     ax.grid(alpha=0.3)
     ax.legend()
     if title:
-        ax.set_title(title)
+        _title(ax, title)
     return _save(fig, path)
 
 
@@ -96,7 +103,8 @@ def _budget(r: TableRow) -> dict[str, int]:
 
 def grid(rows: Sequence[TableRow], path: Path, title: str = "") -> Optional[Path]:
     """MAR ± 90 % CI against n (log axis), one line per horizon L (a colour) and planner
-    (a line style: the agent name before its budget, RSActor solid, CEMActor dashed: Fig. 10)."""
+    (a line style and a marker: the agent name before its budget, RSActor solid circles,
+    CEMActor dashed squares: Fig. 10)."""
     pts = [r for r in rows if r.pooled.m and r.budget]
     if not pts:
         return None
@@ -113,15 +121,15 @@ def grid(rows: Sequence[TableRow], path: Path, title: str = "") -> Optional[Path
             mean = np.array([r.pooled.mar_mean_ci[0] for r in sel])
             ci = np.array([r.pooled.mar_mean_ci[1] for r in sel])
             label = f"L={L}" if len(families) == 1 else f"{family} L={L}"
-            ax.errorbar(n, mean, yerr=np.where(np.isnan(ci), 0.0, ci), marker="o", capsize=3,
+            ax.errorbar(n, mean, yerr=np.where(np.isnan(ci), 0.0, ci), marker="osD^"[k % 4], capsize=3,
                         ls=styles[k % len(styles)], color=colour[L], label=label)
     ax.set_xscale("log")
     ax.set_xlabel("rollouts per decision n")
-    ax.set_ylabel("MAR")
+    ax.set_ylabel("MAR (model=oracle: mean reward of the test episodes)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8 if len(families) > 1 else None)
     if title:
-        ax.set_title(title)
+        _title(ax, title)
     return _save(fig, path)
 
 
@@ -157,5 +165,5 @@ def frontier(rows: Sequence[TableRow], path: Path, title: str = "",
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     if title:
-        ax.set_title(title)
+        _title(ax, title)
     return _save(fig, path)
