@@ -150,7 +150,6 @@ class DARMDN(nn.Module):
         return torch.cat(ys, -1)
 
 
-
 @dataclass
 class FitReport:
     n_train: int

@@ -78,6 +78,11 @@ def curve(histories: Sequence[Sequence[float]]) -> tuple[np.ndarray, np.ndarray,
 DASH = "–"
 
 
+def seeds_label(n: int) -> str:
+    """"1 seed", "3 seeds": the legend text of a curve pooled over n seeds."""
+    return f"{n} seed{'' if n == 1 else 's'}"
+
+
 def _num(x: float, digits: int) -> str:
     return f"{x:.{digits}f}"
 

@@ -11,6 +11,7 @@ from typing import Sequence
 import numpy as np
 from mlflow.tracking import MlflowClient
 
+from gne.report.aggregate import seeds_label
 from gne.report.group import group_runs
 from gne.report.plan import RowPlan, reason
 from gne.report.spec import PAPER_RBAR
@@ -89,7 +90,7 @@ def selected_param_series(tr: TableRow, uri: str, epochs: Sequence[str]) -> tupl
                     notes.append(f"seed {seed} τ={tau}: {reason(err)}")
             if values:
                 length = min(len(v) for v in values)
-                series[f"{name} epoch τ={tau} ({len(values)} seed{'s' if len(values) != 1 else ''})"] = np.mean(
+                series[f"{name} epoch τ={tau} ({seeds_label(len(values))})"] = np.mean(
                     [v[:length] for v in values], axis=0)
             else:
                 notes.append(f"τ={tau}: no trace with info_winner_param")

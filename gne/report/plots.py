@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from gne.report.aggregate import curve  # noqa: E402
+from gne.report.aggregate import curve, seeds_label  # noqa: E402
 from gne.report.table import TableRow  # noqa: E402
 
 
@@ -52,7 +52,7 @@ def learning_curves(rows: Sequence[TableRow], path: Path, title: str = "",
                     ax.axhline(mar, ls="--", lw=1.2, color="gray", label=f"{r.label} (MAR)")
                 continue
             tau, mean, ci, count = curve(hs)
-            line, = ax.plot(tau, mean, lw=1.5, label=f"{r.label} ({len(hs)} seed{'s' if len(hs) != 1 else ''})")
+            line, = ax.plot(tau, mean, lw=1.5, label=f"{r.label} ({seeds_label(len(hs))})")
             band = np.where(np.isnan(ci), 0.0, ci)
             ax.fill_between(tau, mean - band, mean + band, color=line.get_color(), alpha=0.2)
         ax.set_xlabel("episode τ (0: random)")
