@@ -60,15 +60,20 @@ DYNA = {"dyna": True}
 # earlier behaviour: at its default it is left out of the config hash, so those runs stay
 # reusable and resumable (gne.tracking.relevant)
 NEUTRAL = {"neutral": True}
+# field metadata of a knob whose whole effect is written into another field by validate()
+# (a brick's ``adjust``): that field is hashed, so this one never is (gne.tracking.relevant)
+APPLIED = {"applied": True}
 
 
 @dataclass
 class GuideConfig:
-    """The guide ξ (implementations: gne/guides/). Every guide has a discount, which
-    ``value=bootstrap`` sets (the paper's 0.95)."""
+    """The guide ξ (implementations: gne/guides/). Every guide has a discount ``gamma``;
+    ``bootstrap_gamma`` (None: ``gamma``) is the one it trains with when ``value=bootstrap``
+    scores rollouts with its value (each guide's default says why)."""
 
     kind: str = MISSING
     gamma: float = 0.99
+    bootstrap_gamma: Optional[float] = field(default=None, metadata=APPLIED)
 
     def check(self) -> None:
         """Range checks of this brick's knobs (raise ConfigError naming the key)."""
@@ -99,6 +104,9 @@ class ValueConfig:
     """The score of a rollout (implementations: gne/planning/values.py)."""
 
     kind: str = MISSING
+
+    def adjust(self, guide: GuideConfig) -> None:
+        """Set the guide knobs this score depends on (validate() calls it before the checks)."""
 
     def check(self) -> None:
         """Range checks of this brick's knobs (raise ConfigError naming the key)."""
@@ -186,6 +194,7 @@ def validate(cfg: DictConfig) -> Config:
     from gne.device import resolve_device
 
     resolve_device(obj.device)  # cuda where there is none fails here, before any work
+    obj.value.adjust(obj.guide)
     for group in BRICKS:
         check = getattr(getattr(obj, group), "check", None)
         if check is not None:
@@ -209,10 +218,12 @@ def compose(*overrides: str) -> Config:
 
 def flatten(obj: Any, prefix: str = "", hashing: bool = False) -> dict[str, Any]:
     """Flatten a (dataclass or dict) config to dotted keys, for MLflow params; ``hashing``
-    leaves out the :data:`NEUTRAL` knobs that are at their default."""
+    leaves out the :data:`NEUTRAL` knobs that are at their default and every :data:`APPLIED`
+    knob."""
     if is_dataclass(obj):
         items = [(f.name, getattr(obj, f.name)) for f in fields(obj)
-                 if not (hashing and f.metadata.get("neutral") and getattr(obj, f.name) == f.default)]
+                 if not (hashing and (f.metadata.get("applied") or (
+                     f.metadata.get("neutral") and getattr(obj, f.name) == f.default)))]
     elif isinstance(obj, dict):
         items = list(obj.items())
     else:

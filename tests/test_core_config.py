@@ -116,3 +116,24 @@ def test_model_epoch_steps_sets_the_minibatch(make_cfg):
     assert [model.batch_size(n) for n in (200, 1200, 3000, 5000, 20000)] == [32, 40, 100, 167, 256]
     with pytest.raises(ConfigError, match="model.epoch_steps"):
         validate(make_cfg("model.epoch_steps=0"))
+
+
+@pytest.mark.parametrize("env, guide_gamma, bootstrap_gamma", [
+    ("acrobot", 0.99, 0.95),   # DQN: the paper's bootstrap discount (App. A.2)
+    ("cartpole", 0.99, None),  # SAC: its own gamma
+])
+def test_value_bootstrap_sets_the_guides_discount(make_cfg, env, guide_gamma, bootstrap_gamma):
+    from gne.tracking import relevant
+
+    total = validate(make_cfg(f"env={env}", "budget=smoke", "explorer=heating"))
+    boot = validate(make_cfg(f"env={env}", "budget=smoke", "explorer=heating", "value=bootstrap"))
+    assert total.guide.gamma == guide_gamma and boot.guide.bootstrap_gamma == bootstrap_gamma
+    assert boot.guide.gamma == (guide_gamma if bootstrap_gamma is None else bootstrap_gamma)
+    # the applied discount is hashed through guide.gamma, the knob itself never
+    assert relevant(boot)["guide.gamma"] == boot.guide.gamma
+    assert not any(k.endswith("bootstrap_gamma") for k in relevant(boot))
+    own = validate(make_cfg(f"env={env}", "budget=smoke", "explorer=heating", "value=bootstrap",
+                            "guide.bootstrap_gamma=0.9"))
+    assert own.guide.gamma == 0.9
+    with pytest.raises(ConfigError, match="guide.bootstrap_gamma"):
+        validate(make_cfg(f"env={env}", "budget=smoke", "value=bootstrap", "guide.bootstrap_gamma=2"))

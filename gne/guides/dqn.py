@@ -19,7 +19,7 @@ import torch
 from stable_baselines3 import DQN
 
 from gne.bricks import GUIDES
-from gne.config import DYNA, NEUTRAL, GuideConfig, positive, require
+from gne.config import APPLIED, DYNA, NEUTRAL, GuideConfig, positive, require
 from gne.guides.replay import add_real_transitions
 from gne.guides.sb3_fast import LeanDQN
 from gne.models.model_env import ModelVecEnv
@@ -44,6 +44,10 @@ class DQNConfig(GuideConfig):
     batch_size: int = 256
     tau: float = 0.5
     gamma: float = 0.99
+    # paper App. A.2: "when bootstrapping with the value function we used a discount factor
+    # of 0.95 as it lead to the best performance" (V then spans ~20 steps, the scale of Σ r
+    # over L=10..20); applied over gamma under value=bootstrap only
+    bootstrap_gamma: Optional[float] = field(default=0.95, metadata=APPLIED)
     train_freq: int = 1  # in VecEnv steps (n_envs transitions each)
     gradient_steps: int = 1
     target_update_interval: int = 1000

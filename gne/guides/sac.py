@@ -21,6 +21,7 @@ import io
 import random
 import time
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 import torch
@@ -29,7 +30,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 
 from gne.bricks import GUIDES
-from gne.config import DYNA, ConfigError, GuideConfig, positive, require
+from gne.config import APPLIED, DYNA, ConfigError, GuideConfig, positive, require
 from gne.guides.replay import add_real_transitions
 from gne.models.model_env import ModelVecEnv
 
@@ -47,6 +48,10 @@ class SACConfig(GuideConfig):
 
     kind: str = "sac"
     gamma: float = 1.0  # Table 5 "discount factor"
+    # the paper gives DQN's bootstrap discount (0.95) only; for SAC the value keeps gamma:
+    # 0.95 (a ~20-step horizon, 0.2 s of a 10 s swing-up) trained a guide whose greedy policy
+    # reached 0.45 where gamma 0.99 reached 0.85 on the same model (bench/diag_planner.py)
+    bootstrap_gamma: Optional[float] = field(default=None, metadata=APPLIED)
     tau: float = 0.1  # Polyak update parameter
     learning_rate: float = 5e-4
     buffer_size: int = 1_000_000  # >= steps_per_episode + N·T keeps this episode's real data

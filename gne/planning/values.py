@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import torch
 
 from gne.bricks import VALUES
-from gne.config import ValueConfig
+from gne.config import GuideConfig, ValueConfig, require
 
 
 def total_reward(rewards: torch.Tensor) -> torch.Tensor:
@@ -39,6 +39,13 @@ class TotalReward:
 class BootstrapConfig(ValueConfig):
     kind: str = "bootstrap"
     alpha: float = 1.0  # weight of V(s_L)
+
+    def adjust(self, guide: GuideConfig) -> None:
+        # V is the guide's own value, so its discount is the guide's training discount
+        if guide.bootstrap_gamma is not None:
+            require(0.0 <= guide.bootstrap_gamma <= 1.0,
+                    f"guide.bootstrap_gamma must be in [0, 1], got {guide.bootstrap_gamma}")
+            guide.gamma = guide.bootstrap_gamma
 
 
 @VALUES.register(BootstrapConfig, name="bootstrap")

@@ -90,7 +90,11 @@ class ModelFreeRunner:
     @staticmethod
     def uses(cfg: Config) -> dict[str, Any]:
         g = cfg.guide  # the Dyna knobs (model steps, model envs) mean nothing here
-        guide = {f.name: getattr(g, f.name) for f in fields(g) if not f.metadata.get("dyna")}
+        # hashed as flatten(hashing=True) hashes a brick: no APPLIED knob, no NEUTRAL one at
+        # its default
+        guide = {f.name: getattr(g, f.name) for f in fields(g)
+                 if not (f.metadata.get("dyna") or f.metadata.get("applied") or (
+                     f.metadata.get("neutral") and getattr(g, f.name) == f.default))}
         return {"env": cfg.env, "budget": {"N": cfg.budget.N, "T": cfg.budget.T},
                 "runner": cfg.runner, "guide": guide}
 
