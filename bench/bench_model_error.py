@@ -19,7 +19,7 @@ more planner episodes and 2 random episodes (other seeds).
 Fit: ``gne.models.mdn.Model`` (today's API: ``Model(cfg, obs_dim, act_dim, n_actions)``,
 ``fit(s, a, s2)``) on ``gne.traces.transitions(traces[:k], first, last)``. With warm start
 the same model is refitted along the ladder of sizes (1, 2, 5, 10, 20 episodes), as the loop
-refits it after every episode (the row ``default, refit every episode`` checks that the
+refits it after every episode (the row ``old fit, refit every episode`` checks that the
 ladder is a fair stand-in for a refit after each of the 20 episodes).
 
 ``--loop N`` runs instead ITERATEDMBRL itself (``gne.loop.iterated_mbrl``) with RSActor
@@ -47,9 +47,8 @@ import math
 import platform
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import torch
@@ -70,50 +69,34 @@ N_TEST_PLAN, N_TEST_RAND = 3, 2
 N_PLAN, L_PLAN = 100, 10  # RSActor's budget, for the oracle planner and the regret metric
 
 
-@dataclass
-class FitSettings:
-    """The fit knobs ``gne.models.mdn.Model`` reads from its config (the ModelConfig of
-    main before the refactor), with their defaults; conf/model/acrobot.yaml overrides them."""
-
-    kind: str = "dmdn"
-    K: int = 1
-    hidden: list[int] = field(default_factory=lambda: [128, 128])
-    sampling: str = "det"
-    lr: float = 1e-3
-    beta: float = 0.5
-    batch_size: int = 256
-    max_epochs: int = 300
-    patience: int = 10
-    lr_drops: int = 0
-    lr_factor: float = 0.3
-    valid_frac: float = 0.1
-    first: Optional[int] = None
-    last: Optional[int] = None
-    warm_start: bool = True
+# the fit this study started from (main before docs/model_error.md): the grid varies it one
+# factor at a time; conf/model/acrobot.yaml, the preset it chose, is the row "acrobot.yaml"
+OLD_FIT = {"epoch_steps": None, "patience": 10, "lr_drops": 0, "fused_adam": False}
 
 
-def new_model(cfg: FitSettings, system):
-    """Today's API (``Model(cfg, obs_dim, act_dim, n_actions)``, ``fit(s, a, s2)``), or the
-    refactored one (``MDNConfig``, ``Model(cfg, system)``, ``fit_transitions(s, a, s2)``);
-    returns (model, fit(s, a, s2) -> FitReport)."""
-    if hasattr(mdn, "MDNConfig"):
-        model = mdn.Model(mdn.MDNConfig(**dataclasses.asdict(cfg)), system)
-        return model, model.fit_transitions
-    model = mdn.Model(cfg, system.obs_dim, system.act_dim, system.n_actions)
-    return model, model.fit
-
-
-def default_settings() -> FitSettings:
+def preset() -> mdn.MDNConfig:
+    """conf/model/acrobot.yaml as the loop reads it."""
     yaml = OmegaConf.to_container(OmegaConf.load(ROOT / "conf/model/acrobot.yaml"))
-    names = {f.name for f in dataclasses.fields(FitSettings)}
-    return FitSettings(**{k: v for k, v in yaml.items() if k in names})
+    return mdn.MDNConfig(**{k: v for k, v in yaml.items() if k != "defaults"})
 
 
-# one factor at a time around today's default, then combinations; "_every": refit after
-# every episode (not only at the sizes of the ladder); "_sizes": another ladder
+def old_fit() -> mdn.MDNConfig:
+    return dataclasses.replace(preset(), **OLD_FIT)
+
+
+def new_model(cfg: mdn.MDNConfig, system):
+    """(model, fit(s, a, s2) -> FitReport)."""
+    model = mdn.Model(cfg, system)
+    return model, model.fit_transitions
+
+
+# one factor at a time around the old fit, then combinations; "_every": refit after every
+# episode (not only at the sizes of the ladder); "_sizes": another ladder; "_preset": start
+# from conf/model/acrobot.yaml instead of the old fit
 GRID: dict[str, dict] = {
-    "default (acrobot.yaml)": {},
-    "default, refit every episode": {"_every": True},
+    "acrobot.yaml (the preset chosen here)": {"_preset": True},
+    "old fit (acrobot.yaml before this study)": {},
+    "old fit, refit every episode": {"_every": True},
     "cold start": {"warm_start": False},
     "batch 64": {"batch_size": 64},
     "batch 32": {"batch_size": 32},
@@ -126,12 +109,11 @@ GRID: dict[str, dict] = {
     "beta 0": {"beta": 0.0},
     "beta 1": {"beta": 1.0},
     "K 3": {"K": 3},
-    # "_batch_n": batch size = clip(n_transitions / 30, 32, 256), about 30 gradient steps
-    # per epoch whatever the data: mdn.py's `epoch_steps: 30` (emulated here by setting the
-    # model's batch_size before each fit, the same rule, so the bench runs on older trees)
-    "batch n/30 (32..256)": {"_batch_n": 30},
-    "batch n/30, lr_drops 2": {"_batch_n": 30, "lr_drops": 2},
-    "batch n/30, patience 30, lr_drops 2": {"_batch_n": 30, "patience": 30, "lr_drops": 2},
+    # minibatch = clip(n_transitions / 30, 32, 256): about 30 gradient steps per epoch
+    # whatever the data (model.epoch_steps)
+    "batch n/30 (32..256)": {"epoch_steps": 30},
+    "batch n/30, lr_drops 2": {"epoch_steps": 30, "lr_drops": 2},
+    "batch n/30, patience 30, lr_drops 2": {"epoch_steps": 30, "patience": 30, "lr_drops": 2},
     # first 2000 + last 3000 only binds beyond 25 episodes (5000 transitions): compare the
     # cap with all transitions on a 20 -> 40 episode ladder (cold at 20, warm at 40)
     "cap@40: default (2000+3000)": {"_sizes": (20, 40)},
@@ -140,17 +122,18 @@ GRID: dict[str, dict] = {
     "patience 30, lr_drops 2": {"patience": 30, "lr_drops": 2},
     "batch 64, patience 30, lr_drops 2": {"batch_size": 64, "patience": 30, "lr_drops": 2},
     "rec: batch n/30, patience 30, lr_drops 2, refit every episode": {
-        "_batch_n": 30, "patience": 30, "lr_drops": 2, "_every": True},
+        "epoch_steps": 30, "patience": 30, "lr_drops": 2, "_every": True},
     "cap@40 rec: batch n/30, patience 30, lr_drops 2": {
-        "_sizes": (20, 40), "_batch_n": 30, "patience": 30, "lr_drops": 2},
+        "_sizes": (20, 40), "epoch_steps": 30, "patience": 30, "lr_drops": 2},
 }
 # the dearest rows (about 10 CPU minutes together here): only with --all or named in --only
 EXTRA = {"batch n/30, lr_drops 2", "batch 64, patience 30, lr_drops 2",
          "rec: batch n/30, patience 30, lr_drops 2, refit every episode"}
 # --loop: RSActor(n=100, L=10) in gne.loop.iterated_mbrl with these fits
 LOOP_SETTINGS = {
-    "default (acrobot.yaml)": {},
-    "batch n/30, patience 30, lr_drops 2": {"_batch_n": 30, "patience": 30, "lr_drops": 2},
+    "old fit (acrobot.yaml before this study)": {},
+    "acrobot.yaml (the preset chosen here)": {"_preset": True},
+    "batch n/30, patience 30, lr_drops 2": {"epoch_steps": 30, "patience": 30, "lr_drops": 2},
 }
 
 
@@ -277,13 +260,7 @@ def evaluate(model, data: Data) -> dict[str, float]:
 METRICS = ("1s-state", "1s-rew", "10s-state", "10s-ret", "regret", "1s-rand")
 
 
-def batch_for(n: int, per: int) -> int:
-    """The ``_batch_n`` rule: about ``per`` gradient steps per epoch, batch in [32, 256]."""
-    return int(min(256, max(32, round(n / per))))
-
-
-def run_setting(system, data: Data, cfg: FitSettings, sizes, every: bool, seed: int,
-                batch_n: Optional[int] = None):
+def run_setting(system, data: Data, cfg: mdn.MDNConfig, sizes, every: bool, seed: int):
     """Fit along the size ladder (warm start carries the net from one size to the next);
     returns {k: metrics + fit seconds/epochs}."""
     torch.manual_seed(10_000 + seed)
@@ -292,8 +269,6 @@ def run_setting(system, data: Data, cfg: FitSettings, sizes, every: bool, seed: 
     ladder = range(1, max(sizes) + 1) if every else sizes
     for k in ladder:
         s, a, s2 = transitions(data.train[:k], cfg.first, cfg.last)
-        if batch_n:  # the model reads its config at every fit
-            model.cfg = dataclasses.replace(model.cfg, batch_size=batch_for(len(s), batch_n))
         c0 = time.process_time()
         rep = fit(s, a, s2)
         cpu = time.process_time() - c0  # one thread: the fit's CPU cost, robust to load
@@ -307,13 +282,12 @@ def run_setting(system, data: Data, cfg: FitSettings, sizes, every: bool, seed: 
 
 # -- --loop: the fits inside ITERATEDMBRL with RSActor ----------------------------------------
 class _LoopModel:
-    """The model as gne.loop sees it (fit(s, a, s2), step); applies the _batch_n rule and
-    counts the fits' CPU."""
+    """The model as gne.loop sees it (fit(s, a, s2), step); counts the fits' CPU."""
 
     LEARNS = True
 
-    def __init__(self, model, fit, batch_n, first=None, last=None):
-        self.model, self._fit, self.batch_n, self.cpu = model, fit, batch_n, 0.0
+    def __init__(self, model, fit, first=None, last=None):
+        self.model, self._fit, self.cpu = model, fit, 0.0
         self.first, self.last = first, last
 
     def fit(self, traces):
@@ -322,8 +296,6 @@ class _LoopModel:
         return {}
 
     def fit_transitions(self, s, a, s2):
-        if self.batch_n:
-            self.model.cfg = dataclasses.replace(self.model.cfg, batch_size=batch_for(len(s), self.batch_n))
         c0 = time.process_time()
         rep = self._fit(s, a, s2)
         self.cpu += time.process_time() - c0
@@ -358,7 +330,14 @@ def tau_star(mr, rbar: float):
     return None if math.isinf(m) else int(m)
 
 
-def run_loops(env: EnvConfig, base: FitSettings, seeds, N: int, say) -> None:
+def settings(base: mdn.MDNConfig, over: dict) -> tuple[mdn.MDNConfig, dict]:
+    """A grid row's config and its "_" options."""
+    over = dict(over)
+    opts = {k: over.pop(k) for k in list(over) if k.startswith("_")}
+    return dataclasses.replace(preset() if opts.get("_preset") else base, **over), opts
+
+
+def run_loops(env: EnvConfig, base: mdn.MDNConfig, seeds, N: int, say) -> None:
     from gne.loop import iterated_mbrl
     say(f"## ITERATEDMBRL with RSActor(n={N_PLAN}, L={L_PLAN}), N={N}, T={T}, seeds {list(seeds)}")
     say()
@@ -367,15 +346,13 @@ def run_loops(env: EnvConfig, base: FitSettings, seeds, N: int, say) -> None:
     say()
     curves = {}
     for name, over in LOOP_SETTINGS.items():
-        over = dict(over)
-        batch_n = over.pop("_batch_n", None)
-        cfg = dataclasses.replace(base, **over)
+        cfg, _ = settings(base, over)
         per_seed = []
         for seed in seeds:
             system = make_system(env, T)
             torch.manual_seed(seed)
             model, fit = new_model(cfg, system)
-            lm = _LoopModel(model, fit, batch_n, cfg.first, cfg.last)
+            lm = _LoopModel(model, fit, cfg.first, cfg.last)
             t0 = time.process_time()
             traces = iterated_mbrl(system, lm, _RSActor(system, N_PLAN, L_PLAN), N, T, seed)
             mr = [tr.mean_reward for tr in traces]
@@ -414,7 +391,7 @@ def main() -> None:
     t_start, c_start = time.perf_counter(), time.process_time()
     env = EnvConfig(**OmegaConf.to_container(OmegaConf.load(ROOT / "conf/env/acrobot.yaml")))
     system = make_system(env, T)
-    base = default_settings()
+    base = old_fit()
     if args.loop:
         lines_: list[str] = []
 
@@ -454,13 +431,10 @@ def main() -> None:
     say(f"regret reference: random pick {rpick:.3f}, perfect model 0 (10-step return, reward ∈ [0, 4]/step)")
     results: dict[str, dict[int, dict[str, float]]] = {}
     for name in rows:
-        over = dict(GRID[name])
-        every = over.pop("_every", False)
-        sizes = tuple(over.pop("_sizes", SIZES))
-        batch_n = over.pop("_batch_n", None)
-        cfg = dataclasses.replace(base, **over)
+        cfg, opts = settings(base, GRID[name])
+        every, sizes = opts.get("_every", False), tuple(opts.get("_sizes", SIZES))
         t0 = time.perf_counter()
-        per_seed = [run_setting(system, datas[s], cfg, sizes, every, s, batch_n) for s in args.seeds]
+        per_seed = [run_setting(system, datas[s], cfg, sizes, every, s) for s in args.seeds]
         results[name] = {k: {m: float(np.mean([r[k][m] for r in per_seed])) for m in per_seed[0][k]}
                          for k in sizes}
         print(f"  [{name}: {time.perf_counter() - t0:.0f} s]", file=sys.stderr, flush=True)
