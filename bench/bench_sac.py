@@ -14,9 +14,11 @@ consecutive episodes (the second continues the first's SAC). Seconds
 are CPU seconds of this process (``time.process_time``) next to wall seconds: on a loaded
 machine CPU time is the better estimate of what one free core would take.
 
-Part 2 (``--sbx``) runs SB3 SAC and SBX SAC (JAX) in one process of a separate venv that has
-``sbx-rl`` (never this project's venv), on gymnasium Pendulum-v1 at Table 5's settings, and
-prints gradient steps/s of each and their ratio.
+Part 2 (``--sbx``) runs SB3 SAC and SBX SAC (JAX) in one process of a venv that has
+``sbx-rl`` (``pip install sbx-rl==0.28.0 jax==0.10.2``: it leaves torch and SB3 as they
+are), on gymnasium Pendulum-v1 at Table 5's settings, then SB3 DQN, the project's LeanDQN
+(gne/guides/sb3_fast.py, SB3's Adam) and SBX DQN on Acrobot-v1 at Table 3's and at
+conf/guide/dqn.yaml's settings (one env), and prints gradient steps/s of each and the ratios.
 """
 from __future__ import annotations
 
@@ -39,6 +41,13 @@ LOADED = ("figures taken on a shared 2-core machine under load from other jobs; 
 TABLE5 = dict(learning_rate=5e-4, buffer_size=1_000_000, learning_starts=100, batch_size=128,
               tau=0.1, gamma=1.0, train_freq=10, gradient_steps=20)
 SBX_SETTINGS = (([256, 256], 128), ([128, 128], 128))  # Table 5's; conf/guide/sac.yaml's
+# DQN: Table 3's schedule; conf/guide/dqn.yaml's (on one env: a gradient step per env step)
+TABLE3 = dict(learning_rate=1e-3, buffer_size=10_000, learning_starts=1000, batch_size=128,
+              tau=0.5, gamma=0.99, train_freq=4, gradient_steps=10, target_update_interval=1000,
+              exploration_fraction=0.1, exploration_final_eps=0.01)
+DQN_SETTINGS = {"Table 3, MLP(256, 256)": (TABLE3, [256, 256]),
+                "dqn.yaml, MLP(128, 128)": ({**TABLE3, "batch_size": 256, "buffer_size": 100_000,
+                                             "train_freq": 1, "gradient_steps": 1}, [128, 128])}
 
 
 # -- part 2, run inside the SBX venv -----------------------------------------------------------
@@ -70,13 +79,33 @@ def sbx_worker(steps: int, threads: int) -> None:
             env_steps, grads = agent.num_timesteps - t0, agent._n_updates - n0
             out[f"{name} MLP{tuple(net)} batch {batch}"] = dict(
                 env_steps=env_steps, grads=int(grads), cpu=cpu, wall=wall, warmup_cpu=first[0])
+    sys.path.insert(0, str(ROOT))
+    from gne.guides.sb3_fast import LeanDQN
+
+    for label, (kw, net) in DQN_SETTINGS.items():
+        for name, cls, extra in (("SB3 DQN", sb3.DQN, {}), ("LeanDQN", LeanDQN, {"fused_adam": False}),
+                                 ("SBX DQN", sbx.DQN, {})):
+            if name == "SBX DQN":  # SBX's DQN has no tau (hard target copies)
+                kw = {k: v for k, v in kw.items() if k != "tau"}
+            agent = cls("MlpPolicy", gym.make("Acrobot-v1"), policy_kwargs={"net_arch": net},
+                        seed=0, verbose=0, **kw, **extra)
+            c0 = time.process_time()
+            agent.learn(kw["learning_starts"] + 4 * kw["train_freq"])  # fill, warm up (JAX: jit)
+            warm = time.process_time() - c0
+            n0, t0 = agent._n_updates, agent.num_timesteps
+            c0, w0 = time.process_time(), time.perf_counter()
+            agent.learn(steps, reset_num_timesteps=False)
+            cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+            out[f"{name} {label}"] = dict(env_steps=agent.num_timesteps - t0,
+                                          grads=int(agent._n_updates - n0), cpu=cpu, wall=wall,
+                                          warmup_cpu=warm)
     print(json.dumps(out))
 
 
 def run_sbx(python: str, steps: int, threads: int) -> None:
     if not Path(python).exists():
-        print(f"no SBX venv at {python}: python3 -m venv /tmp/sbx-venv && "
-              f"/tmp/sbx-venv/bin/pip install torch==2.13.0 sbx-rl")
+        print(f"no SBX venv at {python}: python3 -m venv /tmp/sbx-venv && /tmp/sbx-venv/bin/pip "
+              f"install torch==2.13.0 -e '{ROOT}' sbx-rl==0.28.0 jax==0.10.2")
         return
     env = dict(os.environ, XLA_FLAGS="--xla_cpu_multi_thread_eigen=false "
                "intra_op_parallelism_threads=1", OMP_NUM_THREADS=str(threads),
@@ -94,11 +123,17 @@ def run_sbx(python: str, steps: int, threads: int) -> None:
     print(f"{'':28s} {'grad-steps/s cpu':>16s} {'(wall)':>7s} {'warm-up/jit s cpu':>17s}")
     for key, r in out.items():
         print(f"{key:28s} {r['grads'] / r['cpu']:16.0f} {r['grads'] / r['wall']:7.0f} {r['warmup_cpu']:17.1f}")
+    def ratio(a: dict, b: dict, key: str) -> float:
+        return (b["grads"] / b[key]) / (a["grads"] / a[key])
+
     for net, batch in SBX_SETTINGS:
         a, b = (out[f"{x} MLP{tuple(net)} batch {batch}"] for x in ("SB3", "SBX"))
-        print(f"SBX / SB3 gradient steps/s, MLP{tuple(net)} batch {batch}: "
-              f"{(b['grads'] / b['cpu']) / (a['grads'] / a['cpu']):.1f}x cpu, "
-              f"{(b['grads'] / b['wall']) / (a['grads'] / a['wall']):.1f}x wall")
+        print(f"SAC, SBX / SB3 gradient steps/s, MLP{tuple(net)} batch {batch}: "
+              f"{ratio(a, b, 'cpu'):.1f}x cpu, {ratio(a, b, 'wall'):.1f}x wall")
+    for label in DQN_SETTINGS:
+        a, lean, b = (out[f"{x} {label}"] for x in ("SB3 DQN", "LeanDQN", "SBX DQN"))
+        print(f"DQN on Acrobot-v1, {label}: LeanDQN / SB3 {ratio(a, lean, 'cpu'):.1f}x cpu, "
+              f"SBX / SB3 {ratio(a, b, 'cpu'):.1f}x cpu ({ratio(a, b, 'wall'):.1f}x wall)")
     print(LOADED)
 
 
@@ -220,7 +255,8 @@ def main() -> None:
     ap.add_argument("--sbx", action="store_true", help="also run part 2 (SBX vs SB3)")
     ap.add_argument("--sbx-only", action="store_true", help="run only part 2")
     ap.add_argument("--sbx-python", default="/tmp/sbx-venv/bin/python")
-    ap.add_argument("--sbx-steps", type=int, default=1000, help="Pendulum env steps timed")
+    ap.add_argument("--sbx-steps", type=int, default=1000,
+                    help="env steps timed per agent (Pendulum for SAC, Acrobot for DQN)")
     ap.add_argument("--sbx-worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--pendulum", action="store_true",
                     help="only check that the default schedule learns Pendulum-v1 (true model)")

@@ -175,6 +175,8 @@ def test_collect_pools_a_planned_row_as_the_report_cli_does(filled):
     assert status(rp, 3, 4, dry_run=False) == "failed: ValueError: boom"
     rp.selected = False
     assert status(rp, 3, 4, dry_run=False) == "1 seed(s) missing (row not selected)"
+    rp.seeds[3].action = "resume"  # a KILLED run of seed 3 is in the store
+    assert status(rp, 3, 4, dry_run=False) == "1 seed(s) missing (row not selected; seed 3 resumable)"
     none = collect(RowPlan(row, [], [SeedPlan(0, "no-such-hash", "new")]), filled, EXP, planned=1)
     assert none.pooled.m == 0 and none.status == "1 seed(s) missing"
     ghost = collect(RowPlan(row, [], unavailable="no SAC"), filled, EXP, planned=1)
@@ -273,7 +275,7 @@ def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path
     assert (tmp_path / "res" / "t.csv").exists()
     # --rows restricts what is run, not what is shown
     rows = make(exp, store, EXP, dry_run=True, only=["big"], out=str(tmp_path / "res" / "sel"))
-    assert rows[0].status == "3 seed(s) missing (row not selected)" and len(rows) == 3
+    assert rows[0].status == "3 seed(s) missing (row not selected; seed 3 resumable)" and len(rows) == 3
     # only seed 0 asked: everything reused
     assert describe(plan(exp, store, EXP, seeds=[0])[0]) == "reuse 1 / run 0"
 

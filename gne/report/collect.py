@@ -24,7 +24,10 @@ def status(rp: RowPlan, found: int, planned: int, dry_run: bool) -> str:
     """The status cell of an available row with ``found`` of its ``planned`` seeds pooled."""
     if rp.to_run and not rp.gpu_skipped:  # seeds that were (or would have been) run
         if not rp.selected:
-            return f"{len(rp.to_run)} seed(s) missing (row not selected)"
+            # a killed run resumes from its last finished episode: say which seeds have one
+            resumable = [str(sp.seed) for sp in rp.to_run if sp.action == "resume"]
+            part = f"; seed {', '.join(resumable)} resumable" if resumable else ""
+            return f"{len(rp.to_run)} seed(s) missing (row not selected{part})"
         if dry_run:
             return f"dry run: {len(rp.to_run)} seed(s) to run"
     missing = planned - found
