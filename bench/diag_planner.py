@@ -38,7 +38,8 @@ from mlflow import MlflowClient  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from gne.bricks import EXPLORERS, GUIDES, MODELS, PLANNERS, VALUES, load_bricks  # noqa: E402
+from gne.actors import make_actor  # noqa: E402
+from gne.bricks import MODELS, load_bricks  # noqa: E402
 from gne.config import compose  # noqa: E402
 from gne.systems import make_system  # noqa: E402
 from gne.traces import rollout  # noqa: E402
@@ -81,28 +82,22 @@ def main() -> None:
     system = make_system(cfg.env, T)
     model = MODELS.make(cfg.model, system)
     model.load_state_dict(state["model"])
-    guide = GUIDES.make(cfg.guide, system, seed=cfg.seed)
-    guide.load_state_dict(state["actor"]["guide"])
+
+    def actor(c):
+        """The config's actor (gne.actors) holding the checkpoint's guide."""
+        a = make_actor(c, system)
+        a.load_state_dict(state["actor"])
+        return a
+
     print(f"run {run.info.run_id} ({run.info.run_name}, {run.info.status}), checkpoint after "
           f"episode {state['episode']}; {args.episodes} test episodes of T={T} per variant")
 
-    def obs(s):
-        return torch.as_tensor(np.asarray(s, dtype=np.float32))
-
     def planning(c):
-        b = c.budget
-        explorer = EXPLORERS.make(c.explorer, system.env.action_space, b.n, guide)
-        planner = PLANNERS.make(c.planner, b.n, b.L, explorer, system.env.action_space)
-        score = VALUES.make(c.value, guide=guide)
-
-        def policy(s):
-            plan = planner.plan(obs(s), model.step, system.reward, score)
-            return plan.action.numpy(), plan.info
-        return policy
+        return actor(c).policy(model)
 
     def variant(name):
-        if name == "greedy":
-            return lambda s: guide.act(obs(s).reshape(1, -1))[0].numpy()
+        if name == "greedy":  # MBPO's actor: the guide's μ(s)
+            return actor(compose(f"env={args.env}", "explorer=none", "seed=0")).policy(model)
         if name == "ge":
             return planning(cfg)
         if name == "ge_total":

@@ -77,9 +77,13 @@ class GreedyGuideActor(GuideActor):
 
     def update(self, model, traces) -> tuple[Policy, dict[str, float]]:
         stats = self._learn(model, traces)
+        return self.policy(model), stats
+
+    def policy(self, model) -> Policy:
+        """The real-system policy with the guide as it is now (``model`` is not read)."""
         guide, system, obs = self.guide, self.system, self._obs
         assert guide is not None, "MBPO(guide) needs a guide"
-        return (lambda s: _to_system(guide.act(obs(s).reshape(1, -1))[0], system)), stats
+        return lambda s: _to_system(guide.act(obs(s).reshape(1, -1))[0], system)
 
 
 class PlanningActor(GuideActor):
@@ -92,6 +96,10 @@ class PlanningActor(GuideActor):
     def update(self, model, traces) -> tuple[Policy, dict[str, float]]:
         """Train/continue the guide on the newest model, then return the real-system policy."""
         stats = self._learn(model, traces)
+        return self.policy(model), stats
+
+    def policy(self, model) -> Policy:
+        """The real-system policy: plan on ``model`` with the guide as it is now."""
         b, system, cfg = self.cfg.budget, self.system, self.cfg
         explorer = EXPLORERS.make(cfg.explorer, system.env.action_space, b.n, self.guide)
         planner = PLANNERS.make(cfg.planner, b.n, b.L, explorer, system.env.action_space)
@@ -101,7 +109,7 @@ class PlanningActor(GuideActor):
             plan = planner.plan(obs(s), model.step, reward, score)
             return _to_system(plan.action, system), plan.info
 
-        return policy, stats
+        return policy
 
 
 def make_actor(cfg: Config, system: System, device: torch.device | str = "cpu") -> GuideActor:
