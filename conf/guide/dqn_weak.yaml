@@ -1,20 +1,10 @@
-# a deliberately weak guide (paper App. B, a DQN whose asymptote is about 1.6): a small
-# network and few gradient steps per episode, so that Table 6's ε ablation can be run
+# the suboptimal guide of the paper's Appendix B (a DQN whose greedy policy reaches about 1.6
+# on the real system; Table 6's "DQN" row: 1.442 ± 0.014). Calibrated by measurement, not
+# by guessing a smaller net: our default schedule (conf/guide/dqn.yaml, ≈ 1 % of the paper's
+# gradient steps) already is such a guide: MBPO(DQN) with it reaches MAR 1.581 ± 0.009
+# (3 seeds, N=100, experiments/results/table1.md), inside the 1.4-1.6 this ablation needs.
+# So Table 6 ablates the explorer of the very guide Table 1's DQN-G&E uses, and its "DQN"
+# row is Table 1's MBPO(DQN) runs (the same config hash: reused, not rerun).
 defaults:
-  - base_dqn
+  - dqn
   - _self_
-steps_per_episode: 4000
-n_envs: 16
-horizon: 200
-learning_rate: 0.0005
-buffer_size: 20000
-learning_starts: 1000
-batch_size: 64
-tau: 0.5
-gamma: 0.99
-train_freq: 4
-gradient_steps: 1
-target_update_interval: 1000
-exploration_fraction: 0.1
-exploration_final_eps: 0.01
-net_arch: [32]
