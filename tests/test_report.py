@@ -249,6 +249,19 @@ def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path
     rs, ghost, big = plan(exp, store, EXP)
     assert {s.seed: s.action for s in rs.seeds} == {0: "reuse", 1: "new", 2: "rerun", 3: "resume"}
     assert describe(rs) == "reuse 1 / run 3 (seed new 1; resume 3; rerun 2)"
+    # seed 3 written by a live process (our parent): never run a second writer, say so
+    import os
+    import socket
+
+    client.set_tag(rid3, "gne.owner", f"{socket.gethostname()}:{os.getppid()}")
+    client.set_tag(rid3, "gne.owner.heartbeat", str(time.time()))
+    client.update_run(rid3, status="RUNNING")
+    (live, *_) = plan(exp, store, EXP)
+    assert live.seeds[3].action == "running" and [s.seed for s in live.to_run] == [1, 2]
+    assert describe(live) == "reuse 1 / run 2 (seed new 1; rerun 2; running elsewhere 3)"
+    assert status(live, 1, 4, False) == "3 seed(s) missing; seed 3 running"
+    client.update_run(rid3, status="KILLED")
+    client.set_tag(rid3, "gne.owner.heartbeat", "0")
     assert ghost.unavailable and "explorer/nonexistent" in ghost.unavailable
     assert big.gpu_skipped and "needs GPU" in describe(big)
     assert plan(exp, store, EXP, gpu=True)[2].gpu_skipped is False

@@ -22,6 +22,14 @@ from gne.tracking import previous_runs
 
 def status(rp: RowPlan, found: int, planned: int, dry_run: bool) -> str:
     """The status cell of an available row with ``found`` of its ``planned`` seeds pooled."""
+    running = [str(sp.seed) for sp in rp.seeds if sp.action == "running"]
+    text = _status(rp, found, planned, dry_run)
+    if running:  # written by another process now: in the table once it finishes
+        text += f"{'; ' if text else ''}seed {', '.join(running)} running"
+    return text
+
+
+def _status(rp: RowPlan, found: int, planned: int, dry_run: bool) -> str:
     if rp.to_run and not rp.gpu_skipped:  # seeds that were (or would have been) run
         if not rp.selected:
             # a killed run resumes from its last finished episode: say which seeds have one

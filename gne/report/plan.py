@@ -12,7 +12,7 @@ from typing import Any, Optional, Sequence
 
 from gne.config import Config, register, validate
 from gne.report.spec import Experiment, Row, seeds_of
-from gne.tracking import config_hash, find_runs, previous_runs, project_root, resolve_uri
+from gne.tracking import config_hash, find_runs, live_owner, previous_runs, project_root, resolve_uri
 
 RUN_ACTIONS = ("new", "resume", "rerun")  # what gne.run will do with a seed that is not reused
 
@@ -21,7 +21,7 @@ RUN_ACTIONS = ("new", "resume", "rerun")  # what gne.run will do with a seed tha
 class SeedPlan:
     seed: int
     chash: str
-    action: str  # reuse | new | resume | rerun
+    action: str  # reuse | new | resume | rerun | running (another process writes it now)
     run_id: Optional[str] = None  # the FINISHED run reused
 
 
@@ -93,12 +93,13 @@ def probe(cfg: Config) -> None:
 
 
 def classify(uri: str, experiment: str, chash: str) -> tuple[str, Optional[str]]:
-    """What gne.run will do with this config + seed: reuse / resume / rerun / new."""
+    """What gne.run will do with this config + seed: reuse / resume / rerun / new, or
+    running: a live process writes it now (not run: gne.run would refuse a second writer)."""
     finished, resumable = previous_runs(uri, experiment, chash)
     if finished is not None:
         return "reuse", finished.info.run_id
     if resumable is not None:
-        return "resume", resumable.info.run_id
+        return ("running" if live_owner(resumable) else "resume"), resumable.info.run_id
     return ("rerun", None) if find_runs(uri, experiment, chash) else ("new", None)
 
 
@@ -149,6 +150,9 @@ def describe(rp: RowPlan) -> str:
         return f"reuse {len(reuse)}, not run {len(run)} (needs GPU; --gpu to include)"
     details = [f"{a} {seedlist([s.seed for s in run if s.action == a])}"
                for a in RUN_ACTIONS if any(s.action == a for s in run)]
+    running = [s.seed for s in rp.seeds if s.action == "running"]
+    if running:
+        details.append(f"running elsewhere {seedlist(running)}")
     text = f"reuse {len(reuse)} / run {len(run)}"
     return text + (f" (seed {'; '.join(details)})" if details else "")
 
