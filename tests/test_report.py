@@ -381,3 +381,10 @@ def test_table6_u_check_states_what_it_finds():
     flat = check(rows([2.2, 2.1, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0], 1.5))
     assert "not a U by the CIs: 1 of 2" in flat[0] and "is outside the CI" in flat[1]
     assert "needs >= 3 fixed-ε rows" in check([])[0]
+
+
+def test_cost_columns_are_medians_over_seeds():
+    from gne.report.table import _median
+
+    assert _median([82.0, 64.6]) == pytest.approx(73.3)  # two seeds: their mean, not the larger
+    assert _median([3.0, float("nan"), 1.0, 2.0]) == 2.0 and _median([]) is None

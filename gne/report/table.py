@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional, Sequence
 
+import numpy as np
 import pandas as pd
 
 from gne.report.aggregate import DASH, Pooled, fmt_pm, fmt_pooled
@@ -62,7 +63,7 @@ def cells(row: TableRow, with_paper: bool) -> dict[str, str]:
 
 def _median(values: Sequence[float]) -> Optional[float]:
     v = [x for x in values if x == x]  # drop NaN
-    return float(sorted(v)[len(v) // 2]) if v else None
+    return float(np.median(v)) if v else None  # of two seeds: their mean
 
 
 def _md_table(records: list[dict[str, str]]) -> list[str]:
