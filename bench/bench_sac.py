@@ -85,10 +85,10 @@ def sbx_worker(steps: int, threads: int) -> None:
     for label, (kw, net) in DQN_SETTINGS.items():
         for name, cls, extra in (("SB3 DQN", sb3.DQN, {}), ("LeanDQN", LeanDQN, {"fused_adam": False}),
                                  ("SBX DQN", sbx.DQN, {})):
-            if name == "SBX DQN":  # SBX's DQN has no tau (hard target copies)
-                kw = {k: v for k, v in kw.items() if k != "tau"}
+            # SBX's DQN has no tau (hard target copies)
+            args = {k: v for k, v in kw.items() if not (name == "SBX DQN" and k == "tau")}
             agent = cls("MlpPolicy", gym.make("Acrobot-v1"), policy_kwargs={"net_arch": net},
-                        seed=0, verbose=0, **kw, **extra)
+                        seed=0, verbose=0, **args, **extra)
             c0 = time.process_time()
             agent.learn(kw["learning_starts"] + 4 * kw["train_freq"])  # fill, warm up (JAX: jit)
             warm = time.process_time() - c0

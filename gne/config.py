@@ -9,7 +9,7 @@ unknown key of a brick is refused, and ranges are checked by the schema's ``chec
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, is_dataclass
+from dataclasses import Field, dataclass, field, fields, is_dataclass
 from typing import Any, Optional
 
 from hydra.core.config_store import ConfigStore
@@ -216,14 +216,20 @@ def compose(*overrides: str) -> Config:
         return validate(hydra_compose("config", overrides=list(overrides)))
 
 
+def hashed(obj: Any, f: Field) -> bool:
+    """Whether field ``f`` of the config dataclass ``obj`` counts in the config hash: not an
+    :data:`APPLIED` knob, not a :data:`NEUTRAL` one at its default."""
+    if f.metadata.get("applied"):
+        return False
+    return not (f.metadata.get("neutral") and getattr(obj, f.name) == f.default)
+
+
 def flatten(obj: Any, prefix: str = "", hashing: bool = False) -> dict[str, Any]:
     """Flatten a (dataclass or dict) config to dotted keys, for MLflow params; ``hashing``
     leaves out the :data:`NEUTRAL` knobs that are at their default and every :data:`APPLIED`
     knob."""
     if is_dataclass(obj):
-        items = [(f.name, getattr(obj, f.name)) for f in fields(obj)
-                 if not (hashing and (f.metadata.get("applied") or (
-                     f.metadata.get("neutral") and getattr(obj, f.name) == f.default)))]
+        items = [(f.name, getattr(obj, f.name)) for f in fields(obj) if not hashing or hashed(obj, f)]
     elif isinstance(obj, dict):
         items = list(obj.items())
     else:

@@ -18,7 +18,7 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 from gne.bricks import GUIDES, RUNNERS
-from gne.config import Config, RunnerConfig
+from gne.config import Config, RunnerConfig, hashed
 from gne.device import resolve_device
 from gne.runners.common import EpisodeLog
 from gne.systems import System
@@ -90,11 +90,8 @@ class ModelFreeRunner:
     @staticmethod
     def uses(cfg: Config) -> dict[str, Any]:
         g = cfg.guide  # the Dyna knobs (model steps, model envs) mean nothing here
-        # hashed as flatten(hashing=True) hashes a brick: no APPLIED knob, no NEUTRAL one at
-        # its default
         guide = {f.name: getattr(g, f.name) for f in fields(g)
-                 if not (f.metadata.get("dyna") or f.metadata.get("applied") or (
-                     f.metadata.get("neutral") and getattr(g, f.name) == f.default))}
+                 if not f.metadata.get("dyna") and hashed(g, f)}
         return {"env": cfg.env, "budget": {"N": cfg.budget.N, "T": cfg.budget.T},
                 "runner": cfg.runner, "guide": guide}
 
