@@ -29,10 +29,10 @@ CARTPOLE = (
         paper=Ref(0.304, 0.01, math.inf, math.inf, T1)),
     Row("SAC(n=500,L=20)-Guide&Explore", ["guide=sac", "explorer=heating", "value=bootstrap"],
         env="cartpole", paper=Ref(0.732, 0.021, 10500, 5020, T1)),
-    # SAC on the real system at Table 5's settings (2 gradient steps per real step, ≈ 75 real
-    # steps/s here): 200 episodes = 200k real steps, ≈ 45 min per seed on a free core; the
-    # paper trained it for 1M real steps (App. A.2), 5x this, ≈ 4 h per seed here
-    Row("model-free SAC", ["runner=model_free", "guide=sac_paper", "budget.N=199"], env="cartpole",
+    # SAC on the real system at Table 5's settings (2 gradient steps per real step, measured
+    # ≈ 43 real steps/s on one core of the loaded machine): 150 episodes = 150k real steps,
+    # ≈ 58 min per seed; the paper trained it for 1M real steps (App. A.2), 6.7x this
+    Row("model-free SAC", ["runner=model_free", "guide=sac_paper", "budget.N=149"], env="cartpole",
         paper=Ref(0.701, 0.05, 72250, 11000, T1)),
 )
 
