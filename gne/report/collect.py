@@ -11,6 +11,8 @@ from typing import Sequence
 import numpy as np
 from mlflow.tracking import MlflowClient
 
+from gne.bricks import RUNNERS
+from gne.config import Config
 from gne.report.aggregate import seeds_label
 from gne.report.group import group_runs
 from gne.report.plan import RowPlan, reason
@@ -50,10 +52,17 @@ def _status(rp: RowPlan, found: int, planned: int, dry_run: bool) -> str:
     return "; ".join(parts)
 
 
+def used_budget(c: Config) -> dict[str, int]:
+    """The budget keys the row's runner uses (model-free: N and T; no n, L to print)."""
+    used = RUNNERS.get(c.runner).uses(c)["budget"]
+    get = used.get if isinstance(used, dict) else lambda k: getattr(used, k, None)
+    return {k: get(k) for k in BUDGET_KEYS if get(k) is not None}
+
+
 def collect(rp: RowPlan, uri: str, experiment: str, planned: int, dry_run: bool = False) -> TableRow:
     """One table row: the row's FINISHED runs pooled over seeds (``planned`` seeds asked)."""
     c = rp.config  # None when the row does not compose
-    budget = {k: getattr(c.budget, k) for k in BUDGET_KEYS} if c is not None else None
+    budget = used_budget(c) if c is not None else None
     rbar = c.env.rbar if c is not None else None
     if rp.unavailable:
         return TableRow(env=rp.env, agent=rp.row.label, paper=rp.row.paper,

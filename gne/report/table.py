@@ -31,7 +31,7 @@ class TableRow:
     @property
     def budget_str(self) -> str:
         b = self.budget
-        return DASH if not b else f"N={b['N']}, T={b['T']}, n={b['n']}, L={b['L']}"
+        return DASH if not b else ", ".join(f"{k}={v}" for k, v in b.items())
 
     @property
     def label(self) -> str:
