@@ -55,8 +55,8 @@ def _status(rp: RowPlan, found: int, planned: int, dry_run: bool) -> str:
 def used_budget(c: Config) -> dict[str, int]:
     """The budget keys the row's runner uses (model-free: N and T; no n, L to print)."""
     used = RUNNERS.get(c.runner).uses(c)["budget"]
-    get = used.get if isinstance(used, dict) else lambda k: getattr(used, k, None)
-    return {k: get(k) for k in BUDGET_KEYS if get(k) is not None}
+    have = used if isinstance(used, dict) else vars(used)
+    return {k: int(have[k]) for k in BUDGET_KEYS if k in have}
 
 
 def collect(rp: RowPlan, uri: str, experiment: str, planned: int, dry_run: bool = False) -> TableRow:
