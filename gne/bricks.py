@@ -127,9 +127,25 @@ class Actor(Protocol):
 
 @runtime_checkable
 class Runner(Protocol):
-    """What one (config, seed) run executes; returns the per-episode mean rewards."""
+    """What one (config, seed) run executes, built as ``Runner(cfg, system)``.
 
-    def run(self, system: Any, recorder: Any) -> list[float]: ...
+    ``uses(cfg)``: the config groups (or sub-dicts) that can change its numbers (the config
+    hash); ``agent_name(cfg)``: the paper's name; ``restore(state)``: the checkpoint of the
+    last logged episode, before ``run`` resumes; ``run(log, traces)``: every episode through
+    ``log(τ, trace, stats, state)``, the traces of the restored episodes given; returns the
+    per-episode mean rewards of the whole run."""
+
+    name: str
+
+    @staticmethod
+    def agent_name(cfg: Any) -> str: ...
+
+    @staticmethod
+    def uses(cfg: Any) -> dict[str, Any]: ...
+
+    def restore(self, state: dict) -> None: ...
+
+    def run(self, log: Any, traces: Optional[list] = None) -> list[float]: ...
 
 
 # -- the registry ----------------------------------------------------------------------------

@@ -74,12 +74,10 @@ def run(cfg: DictConfig) -> float:
         return metrics.mar(mr)
 
     traces = None
-    if resumable is not None and getattr(runner, "RESUMES", True):
+    if resumable is not None:
         state, traces = rec.load(resumable, obs_dim=system.obs_dim)
         runner.restore(state)
         log.info("%s resuming run %s after episode %d", tag, resumable.info.run_id, state["episode"])
-    else:
-        resumable = None
     # "test": nothing is learned (model=oracle), every episode after τ = 0 is a test episode
     episodes = getattr(runner, "episodes", "learning")
     rec.start(resume=resumable, tags={"gne.episodes": episodes})

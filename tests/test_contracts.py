@@ -3,9 +3,8 @@ parametrizes its save/load tests over all algorithms): a new brick inherits them
 registering (with ``SMOKE`` overrides if it needs any).
 
 Each unique smoke config: records N+1 `mean_reward` points and a FINISHED run under a
-paper-style agent name; a run killed in its third episode resumes (or, for a runner that
-keeps no checkpoint, restarts) and ends with exactly the numbers of an uninterrupted run
-of the same seed, which is also the determinism check.
+paper-style agent name; a run killed in its third episode resumes (the same MLflow run) and ends with exactly the
+numbers of an uninterrupted run of the same seed, which is also the determinism check.
 """
 from __future__ import annotations
 
@@ -63,6 +62,9 @@ def _cases() -> list:
                 continue
             seen[h] = True
             cases.append(pytest.param(ov, id=f"{group}={name}"))
+    # the model-free runner on a continuous system too: SAC's checkpoint and resume
+    cases.append(pytest.param((*SMOKE, "env=cartpole", "runner=model_free", "guide=sac_paper",
+                               "guide.learning_starts=50"), id="runner=model_free-sac"))
     return cases
 
 
@@ -100,6 +102,7 @@ def test_brick_contract(overrides, make_cfg, tmp_path, monkeypatch):
     client, runs = _runs(uri)
     done = [r for r in runs if r.info.status == "FINISHED"]
     assert len(done) == 1
+    assert done[0].info.run_id == killed.info.run_id  # resumed, not restarted
     assert mean_rewards(client, done[0].info.run_id) == pytest.approx(reference, abs=1e-7)
 
 

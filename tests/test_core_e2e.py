@@ -74,4 +74,5 @@ def test_model_free_dqn_logs_every_real_episode(make_cfg, store):
     assert r.data.tags["gne.agent"] == "DQN" and r.info.status == "FINISHED"
     assert len(mean_rewards(client, r.info.run_id)) == 3 + 1
     arts = {a.path for a in client.list_artifacts(r.info.run_id, "traces")}
-    assert len(arts) == 4 and not client.list_artifacts(r.info.run_id, "checkpoint")
+    assert len(arts) == 4  # and the checkpoint a killed run resumes from (test_contracts)
+    assert [a.path for a in client.list_artifacts(r.info.run_id, "checkpoint")] == ["checkpoint/state.pt"]

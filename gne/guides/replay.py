@@ -79,3 +79,22 @@ def add_real_transitions(replay_buffer: ReplayBuffer | None, traces: Sequence[Tr
         rb.full = True
     rb.pos = int((rb.pos + rows) % cap)
     return len(idx)
+
+
+# SB3's save_replay_buffer pickles the whole allocated buffer (Table 5's 1M rows: 56 MB for
+# Cartpole) even when a few thousand rows are filled; a checkpoint keeps the filled rows.
+_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+
+
+def buffer_state(buf: ReplayBuffer) -> dict:
+    """The filled rows of ``buf`` and its write position, for :func:`load_buffer_state`."""
+    n = buf.buffer_size if buf.full else buf.pos
+    arrays = {k: getattr(buf, k)[:n].copy() for k in _ARRAYS if getattr(buf, k, None) is not None}
+    return {"pos": buf.pos, "full": buf.full, "arrays": arrays}
+
+
+def load_buffer_state(buf: ReplayBuffer, state: dict) -> None:
+    """Write :func:`buffer_state`'s rows into ``buf``, an empty buffer of the same shapes."""
+    for k, rows in state["arrays"].items():
+        getattr(buf, k)[:len(rows)] = rows
+    buf.pos, buf.full = state["pos"], state["full"]

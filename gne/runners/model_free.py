@@ -3,12 +3,21 @@ model-free DQN / SAC rows).
 
 Each of SB3's episodes of exactly T real steps is one "live test" for the metrics: its mean
 reward is MR(τ), τ = 0..N, so MRCP counts real system steps as for the model-based agents.
-The episode is recorded by the same ``TraceRecorder`` as ``rollout``. There is no mid-run
-checkpoint: a killed run starts again from scratch, which gives the numbers of an
-uninterrupted run (same seed, deterministic on the CPU).
+The episode is recorded by the same ``TraceRecorder`` as ``rollout``.
+
+Checkpoints, as for the model-based runner, after every episode: the episode is logged when
+SB3 starts its next rollout (after the training call that follows the episode's last step),
+and its checkpoint holds everything SB3's loop goes on from: the SB3 zip (weights,
+optimisers, counters, last observation), the replay buffer, the real environment (pickled:
+its physics and RNGs), the steps of the next episode already taken, and the global and
+action-space RNGs. A killed run resumes from its last logged episode to the numbers of an
+uninterrupted one (tests/test_contracts.py).
 """
 from __future__ import annotations
 
+import io
+import pickle
+import random
 from dataclasses import dataclass, fields
 from typing import Any, Callable, Optional
 
@@ -16,10 +25,13 @@ import gymnasium as gym
 import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from gne.bricks import GUIDES, RUNNERS
 from gne.config import Config, RunnerConfig, hashed
 from gne.device import resolve_device
+from gne.guides.replay import buffer_state, load_buffer_state
 from gne.runners.common import EpisodeLog
 from gne.systems import System
 from gne.traces import Trace, TraceRecorder
@@ -55,17 +67,75 @@ class FixedLengthEpisodes(gym.Wrapper):
 
 
 class _EpisodeEnd(BaseCallback):
-    def __init__(self, wrapper: FixedLengthEpisodes, on_episode: Callable[[int, Trace], None]):
+    """Hands each finished episode on at the start of SB3's next rollout (or at the end of
+    training): by then the training call that follows the episode's last step is done, so a
+    checkpoint taken there is a state SB3's loop resumes from exactly."""
+
+    def __init__(self, wrapper: FixedLengthEpisodes, on_episode: Callable[[int, Trace], None],
+                 tau: int = 0):
         super().__init__()
-        self.wrapper, self.on_episode, self.tau = wrapper, on_episode, 0
+        self.wrapper, self.on_episode, self.tau = wrapper, on_episode, tau
+        self.pending: Optional[Trace] = None
 
     def _on_step(self) -> bool:
         if self.locals["dones"][0]:
             finished = self.wrapper.finished
             assert finished is not None, "an episode ends only once T steps are recorded"
-            self.on_episode(self.tau, finished)
-            self.tau += 1
+            self.pending = finished
         return True
+
+    def _on_rollout_start(self) -> None:
+        self._flush()
+
+    def _on_training_end(self) -> None:
+        self._flush()
+
+    def _flush(self) -> None:
+        if self.pending is not None:
+            trace, self.pending = self.pending, None
+            self.on_episode(self.tau, trace)
+            self.tau += 1
+
+
+def _global_rngs() -> tuple:
+    return torch.get_rng_state(), np.random.get_state(), random.getstate()
+
+
+def _set_global_rngs(rngs: tuple) -> None:
+    torch.set_rng_state(rngs[0])
+    np.random.set_state(rngs[1])
+    random.setstate(rngs[2])
+
+
+def checkpoint(agent: OffPolicyAlgorithm, env: FixedLengthEpisodes) -> dict[str, Any]:
+    """Everything SB3's training loop goes on from (see the module docstring)."""
+    zipped = io.BytesIO()
+    agent.save(zipped)
+    rec = env.rec
+    assert rec is not None, "a checkpoint is taken between steps of a reset env"
+    assert agent.replay_buffer is not None
+    return {"sb3": zipped.getvalue(), "buffer": buffer_state(agent.replay_buffer),
+            "env": pickle.dumps(env.env),
+            "next_episode": (rec.obs, rec.actions),
+            "action_space_rng": agent.action_space.np_random.bit_generator.state,
+            "rngs": _global_rngs()}
+
+
+def restore(cls: type[OffPolicyAlgorithm], state: dict[str, Any], env: FixedLengthEpisodes,
+            vec: DummyVecEnv, device) -> OffPolicyAlgorithm:
+    """The agent of :func:`checkpoint` on ``vec`` (which wraps ``env``), the RNGs as they were."""
+    env.env = pickle.loads(state["env"])
+    obs, actions = state["next_episode"]
+    env.rec = TraceRecorder(env.system, obs[0])
+    env.rec.obs, env.rec.actions = list(obs), list(actions)
+    agent = cls.load(io.BytesIO(state["sb3"]), env=vec, device=device, force_reset=False)
+    assert agent.replay_buffer is not None
+    load_buffer_state(agent.replay_buffer, state["buffer"])
+    # load() reseeds the global RNGs, the action space and the VecEnv's next reset: undo all
+    agent.action_space.np_random.bit_generator.state = state["action_space_rng"]
+    vec._reset_seeds()
+    _set_global_rngs(state["rngs"])
+    return agent
 
 
 @dataclass
@@ -76,12 +146,12 @@ class ModelFreeConfig(RunnerConfig):
 @RUNNERS.register(ModelFreeConfig, name="model_free")
 class ModelFreeRunner:
     SMOKE = ("guide=dqn_paper", "guide.learning_starts=50")
-    RESUMES = False  # no checkpoint: a killed run restarts (and ends with the same numbers)
 
     def __init__(self, cfg: Config, system: System):
         self.cfg, self.system = cfg, system
         self.guide_cls = GUIDES.get(cfg.guide)
         self.name = self.agent_name(cfg)
+        self.state: Optional[dict[str, Any]] = None
 
     @staticmethod
     def agent_name(cfg: Config) -> str:
@@ -96,15 +166,23 @@ class ModelFreeRunner:
                 "runner": cfg.runner, "guide": guide}
 
     def restore(self, state: dict) -> None:
-        raise RuntimeError("runner=model_free keeps no checkpoint")
+        self.state = state
 
     def run(self, log: EpisodeLog, traces: Optional[list[Trace]] = None) -> list[float]:
-        """N + 1 episodes of T real steps, each logged as it ends."""
+        """N + 1 episodes of T real steps (after the restored ones), each logged as it ends."""
         c, system = self.cfg, self.system
         env = FixedLengthEpisodes(system, c.budget.T)
-        env.reset(seed=c.seed)
-        agent = self.guide_cls.sb3(c.guide, env, c.seed, resolve_device(c.device))
-        torch.manual_seed(c.seed)
-        agent.learn((c.budget.N + 1) * c.budget.T, progress_bar=False,
-                    callback=_EpisodeEnd(env, lambda tau, trace: log(tau, trace, {})))
-        return list(log.mean_rewards)
+        vec = DummyVecEnv([lambda: env])  # ours, not SB3's: no Monitor (it refuses a resumed env)
+        device = resolve_device(c.device)
+        agent = self.guide_cls.sb3(c.guide, vec, c.seed, device)
+        if self.state is None:
+            tau = 0
+            torch.manual_seed(c.seed)
+        else:
+            tau = self.state["episode"] + 1
+            agent = restore(type(agent), self.state, env, vec, device)
+        agent.learn((c.budget.N + 1) * c.budget.T - agent.num_timesteps, progress_bar=False,
+                    reset_num_timesteps=tau == 0,
+                    callback=_EpisodeEnd(env, lambda t, trace: log(t, trace, {}, lambda: checkpoint(agent, env)),
+                                         tau))
+        return [tr.mean_reward for tr in traces or []][:tau] + list(log.mean_rewards)
