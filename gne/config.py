@@ -76,7 +76,10 @@ class GuideConfig:
     bootstrap_gamma: Optional[float] = field(default=None, metadata=APPLIED)
 
     def check(self) -> None:
-        """Range checks of this brick's knobs (raise ConfigError naming the key)."""
+        """Range checks of this brick's knobs (raise ConfigError naming the key); a guide's
+        own check() calls this one first."""
+        b = self.bootstrap_gamma  # refused even where no value=bootstrap applies it
+        require(b is None or 0.0 <= b <= 1.0, f"guide.bootstrap_gamma must be in [0, 1], got {b}")
 
 
 @dataclass

@@ -137,3 +137,6 @@ def test_value_bootstrap_sets_the_guides_discount(make_cfg, env, guide_gamma, bo
     assert own.guide.gamma == 0.9
     with pytest.raises(ConfigError, match="guide.bootstrap_gamma"):
         validate(make_cfg(f"env={env}", "budget=smoke", "value=bootstrap", "guide.bootstrap_gamma=2"))
+    with pytest.raises(ConfigError, match="guide.bootstrap_gamma"):  # also where not applied
+        validate(make_cfg(f"env={env}", "budget=smoke", "explorer=heating", "value=total",
+                          "guide.bootstrap_gamma=-1"))

@@ -59,6 +59,7 @@ class DQNConfig(GuideConfig):
     fused_adam: bool = field(default=False, metadata=NEUTRAL)
 
     def check(self) -> None:
+        super().check()
         positive(self, "guide", "n_envs", "horizon", "batch_size", "train_freq",
                  "target_update_interval", "buffer_size")
         require(self.steps_per_episode >= 0, f"guide.steps_per_episode must be >= 0, got {self.steps_per_episode}")

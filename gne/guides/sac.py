@@ -71,6 +71,7 @@ class SACConfig(GuideConfig):
     real_transitions: bool = field(default=True, metadata=DYNA)  # real transitions in the buffer
 
     def check(self) -> None:
+        super().check()
         positive(self, "guide", "steps_per_episode", "n_envs", "horizon", "buffer_size",
                  "train_freq", "batch_size", "target_update_interval", "gradient_steps")
         require(self.learning_starts >= 0,

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import torch
 
 from gne.bricks import VALUES
-from gne.config import GuideConfig, ValueConfig, require
+from gne.config import GuideConfig, ValueConfig
 
 
 def total_reward(rewards: torch.Tensor) -> torch.Tensor:
@@ -42,9 +42,8 @@ class BootstrapConfig(ValueConfig):
 
     def adjust(self, guide: GuideConfig) -> None:
         # V is the guide's own value, so its discount is the guide's training discount
+        # (a bootstrap_gamma out of range is refused by the guide's check, which runs next)
         if guide.bootstrap_gamma is not None:
-            require(0.0 <= guide.bootstrap_gamma <= 1.0,
-                    f"guide.bootstrap_gamma must be in [0, 1], got {guide.bootstrap_gamma}")
             guide.gamma = guide.bootstrap_gamma
 
 
