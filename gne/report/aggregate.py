@@ -21,6 +21,7 @@ class Pooled:
     seeds: list[int] = field(default_factory=list)
     mar: list[float] = field(default_factory=list)  # per seed
     mrcp: list[float] = field(default_factory=list)  # per seed (inf: never reached)
+    test: bool = False  # scored on test episodes (nothing learned): MAR is their mean
 
     @property
     def m(self) -> int:
@@ -46,7 +47,7 @@ def pool(histories: Sequence[Sequence[float]], seeds: Sequence[int], rbar: Optio
     NaN when r̄ or T is unknown (a run that is not a gne run). ``test_episodes``: nothing
     was learned (planning on the true dynamics), so every τ >= 1 is an independent test
     episode: the score is their mean and MRCP is NaN (not meaningful)."""
-    out = Pooled()
+    out = Pooled(test=test_episodes)
     for seed, mr in sorted(zip(seeds, histories, strict=True), key=lambda x: x[0]):
         if len(mr) < 2:  # the random episode alone: no learning episode to score
             continue

@@ -125,7 +125,8 @@ def grid(rows: Sequence[TableRow], path: Path, title: str = "") -> Optional[Path
                         ls=styles[k % len(styles)], color=colour[L], label=label)
     ax.set_xscale("log")
     ax.set_xlabel("rollouts per decision n")
-    ax.set_ylabel("MAR (model=oracle: mean reward of the test episodes)")
+    ax.set_ylabel("MAR (model=oracle: mean reward of the test episodes)" if all(r.pooled.test for r in pts)
+                  else "MAR (mean reward of the last ⌊N/2⌋ episodes)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8 if len(families) > 1 else None)
     if title:
