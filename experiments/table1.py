@@ -19,7 +19,9 @@ ACROBOT = (
     # 50k real steps (≈ 4 min per seed here); the paper trained 10M steps (MRCP 1.58M), ≈ 13 h
     # per seed on this machine: raise budget.N to get closer to its asymptote.
     Row("model-free DQN", ["runner=model_free", "guide=dqn_paper", "budget.N=249"],
-        paper=Ref(2.16, 0.018, 1.58e6, 0.20e6, T1)),
+        paper=Ref(2.16, 0.018, 1.58e6, 0.20e6, T1),
+        footnote="50 000 real steps (250 episodes of 200) against the paper's 10M: its MAR is "
+                 "not the paper's asymptote, its MRCP counts real steps"),
 )
 
 CARTPOLE = (
@@ -33,7 +35,9 @@ CARTPOLE = (
     # ≈ 43 real steps/s on one core of the loaded machine): 150 episodes = 150k real steps,
     # ≈ 58 min per seed; the paper trained it for 1M real steps (App. A.2), 6.7x this
     Row("model-free SAC", ["runner=model_free", "guide=sac_paper", "budget.N=149"], env="cartpole",
-        paper=Ref(0.701, 0.05, 72250, 11000, T1)),
+        paper=Ref(0.701, 0.05, 72250, 11000, T1),
+        footnote="150 000 real steps (150 episodes of 1000) against the paper's 1M; MAR over "
+                 "its last 74 episodes, MRCP in real steps"),
 )
 
 EXPERIMENT = Experiment(

@@ -232,7 +232,7 @@ def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path
     exp = Experiment("t", "test table", rows=[
         smoke_row(),
         smoke_row("ghost", "explorer=nonexistent"),
-        smoke_row("big", "budget.n=100000", "budget.L=20", gpu=True),
+        smoke_row("big", "budget.n=100000", "budget.L=20", gpu=True, footnote="what its steps mean"),
     ], seeds=(0, 1, 2, 3))
     client = MlflowClient(tracking_uri=store)
     exp_id = client.get_experiment_by_name(EXP).experiment_id
@@ -286,6 +286,7 @@ def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path
     assert "| RS |" in md and " ± – | inf | 1 |" in md
     assert "unavailable: MissingConfigException" in md and "not run (needs GPU)" in md
     assert (tmp_path / "res" / "t.csv").exists()
+    assert "- big: what its steps mean" in md  # a row's footnote, under the table
     # --rows restricts what is run, not what is shown
     rows = make(exp, store, EXP, dry_run=True, only=["big"], out=str(tmp_path / "res" / "sel"))
     assert rows[0].status == "3 seed(s) missing (row not selected; seed 3 resumable)" and len(rows) == 3

@@ -75,6 +75,7 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
              for rp in plans]
     notes = [f"seeds {seeds_txt}; store {uri}, experiment {experiment!r}",
              "rows marked 'needs GPU' are run with --gpu (make ... GPU=1)"]
+    notes += [f"{rp.row.label}: {rp.row.footnote}" for rp in plans if rp.row.footnote]
     for check in exp.checks:
         found = check(table)
         for line in found:

@@ -46,7 +46,8 @@ class Row:
     gpu: bool = False  # too slow on a CPU: skipped unless `--gpu`
     unavailable: Optional[str] = None  # force "unavailable: <reason>" (normally detected)
     seeds: Optional[tuple[int, ...]] = None  # None: the experiment's seeds
-    note: str = ""
+    note: str = ""  # what its heavy cost needs (the status of a row skipped as 'needs GPU')
+    footnote: str = ""  # printed under the table: "<label>: <footnote>"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "overrides", tuple(self.overrides))
