@@ -394,3 +394,7 @@ def test_cost_columns_are_medians_over_seeds():
 
     assert _median([82.0, 64.6]) == pytest.approx(73.3)  # two seeds: their mean, not the larger
     assert _median([3.0, float("nan"), 1.0, 2.0]) == 2.0 and _median([]) is None
+    from gne.report.table import cells
+
+    untimed = TableRow("cartpole", "SAC", wall_min=[61.0], decision_ms=[0.0, 0.0])
+    assert cells(untimed, False)["ms/step"] == "–" and cells(untimed, False)["min/seed"] == "61.0"

@@ -56,7 +56,8 @@ def cells(row: TableRow, with_paper: bool) -> dict[str, str]:
     out["budget (N,T,n,L)"] = row.budget_str
     wall, ms = _median(row.wall_min), _median(row.decision_ms)
     out["min/seed"] = DASH if wall is None else f"{wall:.1f}"
-    out["ms/step"] = DASH if ms is None else f"{ms:.2f}"
+    # 0: nothing timed the decisions (model-free rows: SB3's own loop acts)
+    out["ms/step"] = DASH if ms is None or ms == 0 else f"{ms:.2f}"
     out["status"] = row.status
     return out
 
