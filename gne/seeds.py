@@ -3,10 +3,16 @@
 ``parse_seeds`` reads a seed list (``--seeds`` of ``gne.report.make``); ``expand_seed_ranges``
 rewrites ``seed=A-B`` on a ``gne.run`` command line to the ``seed=range(A,B+1)`` that Hydra's
 sweeper understands (Hydra itself reads ``seed=0,1,2`` and ``seed=range(5)``).
+``global_rngs`` / ``set_global_rngs``: the state of the global RNGs (torch, numpy, python)
+as one value, for checkpoints and for calls (SB3's ``load``) that reseed them.
 """
 from __future__ import annotations
 
+import random
 import re
+
+import numpy as np
+import torch
 
 _RANGE_CALL = re.compile(r"^range\(\s*(\d+)\s*(?:,\s*(\d+)\s*)?(?:,\s*(\d+)\s*)?\)$")
 _SEED_RANGE_ARG = re.compile(r"^(?P<key>[+~]{0,2}seed)=(?P<a>\d+)-(?P<b>\d+)$")
@@ -63,3 +69,15 @@ def expand_seed_ranges(argv: list[str]) -> list[str]:
             arg = f"{m['key']}=range({a},{b + 1})"
         out.append(arg)
     return out
+
+
+def global_rngs() -> tuple:
+    """The state of torch's, numpy's and python's global RNGs."""
+    return torch.get_rng_state(), np.random.get_state(), random.getstate()
+
+
+def set_global_rngs(rngs: tuple) -> None:
+    """Put back a :func:`global_rngs` state."""
+    torch.set_rng_state(rngs[0])
+    np.random.set_state(rngs[1])
+    random.setstate(rngs[2])

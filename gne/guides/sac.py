@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import copy
 import io
-import random
 import time
 from dataclasses import dataclass, field
 from typing import Optional
@@ -33,6 +32,7 @@ from gne.bricks import GUIDES
 from gne.config import APPLIED, DYNA, ConfigError, GuideConfig, positive, require
 from gne.guides.replay import add_real_transitions
 from gne.models.model_env import ModelVecEnv
+from gne.seeds import global_rngs, set_global_rngs
 
 
 @dataclass
@@ -292,13 +292,11 @@ class SACGuide:
             return
         # SAC.load builds fresh networks before loading the weights, which draws from the
         # global RNGs: keep them, so a restored run goes on exactly as an uninterrupted one
-        rng = torch.get_rng_state(), np.random.get_state(), random.getstate()
+        rngs = global_rngs()
         try:
             self.agent = SAC.load(io.BytesIO(state["sb3"]), device=self.device)
             if state.get("buffer") is not None:
                 self.agent.load_replay_buffer(io.BytesIO(state["buffer"]))
         finally:
-            torch.set_rng_state(rng[0])
-            np.random.set_state(rng[1])
-            random.setstate(rng[2])
+            set_global_rngs(rngs)
         self.episodes = int(state.get("episodes", 0))

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import io
 import pickle
-import random
 from dataclasses import dataclass, fields
 from typing import Any, Callable, Optional
 
@@ -33,6 +32,7 @@ from gne.config import Config, RunnerConfig, hashed
 from gne.device import resolve_device
 from gne.guides.replay import buffer_state, load_buffer_state
 from gne.runners.common import EpisodeLog
+from gne.seeds import global_rngs, set_global_rngs
 from gne.systems import System
 from gne.traces import Trace, TraceRecorder
 
@@ -97,16 +97,6 @@ class _EpisodeEnd(BaseCallback):
             self.tau += 1
 
 
-def _global_rngs() -> tuple:
-    return torch.get_rng_state(), np.random.get_state(), random.getstate()
-
-
-def _set_global_rngs(rngs: tuple) -> None:
-    torch.set_rng_state(rngs[0])
-    np.random.set_state(rngs[1])
-    random.setstate(rngs[2])
-
-
 def checkpoint(agent: OffPolicyAlgorithm, env: FixedLengthEpisodes) -> dict[str, Any]:
     """Everything SB3's training loop goes on from (see the module docstring)."""
     zipped = io.BytesIO()
@@ -118,7 +108,7 @@ def checkpoint(agent: OffPolicyAlgorithm, env: FixedLengthEpisodes) -> dict[str,
             "env": pickle.dumps(env.env),
             "next_episode": (rec.obs, rec.actions),
             "action_space_rng": agent.action_space.np_random.bit_generator.state,
-            "rngs": _global_rngs()}
+            "rngs": global_rngs()}
 
 
 def restore(cls: type[OffPolicyAlgorithm], state: dict[str, Any], env: FixedLengthEpisodes,
@@ -134,7 +124,7 @@ def restore(cls: type[OffPolicyAlgorithm], state: dict[str, Any], env: FixedLeng
     # load() reseeds the global RNGs, the action space and the VecEnv's next reset: undo all
     agent.action_space.np_random.bit_generator.state = state["action_space_rng"]
     vec._reset_seeds()
-    _set_global_rngs(state["rngs"])
+    set_global_rngs(state["rngs"])
     return agent
 
 
@@ -185,4 +175,4 @@ class ModelFreeRunner:
                     reset_num_timesteps=tau == 0,
                     callback=_EpisodeEnd(env, lambda t, trace: log(t, trace, {}, lambda: checkpoint(agent, env)),
                                          tau))
-        return [tr.mean_reward for tr in traces or []][:tau] + list(log.mean_rewards)
+        return [tr.mean_reward for tr in traces or []] + list(log.mean_rewards)
