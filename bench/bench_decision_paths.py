@@ -1,12 +1,23 @@
-"""Before/after of the Cartpole decision's fast paths, in one run, with the same actions.
+"""Before/after of the G&E decision's fast paths, in one run, with the same numbers.
 
-    MUJOCO_GL=disable .venv/bin/python bench/bench_decision_paths.py [--reps 6] [--decisions 20]
+    MUJOCO_GL=disable .venv/bin/python bench/bench_decision_paths.py [--env acrobot|cartpole|both]
+        [--reps 6] [--decisions 50]
 
-SAC(n=500,L=20)-Guide&Explore decisions on a briefly fitted DARMDN and SAC: "before" puts
-back the general paths (DARMDN sampling through ``_sample_mixture``, heating reading
-``guide.dist(obs).mean``), "after" is the code as it is; ``--decisions`` decisions each,
-alternated ``--reps`` times, medians; it checks that both give the same action at every
-decision.
+Guide&Explore + bootstrap decisions at the paper's budgets on a briefly fitted model and
+guide: DQN(n=100,L=10) on a DMDN for Acrobot, SAC(n=500,L=20) on a DARMDN for Cartpole.
+"before" puts back the general paths, "after" is the code as it is:
+
+- acrobot: DMDN sampling through ``_sample_mixture`` (σ clamp, reshapes), the guide's
+  Q-values through SB3's ``QNetwork.forward``, heating reading ``guide.dist(obs).logits``
+  (a Categorical built and checked every rollout step) and drawing with
+  ``torch.multinomial`` (its validity checks every call);
+- cartpole: DARMDN sampling through ``_sample_mixture`` for every dimension and heating
+  reading ``guide.dist(obs).mean``.
+
+``--decisions`` decisions each, the two alternated ``--reps`` times (the machine may be
+shared: each chunk is timed in this process's CPU time and in wall time, medians of the
+chunks); it checks that both give the same action and the same rollout scores, bit for bit,
+at every decision.
 """
 from __future__ import annotations
 
@@ -24,17 +35,24 @@ import gne.models.mdn as mdn  # noqa: E402
 from gne.bricks import EXPLORERS, GUIDES, MODELS, VALUES  # noqa: E402
 from gne.config import compose  # noqa: E402
 from gne.explorers import Pi0  # noqa: E402
+from gne.explorers.heating import HeatingExplorer, heated_probs  # noqa: E402
+from gne.guides.dqn import DQNGuide  # noqa: E402
 from gne.planning import trajopt  # noqa: E402
 from gne.systems import make_system  # noqa: E402
 from gne.traces import rollout  # noqa: E402
 
 
-def general_sample(self, x, det):
+def general_darmdn_sample(self, x, det):
     """DARMDN.sample before the fast path: every dimension through _sample_mixture."""
     ys: list[torch.Tensor] = []
     for j in range(self.D):
         ys.append(mdn._sample_mixture(*self._params_j(j, torch.cat([x, *ys], -1)), det=det))
     return torch.cat(ys, -1)
+
+
+def general_dmdn_sample(self, x, det):
+    """DMDN.sample before the fast path: the full mixture parameters, then _sample_mixture."""
+    return mdn._sample_mixture(*self.params(x), det=det)
 
 
 def general_heating(self, obs):
@@ -44,45 +62,84 @@ def general_heating(self, obs):
     return torch.maximum(torch.minimum(mu + std * torch.randn_like(mu), self.high), self.low)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--reps", type=int, default=6)
-    ap.add_argument("--decisions", type=int, default=20)
-    args = ap.parse_args()
-    torch.set_num_threads(1)
+def general_discrete_heating(self, obs):
+    """Discrete heating before the fast paths: the logits of a Categorical built every step,
+    drawn by torch.multinomial (with its per-call checks)."""
+    return torch.multinomial(heated_probs(self.guide.dist(obs).logits, self.temps), 1).squeeze(-1)
+
+
+def general_q_values(self, obs):
+    """DQN Q-values before the fast path: SB3's QNetwork.forward (preprocess, extractor)."""
+    return self.agent.q_net(obs)
+
+
+# env -> (overrides, n, L, {(owner, attribute): the general path it replaces})
+CASES = {
+    "acrobot": (("env=acrobot",), 100, 10, {
+        (mdn.DMDN, "sample"): general_dmdn_sample,
+        (HeatingExplorer, "__call__"): general_discrete_heating,
+        (DQNGuide, "q_values"): general_q_values}),
+    "cartpole": (("env=cartpole",), 500, 20, {
+        (mdn.DARMDN, "sample"): general_darmdn_sample,
+        (HeatingExplorer, "__call__"): general_heating}),
+}
+
+
+def bench(env: str, reps: int, decisions: int) -> None:
+    overrides, n, L, general = CASES[env]
     torch.manual_seed(0)
-    ge = compose("env=cartpole", "explorer=heating", "value=bootstrap")
-    system = make_system(ge.env, 1000)
-    traces = [rollout(Pi0(system.env.action_space).on_system(s), system, 1000, seed=s) for s in range(2)]
+    ge = compose(*overrides, "explorer=heating", "value=bootstrap")
+    T = ge.budget.T
+    system = make_system(ge.env, T)
+    traces = [rollout(Pi0(system.env.action_space).on_system(s), system, T, seed=s) for s in range(2)]
     model = MODELS.make(ge.model, system)
     model.fit(traces)
     guide = GUIDES.make(replace(ge.guide, steps_per_episode=2000, learning_starts=500), system, seed=0)
     guide.learn(model, traces)
     states = torch.as_tensor(np.concatenate([t.obs for t in traces]))
-    heating = EXPLORERS.make(ge.explorer, system.env.action_space, 500, guide)
+    heating = EXPLORERS.make(ge.explorer, system.env.action_space, n, guide)
     boot = VALUES.make(ge.value, guide=guide)
-    paths = {"before": (general_sample, general_heating),
-             "after": (mdn.DARMDN.sample, type(heating).__call__)}
+    paths = {"before": general, "after": {key: getattr(*key) for key in general}}
 
     def decide(k):
         torch.manual_seed(k)
-        return trajopt(states[k], model.step, system.reward, heating, 500, 20, boot)
+        return trajopt(states[k], model.step, system.reward, heating, n, L, boot)
 
-    ms: dict[str, list[float]] = {name: [] for name in paths}
-    actions: dict[str, list[torch.Tensor]] = {}
-    for _ in range(args.reps):
-        for name, (sample, call) in paths.items():
-            mdn.DARMDN.sample, type(heating).__call__ = sample, call
+    cpu: dict[str, list[float]] = {name: [] for name in paths}
+    wall: dict[str, list[float]] = {name: [] for name in paths}
+    shots: dict[str, list] = {}
+    for _ in range(reps):
+        for name, patch in paths.items():
+            for (owner, attr), fn in patch.items():
+                setattr(owner, attr, fn)
             decide(0)
-            t0 = time.perf_counter()
-            out = [decide(k) for k in range(args.decisions)]
-            ms[name].append(1e3 * (time.perf_counter() - t0) / args.decisions)
-            actions.setdefault(name, [o.action for o in out])
-    mdn.DARMDN.sample, type(heating).__call__ = paths["after"]
-    same = all(torch.equal(a, b) for a, b in zip(actions["before"], actions["after"], strict=True))
-    before, after = float(np.median(ms["before"])), float(np.median(ms["after"]))
-    print(f"SAC(n=500,L=20)-Guide&Explore, cartpole, ms/decision: before {before:.1f}  after {after:.1f}  "
-          f"ratio {before / after:.2f}x; same actions: {same}")
+            c0, t0 = time.process_time(), time.perf_counter()
+            out = [decide(k) for k in range(decisions)]
+            cpu[name].append(1e3 * (time.process_time() - c0) / decisions)
+            wall[name].append(1e3 * (time.perf_counter() - t0) / decisions)
+            shots.setdefault(name, out)
+    for (owner, attr), fn in paths["after"].items():
+        setattr(owner, attr, fn)
+    same = all(torch.equal(a.action, b.action) and torch.equal(a.values, b.values)
+               for a, b in zip(shots["before"], shots["after"], strict=True))
+    b_cpu, a_cpu = float(np.median(cpu["before"])), float(np.median(cpu["after"]))
+    b_wall, a_wall = float(np.median(wall["before"])), float(np.median(wall["after"]))
+    print(f"{guide.NAME}(n={n},L={L})-Guide&Explore+bootstrap, {env}, ms/decision: "
+          f"CPU before {b_cpu:.2f} after {a_cpu:.2f} ratio {b_cpu / a_cpu:.2f}x; "
+          f"wall before {b_wall:.2f} after {a_wall:.2f} ratio {b_wall / a_wall:.2f}x; "
+          f"same actions and scores: {same}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--env", default="both", choices=[*CASES, "both"])
+    ap.add_argument("--reps", type=int, default=6)
+    ap.add_argument("--decisions", type=int, default=50)
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    print(f"torch threads=1; {args.decisions} decisions a chunk, {args.reps} chunks each, alternated")
+    for env in (CASES if args.env == "both" else (args.env,)):
+        bench(env, args.reps, args.decisions)
 
 
 if __name__ == "__main__":

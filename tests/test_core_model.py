@@ -48,6 +48,19 @@ def test_darmdn_fast_det_path_is_the_general_one_bit_for_bit():
     assert torch.equal(net.sample(x, det=True), torch.cat(ys, -1))
 
 
+def test_dmdn_fast_det_path_is_the_general_one_bit_for_bit():
+    # DMDN(1) det (Acrobot's planner path) reads μ straight from the net's output
+    from gne.models.mdn import DMDN, _sample_mixture
+
+    torch.manual_seed(0)
+    net = DMDN(7, 5, 1, [32])
+    x = torch.randn(300, 7)
+    assert torch.equal(net.sample(x, det=True), _sample_mixture(*net.params(x), det=True))
+    # K > 1 and stochastic sampling keep the general path
+    net3 = DMDN(7, 5, 3, [32])
+    assert torch.equal(net3.sample(x, det=True), _sample_mixture(*net3.params(x), det=True))
+
+
 def test_step_is_batched_and_stochastic_sampling_differs():
     s, a, s2 = linear_system(300)
     torch.manual_seed(0)
@@ -92,6 +105,17 @@ def test_trajopt_picks_the_known_best_rollout():
     plan = trajopt(torch.zeros(1), toy_step, toy_reward, policies, n=n, L=4, score=TOTAL)
     assert plan.best == 2 and int(plan.action) == 2
     assert plan.values.tolist() == pytest.approx([-10, 0, 10, -10, 0, 10, -10])
+
+
+def test_trajopt_refuses_a_non_finite_score():
+    # a diverged guide's NaN would win torch.argmax and be acted on
+    def nan_score(rewards, last_obs):
+        v = rewards.sum(-1)
+        v[3] = float("nan")
+        return v
+
+    with pytest.raises(FloatingPointError, match="non-finite"):
+        trajopt(torch.zeros(1), toy_step, toy_reward, policies, n=7, L=4, score=nan_score)
 
 
 def test_bootstrap_adds_alpha_times_last_value():

@@ -6,7 +6,7 @@ import torch
 
 from gne.explorers import EpsGreedyExplorer, HeatingExplorer, eps_for, heated_probs, temperatures
 from gne.explorers.epsgreedy import PAPER_EPS, EpsGreedyConfig
-from gne.explorers.heating import HeatingConfig
+from gne.explorers.heating import HeatingConfig, sample_categorical
 from gne.guides import DQNConfig, DQNGuide
 from gne.guides.dqn import q_tilde
 from gne.models.model_env import ModelVecEnv
@@ -59,6 +59,22 @@ def test_each_row_samples_at_its_own_temperature():
     assert (acts[:, 0] == 1).all()  # the cold row is greedy
     freq = torch.bincount(acts[:, 1], minlength=3).float() / draws
     assert torch.allclose(freq, torch.full((3,), 1 / 3), atol=0.03)  # the hot row is uniform
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_sample_categorical_is_multinomial_bit_for_bit(seed):
+    # the heating explorer's sampler: the same draws as torch.multinomial(p, 1) and the same
+    # generator state after it, on peaked, flat and one-hot rows
+    g = torch.Generator().manual_seed(seed)
+    logits = torch.randn(500, 3, generator=g) / torch.rand(500, 1, generator=g).clamp_min(1e-4)
+    p = torch.softmax(logits, -1)
+    p[0] = torch.tensor([0.0, 1.0, 0.0])
+    torch.manual_seed(seed)
+    ref, after_ref = torch.multinomial(p, 1).squeeze(-1), torch.rand(4)
+    torch.manual_seed(seed)
+    got, after_got = sample_categorical(p), torch.rand(4)
+    assert torch.equal(got, ref) and torch.equal(after_got, after_ref)
+    assert int(got[0]) == 1
 
 
 @pytest.mark.parametrize("schedule", ["linear", "log", "exp", "logistic"])
@@ -153,6 +169,10 @@ def test_dqn_guide_learns_the_known_optimal_action():
     assert guide.act(probe).tolist() == [2, 2, 0, 0]
     v = guide.value(probe)
     assert torch.allclose(v, guide.q_values(probe).max(-1).values)
+    # the planner's fast paths are the general ones, bit for bit: Q through SB3's QNetwork,
+    # log-probabilities through the Categorical the explorers heat
+    assert torch.equal(guide.q_values(probe), guide.agent.q_net(probe))
+    assert torch.equal(guide.log_probs(probe), guide.dist(probe).logits)
     # continued training keeps the same agent (Dyna across episodes) and its step counter
     steps = guide.agent.num_timesteps
     cfg.steps_per_episode = 800

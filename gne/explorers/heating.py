@@ -58,6 +58,17 @@ def heated_probs(logits: torch.Tensor, temps: torch.Tensor) -> torch.Tensor:
     return torch.softmax(logits / temps.unsqueeze(-1), dim=-1)
 
 
+def sample_categorical(probs: torch.Tensor) -> torch.Tensor:
+    """One draw per row of ``probs`` [n, A] -> [n]: ``torch.multinomial(probs, 1)``, bit for
+    bit (the same draws from the same generator state; tests/test_explorers.py), without its
+    per-call validity checks (four reductions and two host syncs: half its time at n=100).
+    torch's own one-sample path is argmax(p / q), q ~ Exp(1) (Gumbel-max, exponentiated).
+    Rows with NaN are not refused here; the scores they lead to are, once per decision, by
+    ``trajopt``."""
+    q = torch.empty_like(probs).exponential_(1)
+    return torch.argmax(probs / q, dim=-1)
+
+
 @dataclass
 class HeatingConfig(ExplorerConfig):
     kind: str = "heating"
@@ -116,13 +127,18 @@ class HeatingExplorer:
     def label(cls, cfg: HeatingConfig) -> Optional[str]:
         return "Guide&Explore"
 
+    def _log_probs(self, obs: torch.Tensor) -> torch.Tensor:
+        """log ρ(·|s) of the guide's Categorical: its ``log_probs`` fast path where it has one."""
+        fast = getattr(self.guide, "log_probs", None)
+        return fast(obs) if fast is not None else self.guide.dist(obs).logits
+
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
         if self.temps.device != obs.device:  # once: the explorer follows the rollouts' device
             self.temps = self.temps.to(obs.device)
             if not self.discrete:
                 self.low, self.high, self.half = (t.to(obs.device) for t in (self.low, self.high, self.half))
         if self.discrete:
-            return torch.multinomial(heated_probs(self.guide.dist(obs).logits, self.temps), 1).squeeze(-1)
+            return sample_categorical(heated_probs(self._log_probs(obs), self.temps))
         mu = self.guide.act(obs)  # = dist(obs).mean, without building the distribution
         std = self.temps.unsqueeze(-1) * self.half
         return torch.maximum(torch.minimum(mu + std * torch.randn_like(mu), self.high), self.low)

@@ -135,11 +135,20 @@ class DQNGuide:
     def q_values(self, obs: torch.Tensor) -> torch.Tensor:
         """Q(s, ·) for a batch: [n, d_s] -> [n, |A|], one forward."""
         assert self.agent is not None, "the guide has not learned yet"
-        return self.agent.q_net(obs)
+        # LeanDQN's direct path (flat Box observations: straight to the MLP, the same tensors
+        # as SB3's QNetwork.forward) saves the wrapper's calls on the planner's hot path
+        return self.agent._lean_q_fn(self.agent.q_net)(obs)
 
     def dist(self, obs: torch.Tensor) -> torch.distributions.Categorical:
         """Categorical(softmax(Q̃)): heating it to T gives softmax(Q̃/T) (paper App. A.3)."""
         return torch.distributions.Categorical(logits=q_tilde(self.q_values(obs)))
+
+    def log_probs(self, obs: torch.Tensor) -> torch.Tensor:
+        """``dist(obs).logits`` (log softmax(Q̃), [n, |A|]) without building the distribution:
+        the same arithmetic as Categorical's normalisation, bit for bit, minus its argument
+        checks (the heating explorer's hot path, once per rollout step)."""
+        logits = q_tilde(self.q_values(obs))
+        return logits - logits.logsumexp(dim=-1, keepdim=True)
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         """V(s) = max_a Q(s, a), for BOOTSTRAP."""

@@ -110,6 +110,10 @@ class DMDN(nn.Module):
         return mixture_nll(logits, mu, log_sigma, y) * w
 
     def sample(self, x: torch.Tensor, det: bool) -> torch.Tensor:
+        if det and self.K == 1:
+            # the planner's hot path: the single component's μ, as _sample_mixture returns
+            # it, without the σ clamp and the reshapes; the same numbers, bit for bit
+            return self.net(x)[:, 1:1 + self.D]
         return _sample_mixture(*self.params(x), det=det)
 
 

@@ -6,6 +6,7 @@ model step and one batched reward; nothing loops over rollouts.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable, NamedTuple, Optional
 
@@ -31,7 +32,8 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
             L: int, score: Score) -> Shot:
     """Random shooting from state ``s`` [d_s]: the first action of the best-scored rollout.
 
-    Ties go to the lowest index (torch.argmax).
+    Ties go to the lowest index (torch.argmax); a non-finite best score (a diverged model or
+    guide) raises FloatingPointError rather than acting on it.
     """
     obs = s.reshape(1, -1).expand(n, -1)
     rewards = torch.empty(n, L, device=obs.device)
@@ -44,7 +46,10 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
             first = act
         obs = nxt
     values = score(rewards, obs)
-    best = int(torch.argmax(values))
+    best = int(torch.argmax(values))  # a NaN score wins the argmax: one check catches any
+    if not math.isfinite(float(values[best])):
+        raise FloatingPointError(f"rollout score {float(values[best])} in TRAJOPT: the model, the "
+                                 "guide or the reward produced a non-finite value")
     assert first is not None, "trajopt needs L >= 1"
     return Shot(first[best], best, values)
 
