@@ -16,7 +16,6 @@ from typing import Optional
 
 import numpy as np
 import torch
-from stable_baselines3 import DQN
 
 from gne.bricks import GUIDES
 from gne.config import APPLIED, DYNA, NEUTRAL, GuideConfig, positive, require
@@ -84,11 +83,11 @@ class DQNGuide:
         require(system.discrete, f"guide=dqn needs discrete actions; {system.name} is continuous "
                                  "(use guide=sac)")
         self.cfg, self.system, self.seed, self.device = cfg, system, seed, torch.device(device)
-        self.agent: Optional[DQN] = None
+        self.agent: Optional[LeanDQN] = None
         self.train_seconds = 0.0
 
     @staticmethod
-    def sb3(c: DQNConfig, env, seed: int, device: torch.device | str = "cpu") -> DQN:
+    def sb3(c: DQNConfig, env, seed: int, device: torch.device | str = "cpu") -> LeanDQN:
         """SB3 DQN with every knob from the guide config (Table 3 names), as LeanDQN: SB3's
         learning rule without its per-step overhead (bit for bit SB3's DQN unless
         ``fused_adam``; gne/guides/sb3_fast.py)."""
