@@ -334,11 +334,14 @@ def test_experiment_definitions_compose(store):
         rs = next(p for p in plans if p.row.label == "RSActor(n=100,L=10)")
         assert rs.unavailable is None and rs.config.budget.N == 10
         assert [s.action for s in rs.seeds] == ["new"]
-    # the budget column holds what the row's runner uses: no n, L for a model-free row
+    # the budget column holds what the row's agent uses: no n, L for a model-free row, nor
+    # where the greedy guide acts alone (MBPO), though the latter's hash keeps them
     t1_plans = {p.row.label: p for p in plan(t1, store, EXP, seeds=[0], check_actor=False)}
     mf = collect(t1_plans["model-free SAC"], store, EXP, planned=1)
     assert mf.budget_str == "N=149, T=1000"
-    assert collect(t1_plans["MBPO(SAC)"], store, EXP, planned=1).budget_str == "N=35, T=1000, n=500, L=20"
+    assert collect(t1_plans["MBPO(SAC)"], store, EXP, planned=1).budget_str == "N=35, T=1000"
+    assert (collect(t1_plans["SAC(n=500,L=20)-Guide&Explore"], store, EXP, planned=1).budget_str
+            == "N=35, T=1000, n=500, L=20")
 
 
 def test_selected_epsilon_series_from_traces(store, tmp_path):
