@@ -831,9 +831,20 @@ class Recorder:
 
 
 def run_cost(client: MlflowClient, run: Run) -> tuple[float, float]:
-    """(wall minutes from start to end, mean ``decision_ms`` over the learning episodes)."""
+    """(wall minutes of the run's work, mean ``decision_ms`` over the learning episodes).
+
+    The minutes are the sum of its episodes' ``episode_seconds`` (the last value logged per
+    episode), so a run interrupted and resumed later does not count the time it lay stopped;
+    a run without them (older stores) counts start to end."""
     info = run.info
-    wall = (info.end_time - info.start_time) / 60e3 if info.end_time else float("nan")
+    per_episode: dict[int, float] = {}
+    for m in sorted(client.get_metric_history(info.run_id, "episode_seconds"),
+                    key=lambda m: (m.step, m.timestamp)):
+        per_episode[m.step] = m.value  # a resumed episode: the value logged last
+    if per_episode:
+        wall = sum(per_episode.values()) / 60
+    else:
+        wall = (info.end_time - info.start_time) / 60e3 if info.end_time else float("nan")
     ms = [m.value for m in client.get_metric_history(info.run_id, "decision_ms") if m.step > 0]
     return wall, (sum(ms) / len(ms) if ms else float("nan"))
 
@@ -841,6 +852,6 @@ def run_cost(client: MlflowClient, run: Run) -> tuple[float, float]:
 def mean_rewards(client: MlflowClient, run_id: str) -> list[float]:
     """The per-episode ``mean_reward`` of a run, τ = 0..N (the last value logged per step)."""
     by_step: dict[int, float] = {}
-    for m in client.get_metric_history(run_id, "mean_reward"):
+    for m in sorted(client.get_metric_history(run_id, "mean_reward"), key=lambda m: (m.step, m.timestamp)):
         by_step[m.step] = m.value
     return [by_step[k] for k in sorted(by_step)]

@@ -401,3 +401,26 @@ def test_cost_columns_are_medians_over_seeds():
 
     untimed = TableRow("cartpole", "SAC", wall_min=[61.0], decision_ms=[0.0, 0.0])
     assert cells(untimed, False)["ms/step"] == "–" and cells(untimed, False)["min/seed"] == "61.0"
+
+
+def test_run_minutes_are_its_episodes_not_the_time_it_lay_stopped(store):
+    # a run killed in episode 2 and resumed much later: its minutes are the summed
+    # episode_seconds (the resumed episode's last value), not end minus start
+    from gne.tracking import run_cost
+
+    exp_id = prepare_store(store, EXP)
+    client = MlflowClient(tracking_uri=store)
+    t0 = int(time.time() * 1000)
+    rid = client.create_run(exp_id, start_time=t0).info.run_id
+    logged = [(0, 60.0, 1), (1, 120.0, 2), (2, 30.0, 3),  # the attempt killed in episode 2 ...
+              (2, 90.0, 5), (3, 90.0, 6)]  # ... and the resumed run's episodes 2 and 3
+    client.log_batch(rid, metrics=[Metric("episode_seconds", v, t0 + ts, s) for s, v, ts in logged])
+    client.log_batch(rid, metrics=[Metric("decision_ms", v, t0, s) for s, v in enumerate([0.0, 2.0, 4.0, 6.0])])
+    client.set_terminated(rid, end_time=t0 + 5 * 3600 * 1000)  # five hours later
+    minutes, ms = run_cost(client, client.get_run(rid))
+    assert minutes == pytest.approx((60 + 120 + 90 + 90) / 60)
+    assert ms == pytest.approx(4.0)  # τ ≥ 1 only
+    # a store without episode_seconds: start to end
+    old = client.create_run(exp_id, start_time=t0).info.run_id
+    client.set_terminated(old, end_time=t0 + 90_000)
+    assert run_cost(client, client.get_run(old))[0] == pytest.approx(1.5)

@@ -136,7 +136,7 @@ def grid(rows: Sequence[TableRow], path: Path, title: str = "") -> Optional[Path
 
 def frontier(rows: Sequence[TableRow], path: Path, title: str = "",
              lines: Optional[dict[str, tuple[str, str]]] = None) -> Optional[Path]:
-    """MAR ± 90 % CI against the median wall minutes of a seed, one line per agent (its
+    """MAR ± 90 % CI against the median wall minutes of a seed (summed episodes), one line per agent (its
     points ordered by cost), the paper's MAR of each agent as a dashed line of the same
     colour. ``lines``: row label -> (line, point label); rows not in it are their own line."""
     lines = lines or {}

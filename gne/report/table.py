@@ -25,7 +25,7 @@ class TableRow:
     variant: str = ""  # the params that tell apart rows with the same agent name
     histories: dict[int, list[float]] = field(default_factory=dict)  # seed -> MR(τ)
     run_ids: dict[int, str] = field(default_factory=dict)  # seed -> MLflow run id
-    wall_min: list[float] = field(default_factory=list)  # per seed, start to end
+    wall_min: list[float] = field(default_factory=list)  # per seed: its episodes' summed wall minutes
     decision_ms: list[float] = field(default_factory=list)  # per seed, mean per real step
 
     @property
@@ -106,8 +106,9 @@ def markdown(rows: Sequence[TableRow], title: str = "", notes: Sequence[str] = (
     lines.append("MAR: mean reward over the last ⌊N/2⌋ episodes, per seed; MRCP(r̄): system-access "
                  "steps before the first episode whose centred 5-episode mean exceeds r̄, per seed "
                  "(inf: never). Cells: mean ± 1.645·s/√m over the m seeds (– : one seed). min/seed: "
-                 "median wall minutes of a seed's run; ms/step: median over seeds of the mean "
-                 "decision time per real step.")
+                 "median over seeds of a run's wall minutes (its episodes' summed: not the time an "
+                 "interrupted run lay stopped); ms/step: median over seeds of the mean decision "
+                 "time per real step.")
     return "\n".join(lines) + "\n"
 
 
