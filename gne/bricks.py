@@ -52,7 +52,9 @@ class Guide(Protocol):
 
     def dist(self, obs: torch.Tensor) -> torch.distributions.Distribution:
         """The action distribution the explorers heat: Categorical(logits = Q̃) for a
-        Q-learner, Normal(μ(s), σ(s)) for a Gaussian policy; batched over obs [n, d_s]."""
+        Q-learner, Normal(μ(s), σ(s)) for a Gaussian policy; batched over obs [n, d_s].
+        A discrete guide may also define ``log_probs(obs)`` = ``dist(obs).logits``, bit for
+        bit, without building the distribution: heating uses it where it exists."""
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         """V(s) [n] for BOOTSTRAP."""
