@@ -60,7 +60,7 @@ def heated_probs(logits: torch.Tensor, temps: torch.Tensor) -> torch.Tensor:
 
 def sample_categorical(probs: torch.Tensor) -> torch.Tensor:
     """One draw per row of ``probs`` [n, A] -> [n]: ``torch.multinomial(probs, 1)``, bit for
-    bit (the same draws from the same generator state; tests/test_explorers.py), without its
+    bit (the same draws from the same generator state; tests/test_guide_explore.py), without its
     per-call validity checks (four reductions and two host syncs: half its time at n=100).
     torch's own one-sample path is argmax(p / q), q ~ Exp(1) (Gumbel-max, exponentiated).
     Rows with NaN are not refused here; the scores they lead to are, once per decision, by
