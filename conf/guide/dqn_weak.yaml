@@ -8,3 +8,7 @@
 defaults:
   - dqn
   - _self_
+# pinned, so that a change of dqn.yaml's defaults (e.g. the real transitions in the buffer,
+# measured in issue #9) leaves this calibrated guide as it is; at the schema's default this
+# key leaves the config hash as it was (Table 6's "DQN" row stays Table 1's MBPO(DQN) runs)
+real_transitions: false
