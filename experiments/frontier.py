@@ -5,9 +5,12 @@ The guide budget is its model steps per episode (``guide.steps_per_episode``; on
 step of batch 256 per 16-env VecEnv step, so 1/16 as many gradient steps): 10k, 40k (the
 default, shared with Table 1's runs: the same config hash) and 160k. The figure puts MAR
 (± 90 % CI) against the wall minutes of a seed at threads=1 (≈ CPU minutes on a free core;
-the whole run: model fits, guide, decisions), one line per agent, the paper's MAR as dashed
-lines; the table beside it has MRCP(1.8) too. Cost per seed here ≈ 25 / 30 / 50 min per
-row at 10k / 40k / 160k (model fits ≈ 15 min of each).
+the whole run: model fits, guide, decisions; its episodes summed), one line per agent, the
+paper's MAR as dashed lines; the table beside it has MRCP(1.8) too. Beside the 40k points,
+the same agents with the real transitions of every trace in the guide's replay buffer
+(``guide.real_transitions``, the paper's Sec. 4.3 argument; default off), each a line of
+one point. Cost per seed here, two runs on the 2 cores: ≈ 15 / 25 / 40 min at 10k / 40k /
+160k (model fits ≈ 8–12 min of each).
 """
 from experiments.common import QUICK, Experiment, Ref, Row
 
@@ -19,11 +22,16 @@ AGENTS = (
      Ref(2.404, 0.017, 1800, 290, T1)),
 )
 
+REAL = " + real transitions"  # guide.real_transitions=true: every real transition in the buffer
 ROWS = tuple(
     Row(f"{name} {steps // 1000}k", [*overrides, f"guide.steps_per_episode={steps}"], paper=ref)
-    for name, overrides, ref in AGENTS for steps in STEPS)
+    for name, overrides, ref in AGENTS for steps in STEPS) + tuple(
+    # the paper's other lever at the default budget: a point of its own line beside 40k
+    Row(f"{name}{REAL} 40k", [*overrides, "guide.real_transitions=true"], paper=ref)
+    for name, overrides, ref in AGENTS)
 # the figure's lines (agent) and point labels (guide budget) of each row
 LINES = {f"{name} {steps // 1000}k": (name, f"{steps // 1000}k") for name, _, _ in AGENTS for steps in STEPS}
+LINES.update({f"{name}{REAL} 40k": (f"{name}{REAL}", "40k") for name, _, _ in AGENTS})
 
 EXPERIMENT = Experiment(
     name="frontier",

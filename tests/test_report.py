@@ -11,6 +11,7 @@ import pytest
 from mlflow.entities import Metric, Param
 from mlflow.tracking import MlflowClient
 
+from gne.config import compose
 from gne.report import __main__ as report_cli
 from gne.report import make as make_cli
 from gne.report.aggregate import fmt_pm, pool
@@ -313,7 +314,8 @@ def test_experiment_definitions_compose(store):
     assert {"table1", "table6", "fig6", "fig8", "fig9", "frontier"} <= set(names)
     fr = load_experiment("frontier")  # its 40k rows are Table 1's runs (the guide default)
     assert [r.label for r in fr.rows if r.label.endswith("40k")] == [
-        "MBPO(DQN) 40k", "DQN(n=100,L=10)-Guide&Explore 40k"]
+        "MBPO(DQN) 40k", "DQN(n=100,L=10)-Guide&Explore 40k",
+        "MBPO(DQN) + real transitions 40k", "DQN(n=100,L=10)-Guide&Explore + real transitions 40k"]
     from gne.tracking import config_hash
 
     def hashes(name):
@@ -324,6 +326,10 @@ def test_experiment_definitions_compose(store):
     h1, hf = hashes("table1"), hashes("frontier")
     assert hf["MBPO(DQN) 40k"] == h1["MBPO(DQN)"] != hf["MBPO(DQN) 10k"]
     assert hf["DQN(n=100,L=10)-Guide&Explore 40k"] == h1["DQN(n=100,L=10)-Guide&Explore"]
+    # the real-transitions points are runs of their own, the same as a plain gne.run of it
+    assert hf["MBPO(DQN) + real transitions 40k"] not in (h1["MBPO(DQN)"], hf["MBPO(DQN) 10k"])
+    assert hf["MBPO(DQN) + real transitions 40k"] == config_hash(compose(
+        "env=acrobot", "explorer=none", "guide.real_transitions=true", "seed=0"))
     t1 = load_experiment("table1")
     assert t1.quick == ("budget.N=10", "guide.steps_per_episode=2000")
     assert next(r for r in t1.rows if r.label == "RSActor(n=100K,L=20)").gpu
