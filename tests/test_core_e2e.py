@@ -61,6 +61,11 @@ def test_guide_and_explore_records_the_winning_temperature(make_cfg, store, tmp_
     assert r.data.tags["gne.agent"] == "DQN(n=16,L=4)-Guide&Explore"
     assert r.data.tags["gne.value"] == "bootstrap" and r.data.params["guide.gamma"] == "0.95"
     assert len(client.get_metric_history(r.info.run_id, "winner_param_median")) == 3
+    # every episode's cost: wall and CPU seconds, the CPU within the wall (one torch thread)
+    wall, cpu = (sorted((m.step, m.value) for m in client.get_metric_history(r.info.run_id, k))
+                 for k in ("episode_seconds", "episode_cpu_seconds"))
+    assert [s for s, _ in cpu] == [0, 1, 2, 3] and all(0 < c for _, c in cpu)
+    assert sum(c for _, c in cpu) <= sum(w for _, w in wall) * 1.5  # (threads of BLAS / GC slack)
     path = client.download_artifacts(r.info.run_id, "traces/episode_002.npz", str(tmp_path))
     tr = Trace.load(path)
     assert tr.info["winner"].shape == (40,) and tr.info["winner_param"].shape == (40,)

@@ -15,28 +15,31 @@ log = logging.getLogger("gne")
 
 
 class EpisodeLog:
-    """``log(τ, trace, stats, state)``: metrics ``mean_reward``, ``episode_seconds``,
-    ``decision_ms``, every stat (fit_seconds, guide_seconds, ...) and the median of every
-    per-decision number the actor recorded (``winner_param`` -> ``winner_param_median``)."""
+    """``log(τ, trace, stats, state)``: metrics ``mean_reward``, ``episode_seconds`` (wall)
+    and ``episode_cpu_seconds`` (this process's CPU time: what the episode cost where the
+    machine was shared, as long as ``threads`` = 1), ``decision_ms``, every stat
+    (fit_seconds, guide_seconds, ...) and the median of every per-decision number the actor
+    recorded (``winner_param`` -> ``winner_param_median``)."""
 
     def __init__(self, recorder, tag: str, N: int, progress: bool = True):
         self.recorder, self.tag, self.N, self.progress = recorder, tag, N, progress
-        self.clock = time.perf_counter()
+        self.clock, self.cpu = time.perf_counter(), time.process_time()
         self.mean_rewards: list[float] = []
 
     def __call__(self, tau: int, trace: Trace, stats: dict[str, float],
                  state: Optional[Callable[[], dict[str, Any]]] = None) -> None:
         for key, value in stats.items():  # a NaN loss ends the run FAILED, naming both
             check_finite(tau, key, value)
-        now = time.perf_counter()
+        now, cpu = time.perf_counter(), time.process_time()
         m = {"mean_reward": trace.mean_reward, "episode_seconds": now - self.clock,
+             "episode_cpu_seconds": cpu - self.cpu,
              "decision_ms": 1e3 * trace.decision_time / trace.T, **stats}
         for key, values in trace.info.items():
             if key != "winner" and np.issubdtype(values.dtype, np.number):
                 m[f"{key}_median"] = float(np.median(values))
         self.recorder.episode(tau, trace, m, state() if state is not None else None)
         self.mean_rewards.append(trace.mean_reward)
-        self.clock = time.perf_counter()
+        self.clock, self.cpu = time.perf_counter(), time.process_time()
         if self.progress:
             extra = "".join(f" {k.replace('_seconds', '')} {v:.1f}s" for k, v in stats.items()
                             if k.endswith("_seconds"))
