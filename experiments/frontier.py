@@ -4,13 +4,15 @@ budgets on Acrobot (paper protocol N=100, T=200, n=100, L=10), 3 seeds each.
 The guide budget is its model steps per episode (``guide.steps_per_episode``; one gradient
 step of batch 256 per 16-env VecEnv step, so 1/16 as many gradient steps): 10k, 40k (the
 default, shared with Table 1's runs: the same config hash) and 160k. The figure puts MAR
-(± 90 % CI) against the wall minutes of a seed at threads=1 (≈ CPU minutes on a free core;
-the whole run: model fits, guide, decisions; its episodes summed), one line per agent, the
-paper's MAR as dashed lines; the table beside it has MRCP(1.8) too. Beside the 40k points,
-the same agents with the real transitions of every trace in the guide's replay buffer
-(``guide.real_transitions``, the paper's Sec. 4.3 argument; default off), each a line of
-one point. Cost per seed here, two runs on the 2 cores: ≈ 15 / 25 / 40 min at 10k / 40k /
-160k (model fits ≈ 8–12 min of each).
+(± 90 % CI) against that budget (log axis), one line per agent, the paper's MAR as dashed
+lines, each point annotated with the median wall minutes of its seeds at threads=1 (the
+whole run: model fits, guide, decisions; its episodes summed); the table beside it has
+MRCP(1.8) and the minutes too. Minutes are not the axis because this machine's load
+differs between sittings (``X`` below). Beside the 40k points, the same agents with the
+real transitions of every trace in the guide's replay buffer (``guide.real_transitions``,
+the paper's Sec. 4.3 argument; default off), each a line of one point. Cost per seed here,
+two runs on the 2 cores: ≈ 12 / 16–24 / 40 min at 10k / 40k / 160k (model fits ≈ 8–12
+min of each).
 """
 from experiments.common import QUICK, Experiment, Ref, Row
 
@@ -23,8 +25,11 @@ AGENTS = (
 )
 
 REAL = " + real transitions"  # guide.real_transitions=true: every real transition in the buffer
+LOAD = ("its minutes are from a busier machine (session 5: 3-4 runs on the 2 cores); seeds 3-4 "
+        "of the same config, two runs side by side: MBPO(DQN) 16 min, G&E 23-24 min a seed")
 ROWS = tuple(
-    Row(f"{name} {steps // 1000}k", [*overrides, f"guide.steps_per_episode={steps}"], paper=ref)
+    Row(f"{name} {steps // 1000}k", [*overrides, f"guide.steps_per_episode={steps}"], paper=ref,
+        footnote=LOAD if steps == 40_000 else "")
     for name, overrides, ref in AGENTS for steps in STEPS) + tuple(
     # the paper's other lever at the default budget: a point of its own line beside 40k
     Row(f"{name}{REAL} 40k", [*overrides, "guide.real_transitions=true"], paper=ref)
@@ -32,13 +37,21 @@ ROWS = tuple(
 # the figure's lines (agent) and point labels (guide budget) of each row
 LINES = {f"{name} {steps // 1000}k": (name, f"{steps // 1000}k") for name, _, _ in AGENTS for steps in STEPS}
 LINES.update({f"{name}{REAL} 40k": (f"{name}{REAL}", "40k") for name, _, _ in AGENTS})
+# the x of each point: the guide's budget, exact. Its measured minutes per seed (on the
+# points and in the table) are not comparable across sittings of this shared machine: the
+# 40k rows' seeds 0-2 took 37-46 min a seed under session 5's load, seeds 3-4 of the same
+# configs 16-24 min today (issue #9's note)
+X = {label: int(label.rsplit(" ", 1)[1][:-1]) * 1000 * (1.1 if REAL in label else 1) for label in LINES}
+# (the real-transition points drawn a little right of their 40k: the same budget)
 
 EXPERIMENT = Experiment(
     name="frontier",
-    title="Guide compute frontier on Acrobot: MAR against minutes per seed (guide model steps per episode)",
+    title="Guide compute frontier on Acrobot: MAR against the guide's model steps per episode",
     rows=ROWS,
     kind="frontier",
     seeds=(0, 1, 2),
     quick=QUICK,
-    options={"lines": LINES},
+    options={"lines": LINES, "x": X,
+             "xlabel": "guide model steps per episode (one gradient step of batch 256 per 16); "
+                       "points: minutes per seed"},
 )

@@ -194,6 +194,13 @@ def test_figure_kinds_dispatch_through_the_registry(tmp_path, capsys):
     for kind in ("curves", "grid", "frontier"):
         figure(Experiment("e", "t", rows=[], kind=kind), rows, tmp_path / kind, "unused", kind)
         assert (tmp_path / f"{kind}.png").stat().st_size > 1000
+    # the frontier against a given cost (the guide's budget), only the rows that have one
+    x = {rows[0].label: 1e4, rows[1].label: 4e4}
+    figure(Experiment("e", "t", rows=[], kind="frontier", options={"x": x, "xlabel": "steps"}),
+           rows, tmp_path / "budget", "unused", "t")
+    assert (tmp_path / "budget.png").stat().st_size > 1000
+    from gne.report import plots
+    assert plots.frontier(rows, tmp_path / "none.png", x={"no such row": 1.0}) is None
     figure(Experiment("e", "t", rows=[]), rows, tmp_path / "table", "unused", "t")
     assert not (tmp_path / "table.png").exists()
     empty = TableRow("acrobot", "nothing yet")

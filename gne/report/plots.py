@@ -135,33 +135,51 @@ def grid(rows: Sequence[TableRow], path: Path, title: str = "") -> Optional[Path
 
 
 def frontier(rows: Sequence[TableRow], path: Path, title: str = "",
-             lines: Optional[dict[str, tuple[str, str]]] = None) -> Optional[Path]:
-    """MAR ± 90 % CI against the median wall minutes of a seed (summed episodes), one line per agent (its
-    points ordered by cost), the paper's MAR of each agent as a dashed line of the same
-    colour. ``lines``: row label -> (line, point label); rows not in it are their own line."""
+             lines: Optional[dict[str, tuple[str, str]]] = None,
+             x: Optional[dict[str, float]] = None, xlabel: str = "") -> Optional[Path]:
+    """MAR ± 90 % CI against each row's cost, one line per agent (its points ordered by
+    cost), the paper's MAR of each agent as a dashed line of the same colour (once per
+    value). ``lines``: row label -> (line, point label); rows not in it are their own line.
+    The cost is ``x[label]`` where given (e.g. the guide's budget: exact where minutes
+    measured under different loads are not comparable), on a log axis labelled ``xlabel``,
+    each point then annotated with its measured minutes; else the median wall minutes of a
+    seed (summed episodes)."""
     lines = lines or {}
-    pts = [r for r in rows if r.pooled.m and r.wall_min]
+    pts = [r for r in rows if r.pooled.m and (r.label in x if x else r.wall_min)]
     if not pts:
         return None
     line = {r.label: lines.get(r.label, (r.label, ""))[0] for r in pts}
     point = {r.label: lines.get(r.label, (r.label, ""))[1] for r in pts}
+
+    def cost(r: TableRow) -> float:
+        return float(x[r.label]) if x else float(np.median(r.wall_min))
+
     cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    drawn: set[float] = set()
     for k, agent in enumerate(dict.fromkeys(line[r.label] for r in pts)):
-        sel = sorted((r for r in pts if line[r.label] == agent), key=lambda r: float(np.median(r.wall_min)))
-        x = [float(np.median(r.wall_min)) for r in sel]
+        sel = sorted((r for r in pts if line[r.label] == agent), key=cost)
+        xs = [cost(r) for r in sel]
         mean = np.array([r.pooled.mar_mean_ci[0] for r in sel])
         ci = np.array([r.pooled.mar_mean_ci[1] for r in sel])
         colour = cycle[k % len(cycle)]
-        ax.errorbar(x, mean, yerr=np.where(np.isnan(ci), 0.0, ci), marker="o", capsize=3,
-                    color=colour, label=agent)
-        for xi, yi, r in zip(x, mean, sel, strict=True):
-            if point[r.label]:
-                ax.annotate(point[r.label], (xi, yi), fontsize=8, xytext=(4, -12), textcoords="offset points")
+        ax.errorbar(xs, mean, yerr=np.where(np.isnan(ci), 0.0, ci), marker="o", capsize=3,
+                    color=colour, label=f"{agent} ({sel[0].pooled.m} seeds)" if len(sel) == 1 else agent)
+        for xi, yi, r in zip(xs, mean, sel, strict=True):
+            text = point[r.label]
+            if x and r.wall_min:
+                text = f"{text} · {float(np.median(r.wall_min)):.0f} min".lstrip(" ·")
+            if text:
+                ax.annotate(text, (xi, yi), fontsize=8, xytext=(5, -12), textcoords="offset points")
         paper = sel[0].paper
-        if paper is not None and paper.mar is not None:
+        if paper is not None and paper.mar is not None and paper.mar not in drawn:
+            drawn.add(paper.mar)
             ax.axhline(paper.mar, ls="--", color=colour, alpha=0.7, label=f"{agent}: paper")
-    ax.set_xlabel("minutes per seed (threads=1)")
+    if x:
+        ax.set_xscale("log")
+        ax.set_xlabel(xlabel or "cost")
+    else:
+        ax.set_xlabel("minutes per seed (threads=1)")
     ax.set_ylabel("MAR")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)

@@ -38,10 +38,12 @@ def grid(exp: Experiment, table: Sequence[TableRow], png: Path, uri: str, title:
 
 
 def frontier(exp: Experiment, table: Sequence[TableRow], png: Path, uri: str, title: str) -> Optional[Path]:
-    """MAR against minutes per seed, one line per agent (the guide compute frontier)."""
+    """MAR against each row's cost (``options["x"]``, else minutes per seed), one line per
+    agent (the guide compute frontier)."""
     from gne.report import plots
 
-    return plots.frontier(table, png, title, lines=exp.options.get("lines", {}))
+    o = exp.options
+    return plots.frontier(table, png, title, lines=o.get("lines", {}), x=o.get("x"), xlabel=o.get("xlabel", ""))
 
 
 def selected_param(exp: Experiment, table: Sequence[TableRow], png: Path, uri: str,
