@@ -478,6 +478,18 @@ def _in_multirun() -> bool:
         return False
 
 
+def _jobs_in_this_process() -> bool:
+    """A multirun whose jobs run one after another in this process (Hydra's basic launcher):
+    a SIGTERM sent to it is aimed at the sweep, not at one job."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        target = str(HydraConfig.get().launcher.get("_target_", ""))
+    except (ImportError, ValueError, AttributeError):
+        return False
+    return target.endswith("BasicLauncher")
+
+
 class _Stopped(KeyboardInterrupt):
     """SIGTERM (``kill``, a scheduler stopping the job), raised in the main thread."""
 
@@ -785,10 +797,12 @@ class Recorder:
         """The run's work: a heartbeat thread while it runs; SIGTERM raises KeyboardInterrupt
         (outside submitit, whose own handler requeues the job); on KeyboardInterrupt /
         SystemExit the run ends KILLED (resumable), on any other exception FAILED with the
-        error recorded (:meth:`fail`); the exception is re-raised. In a multirun job a
-        SIGTERM is re-raised as :class:`~gne.errors.JobKilled` (an ``Exception``) so the
-        sweep records the job and goes on. :class:`~gne.errors.OwnerError` leaves the run
-        alone (another process owns it). A clean exit ends a still-open run FINISHED."""
+        error recorded (:meth:`fail`); the exception is re-raised. In a multirun job run by
+        a worker (joblib) a SIGTERM is re-raised as :class:`~gne.errors.JobKilled` (an
+        ``Exception``) so the sweep records the job and goes on; where the jobs run in this
+        process (the basic launcher) the signal stops the sweep: no later seed starts.
+        :class:`~gne.errors.OwnerError` leaves the run alone (another process owns it). A
+        clean exit ends a still-open run FINISHED."""
         self._in_running = True
         restore = self._install_sigterm()
         if self.run_id is not None and self.owner is not None and not self._ended:
@@ -800,7 +814,7 @@ class Recorder:
             raise
         except (KeyboardInterrupt, SystemExit) as exc:
             self.fail(exc, "KILLED")
-            if isinstance(exc, _Stopped) and _in_multirun():
+            if isinstance(exc, _Stopped) and _in_multirun() and not _jobs_in_this_process():
                 raise JobKilled(f"{exc} (run {self.run_id} marked KILLED; the same command "
                                 "resumes it)") from exc
             raise

@@ -88,6 +88,31 @@ def server():
         shutil.rmtree(folder, ignore_errors=True)
 
 
+def test_sigterm_stops_an_in_process_sweep(tmp_path):
+    """The basic launcher runs the seeds one after another in this process: a SIGTERM to it
+    (``kill``, the stop of a ``make table6``) stops the sweep; the running seed ends KILLED
+    (resumable) and no later seed starts. (A joblib worker's SIGTERM stops its job only:
+    the test below.)"""
+    uri = f"sqlite:///{tmp_path / 'm.db'}"
+    proc = gne(*SMOKE, "budget.N=30", f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path / 'sweep'}",
+               "-m", "seed=0-2", popen=True)
+    try:
+        deadline, started = time.monotonic() + 240, None
+        while started is None and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.5)
+            client, rs = runs(uri)
+            started = next((r for r in rs if r.info.status == "RUNNING"
+                            and points(client, r.info.run_id) >= 2), None)
+        assert started is not None, "seed 0 never got going"
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode != 0
+    client, rs = runs(uri)
+    assert [(r.data.tags["gne.seed"], r.info.status) for r in rs] == [("0", "KILLED")]
+
+
 def test_server_sweep_survives_a_killed_job_and_resumes_it(server, tmp_path):
     """4 jobs, 2 at a time, into the server; one worker is killed (SIGTERM) mid-run: its
     run ends KILLED, the other jobs finish, the sweep says so; the same command resumes it.
