@@ -844,6 +844,15 @@ class Recorder:
         return lambda: signal.signal(signal.SIGTERM, previous)
 
 
+def last_per_step(client: MlflowClient, run_id: str, key: str) -> dict[int, float]:
+    """Metric ``key`` of a run by step, the value logged last where a resumed run logged a
+    step twice."""
+    by_step: dict[int, float] = {}
+    for m in sorted(client.get_metric_history(run_id, key), key=lambda m: (m.step, m.timestamp)):
+        by_step[m.step] = m.value
+    return by_step
+
+
 def run_cost(client: MlflowClient, run: Run) -> tuple[float, float]:
     """(wall minutes of the run's work, mean ``decision_ms`` over the learning episodes).
 
@@ -851,10 +860,7 @@ def run_cost(client: MlflowClient, run: Run) -> tuple[float, float]:
     episode), so a run interrupted and resumed later does not count the time it lay stopped;
     a run without them (older stores) counts start to end."""
     info = run.info
-    per_episode: dict[int, float] = {}
-    for m in sorted(client.get_metric_history(info.run_id, "episode_seconds"),
-                    key=lambda m: (m.step, m.timestamp)):
-        per_episode[m.step] = m.value  # a resumed episode: the value logged last
+    per_episode = last_per_step(client, info.run_id, "episode_seconds")
     if per_episode:
         wall = sum(per_episode.values()) / 60
     else:
@@ -865,7 +871,5 @@ def run_cost(client: MlflowClient, run: Run) -> tuple[float, float]:
 
 def mean_rewards(client: MlflowClient, run_id: str) -> list[float]:
     """The per-episode ``mean_reward`` of a run, τ = 0..N (the last value logged per step)."""
-    by_step: dict[int, float] = {}
-    for m in sorted(client.get_metric_history(run_id, "mean_reward"), key=lambda m: (m.step, m.timestamp)):
-        by_step[m.step] = m.value
+    by_step = last_per_step(client, run_id, "mean_reward")
     return [by_step[k] for k in sorted(by_step)]
