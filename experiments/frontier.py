@@ -3,16 +3,18 @@ budgets on Acrobot (paper protocol N=100, T=200, n=100, L=10), 3 seeds each.
 
 The guide budget is its model steps per episode (``guide.steps_per_episode``; one gradient
 step of batch 256 per 16-env VecEnv step, so 1/16 as many gradient steps): 10k, 40k (the
-default, shared with Table 1's runs: the same config hash) and 160k. The figure puts MAR
-(± 90 % CI) against that budget (log axis), one line per agent, the paper's MAR as dashed
-lines, each point annotated with the median wall minutes of its seeds at threads=1 (the
-whole run: model fits, guide, decisions; its episodes summed); the table beside it has
-MRCP(1.8) and the minutes too. Minutes are not the axis because this machine's load
-differs between sittings (``X`` below). Beside the 40k points, the same agents with the
-real transitions of every trace in the guide's replay buffer (``guide.real_transitions``,
-the paper's Sec. 4.3 argument; default off), each a line of one point. Cost per seed here,
-two runs on the 2 cores: ≈ 12 / 16–24 / 40 min at 10k / 40k / 160k (model fits ≈ 8–12
-min of each).
+default's) and 160k, each with the model rollouts alone in the guide's replay buffer
+(``guide.real_transitions=false``, pinned: the default before issue #9 took the real
+transitions, so the 40k points are the old Table 1's runs and Table 6's "DQN" row). The figure
+puts MAR (± 90 % CI) against that budget (log axis), one line per agent, the paper's MAR as
+dashed lines, each point annotated with the median wall minutes of its seeds at threads=1
+(the whole run: model fits, guide, decisions; its episodes summed); the table beside it has
+MRCP(1.8) and the minutes too. Minutes are not the axis because this machine's load differs
+between sittings (``X`` below). Beside the 40k points, the same agents with the real
+transitions of every trace in the guide's replay buffer (``guide.real_transitions``, the
+paper's Sec. 4.3 argument; the default now: Table 1's runs, the same config hash), each a
+line of one point. Cost per seed here, two runs on the 2 cores: ≈ 12 / 16–24 / 40 min at
+10k / 40k / 160k (model fits ≈ 8–12 min of each).
 """
 from experiments.common import QUICK, Experiment, Ref, Row
 
@@ -28,7 +30,8 @@ REAL = " + real transitions"  # guide.real_transitions=true: every real transiti
 LOAD = ("its minutes are from a busier machine (session 5: 3-4 runs on the 2 cores); seeds 3-4 "
         "of the same config, two runs side by side: MBPO(DQN) 16 min, G&E 23-24 min a seed")
 ROWS = tuple(
-    Row(f"{name} {steps // 1000}k", [*overrides, f"guide.steps_per_episode={steps}"], paper=ref,
+    Row(f"{name} {steps // 1000}k",
+        [*overrides, f"guide.steps_per_episode={steps}", "guide.real_transitions=false"], paper=ref,
         footnote=LOAD if steps == 40_000 else "")
     for name, overrides, ref in AGENTS for steps in STEPS) + tuple(
     # the paper's other lever at the default budget: a point of its own line beside 40k

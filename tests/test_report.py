@@ -319,7 +319,7 @@ def test_rows_that_fail_are_reported_and_the_table_still_renders(store, tmp_path
 def test_experiment_definitions_compose(store):
     names = available()
     assert {"table1", "table6", "fig6", "fig8", "fig9", "frontier"} <= set(names)
-    fr = load_experiment("frontier")  # its 40k rows are Table 1's runs (the guide default)
+    fr = load_experiment("frontier")  # its real-transitions 40k rows are Table 1's runs
     assert [r.label for r in fr.rows if r.label.endswith("40k")] == [
         "MBPO(DQN) 40k", "DQN(n=100,L=10)-Guide&Explore 40k",
         "MBPO(DQN) + real transitions 40k", "DQN(n=100,L=10)-Guide&Explore + real transitions 40k"]
@@ -330,13 +330,18 @@ def test_experiment_definitions_compose(store):
                 for p in plan(load_experiment(name), store, EXP, seeds=[0], check_actor=False)
                 if p.config is not None}
 
-    h1, hf = hashes("table1"), hashes("frontier")
-    assert hf["MBPO(DQN) 40k"] == h1["MBPO(DQN)"] != hf["MBPO(DQN) 10k"]
-    assert hf["DQN(n=100,L=10)-Guide&Explore 40k"] == h1["DQN(n=100,L=10)-Guide&Explore"]
-    # the real-transitions points are runs of their own, the same as a plain gne.run of it
-    assert hf["MBPO(DQN) + real transitions 40k"] not in (h1["MBPO(DQN)"], hf["MBPO(DQN) 10k"])
-    assert hf["MBPO(DQN) + real transitions 40k"] == config_hash(compose(
-        "env=acrobot", "explorer=none", "guide.real_transitions=true", "seed=0"))
+    h1, hf, h6 = hashes("table1"), hashes("frontier"), hashes("table6")
+    # the DQN default has the real transitions in its buffer: Table 1's rows are the
+    # frontier's real-transitions points, the same as a plain gne.run
+    assert hf["MBPO(DQN) + real transitions 40k"] == h1["MBPO(DQN)"] == config_hash(compose(
+        "env=acrobot", "explorer=none", "seed=0"))
+    assert (hf["DQN(n=100,L=10)-Guide&Explore + real transitions 40k"]
+            == h1["DQN(n=100,L=10)-Guide&Explore"])
+    # the budget points pin them off: the runs stored before the default changed, whose 40k
+    # MBPO(DQN) is Table 6's calibrated weak guide (guide=dqn_weak)
+    assert h6["DQN"] == hf["MBPO(DQN) 40k"] not in (h1["MBPO(DQN)"], hf["MBPO(DQN) 10k"])
+    assert hf["MBPO(DQN) 40k"] == config_hash(compose(
+        "env=acrobot", "explorer=none", "guide.real_transitions=false", "seed=0"))
     t1 = load_experiment("table1")
     assert t1.quick == ("budget.N=10", "guide.steps_per_episode=2000")
     assert next(r for r in t1.rows if r.label == "RSActor(n=100K,L=20)").gpu

@@ -18,3 +18,7 @@ target_update_interval: 1000
 exploration_fraction: 0.1
 exploration_final_eps: 0.01
 net_arch: [128, 128]
+# every real transition of the traces in the replay buffer beside the model rollouts (paper
+# Sec. 4.3; the SAC guide's default too): measured in issue #9 at this schedule, MBPO(DQN)
+# +0.08 on the same 3 seeds (1.581 -> 1.661) and DQN-G&E seed 0 +0.11 (README "The compute frontier")
+real_transitions: true

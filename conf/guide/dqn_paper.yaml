@@ -17,3 +17,5 @@ target_update_interval: 1000
 exploration_fraction: 0.1
 exploration_final_eps: 0.01
 net_arch: [256, 256]
+# the real traces in the replay buffer beside the model rollouts (paper Sec. 4.3)
+real_transitions: true

@@ -8,7 +8,8 @@
 defaults:
   - dqn
   - _self_
-# pinned, so that a change of dqn.yaml's defaults (e.g. the real transitions in the buffer,
-# measured in issue #9) leaves this calibrated guide as it is; at the schema's default this
-# key leaves the config hash as it was (Table 6's "DQN" row stays Table 1's MBPO(DQN) runs)
+# pinned off: the guide calibrated above is dqn.yaml before it took the real transitions into
+# its buffer (issue #9). At the schema's (hash-neutral) default this key leaves the config hash
+# as it was, so Table 6's "DQN" row is those MBPO(DQN) runs (also the frontier's
+# "MBPO(DQN) 40k"), reused, not rerun
 real_transitions: false

@@ -35,7 +35,9 @@ class DQNConfig(GuideConfig):
     n_envs: int = field(default=16, metadata=DYNA)  # model envs stepped in one forward
     horizon: int = field(default=200, metadata=DYNA)  # model rollout length before truncation
     # every real transition of the traces in the replay buffer before each episode's training
-    # (paper Sec. 4.3; gne.guides.replay), beside the model rollouts
+    # (paper Sec. 4.3; gne.guides.replay), beside the model rollouts. The presets dqn.yaml and
+    # dqn_paper.yaml turn it on; the schema keeps False, the behaviour of the runs stored
+    # before the knob, so that it stays hash-neutral (NEUTRAL) and those runs are not orphaned
     real_transitions: bool = field(default=False, metadata={**DYNA, **NEUTRAL})
     learning_rate: float = 1e-3
     buffer_size: int = 100_000
