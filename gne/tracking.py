@@ -856,16 +856,17 @@ def last_per_step(client: MlflowClient, run_id: str, key: str) -> dict[int, floa
 def run_cost(client: MlflowClient, run: Run) -> tuple[float, float]:
     """(wall minutes of the run's work, mean ``decision_ms`` over the learning episodes).
 
-    The minutes are the sum of its episodes' ``episode_seconds`` (the last value logged per
-    episode), so a run interrupted and resumed later does not count the time it lay stopped;
-    a run without them (older stores) counts start to end."""
+    Both read the last value logged per episode, so an episode a resumed run played again
+    counts once. The minutes are the sum of its episodes' ``episode_seconds``, so a run
+    interrupted and resumed later does not count the time it lay stopped; a run without them
+    (older stores) counts start to end."""
     info = run.info
     per_episode = last_per_step(client, info.run_id, "episode_seconds")
     if per_episode:
         wall = sum(per_episode.values()) / 60
     else:
         wall = (info.end_time - info.start_time) / 60e3 if info.end_time else float("nan")
-    ms = [m.value for m in client.get_metric_history(info.run_id, "decision_ms") if m.step > 0]
+    ms = [v for step, v in last_per_step(client, info.run_id, "decision_ms").items() if step > 0]
     return wall, (sum(ms) / len(ms) if ms else float("nan"))
 
 

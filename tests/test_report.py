@@ -433,11 +433,12 @@ def test_run_minutes_are_its_episodes_not_the_time_it_lay_stopped(store):
     logged = [(0, 60.0, 1), (1, 120.0, 2), (2, 30.0, 3),  # the attempt killed in episode 2 ...
               (2, 90.0, 5), (3, 90.0, 6)]  # ... and the resumed run's episodes 2 and 3
     client.log_batch(rid, metrics=[Metric("episode_seconds", v, t0 + ts, s) for s, v, ts in logged])
-    client.log_batch(rid, metrics=[Metric("decision_ms", v, t0, s) for s, v in enumerate([0.0, 2.0, 4.0, 6.0])])
+    client.log_batch(rid, metrics=[Metric("decision_ms", v, t0 + ts, s) for s, v, ts in [
+        (0, 0.0, 1), (1, 2.0, 2), (2, 9.0, 3), (2, 4.0, 5), (3, 6.0, 6)]])  # episode 2 twice
     client.set_terminated(rid, end_time=t0 + 5 * 3600 * 1000)  # five hours later
     minutes, ms = run_cost(client, client.get_run(rid))
     assert minutes == pytest.approx((60 + 120 + 90 + 90) / 60)
-    assert ms == pytest.approx(4.0)  # τ ≥ 1 only
+    assert ms == pytest.approx(4.0)  # τ ≥ 1 only, the resumed episode 2's value once
     # a store without episode_seconds: start to end
     old = client.create_run(exp_id, start_time=t0).info.run_id
     client.set_terminated(old, end_time=t0 + 90_000)
