@@ -18,7 +18,7 @@ from gne.report.aggregate import fmt_pm, pool
 from gne.report.collect import collect, selected_param_series, status
 from gne.report.execute import command, cores
 from gne.report.group import group_runs
-from gne.report.make import make
+from gne.report.make import make, selected_rows
 from gne.report.plan import Composer, RowPlan, SeedPlan, describe, plan
 from gne.report.spec import Experiment, Ref, Row, available, load_experiment
 from gne.report.store import search
@@ -217,6 +217,14 @@ def test_make_cli_arguments(capsys):
     assert a.names == ["table1"] and a.seeds == [0, 1, 2] and a.extra == ["budget=smoke", "threads=2"]
     assert a.jobs == 2 and a.dry_run and not a.quick and a.rows == "RSActor(n=100,L=10);MBPO"
     assert make_cli.parse_args(["fig6", "--seeds", "0-4"]).seeds == [0, 1, 2, 3, 4]
+    # --rows: an exact label selects that row alone, a part of one every row containing it
+    t6 = load_experiment("table6")
+    assert selected_rows(t6, ["DQN(n=100,L=10)-EpsGreedyExplore"]) == {"DQN(n=100,L=10)-EpsGreedyExplore"}
+    assert len(selected_rows(t6, ["EpsGreedyExplore"])) == 10
+    assert selected_rows(t6, ["ε=0.4)", "RSActor"]) == {"DQN(n=100,L=10)-EpsGreedyExplore(ε=0.4)",
+                                                       "RSActor(n=100,L=10)"}
+    with pytest.raises(SystemExit, match="no row of table6 matches nope"):
+        selected_rows(t6, ["nope"])
     for bad in (["table1", "--seeds", "4-2"], ["table1", "--jobs", "0"], ["table1", "--threads", "0"], []):
         with pytest.raises(SystemExit):
             make_cli.parse_args(bad)

@@ -39,8 +39,13 @@ FIGURES = ("fig6", "fig6b", "fig8", "fig8t", "fig9", "fig10", "frontier")
 
 
 def selected_rows(exp: Experiment, only: Optional[Sequence[str]]) -> set[str]:
-    """Labels of the rows to run: every row, or those containing one of ``only``."""
-    selected = {r.label for r in exp.rows if not only or any(o == r.label or o in r.label for o in only)}
+    """Labels of the rows to run: every row, or per entry of ``only`` the row of exactly that
+    label where there is one (Table 6's multi-ε label is a part of every fixed-ε one), else
+    those containing it."""
+    labels = [r.label for r in exp.rows]
+    if not only:
+        return set(labels)
+    selected = {label for o in only for label in ([o] if o in labels else [x for x in labels if o in x])}
     if not selected:
         raise SystemExit(f"error: no row of {exp.name} matches {', '.join(only or ())}")
     return selected
@@ -100,7 +105,8 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
     p.add_argument("--gpu", action="store_true", help="also run the rows marked as GPU work")
     p.add_argument("--uri", default=None, help="MLflow tracking URI (default: sqlite mlflow.db at the project root)")
     p.add_argument("--experiment", default="gne", help="MLflow experiment (default: gne, as gne.run)")
-    p.add_argument("--rows", default=None, help="row labels (or parts of them) to make, separated by ';'")
+    p.add_argument("--rows", default=None,
+                   help="row labels (an exact one: that row alone) or parts of them, separated by ';'")
     p.add_argument("--out", default=None, help="output prefix (default experiments/results/<name>[.quick])")
     p.add_argument("--dry-run", action="store_true", help="print the plan and the table; run nothing")
     p.add_argument("--list", action="store_true", help="list the experiments and their rows")
