@@ -19,6 +19,7 @@ exploration_fraction: 0.1
 exploration_final_eps: 0.01
 net_arch: [128, 128]
 # every real transition of the traces in the replay buffer beside the model rollouts (paper
-# Sec. 4.3; the SAC guide's default too): measured in issue #9 at this schedule, MBPO(DQN)
-# +0.08 on the same 3 seeds (1.581 -> 1.661) and DQN-G&E seed 0 +0.11 (README "The compute frontier")
+# Sec. 4.3; the SAC guide's default too): measured in issue #9 at this schedule on the same 3
+# seeds, MBPO(DQN) +0.08 (1.581 -> 1.661) and DQN-G&E +0.06 (2.389 -> 2.446), README "The
+# compute frontier"
 real_transitions: true
