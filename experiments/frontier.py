@@ -31,11 +31,12 @@ LOAD = ("its minutes are from a busier machine (session 5: 3-4 runs on the 2 cor
         "of the same config, two runs side by side: MBPO(DQN) 16 min, G&E 23-24 min a seed")
 STEAL = ("seeds 1-2 ran beside a full test suite for 25 min, and the host took ≈ 50 % of this "
          "machine's CPU for a while (top's steal time): 67-68 min a seed against seed 0's 41.6")
-FOOTNOTES = {"MBPO(DQN) 40k": LOAD, "DQN(n=100,L=10)-Guide&Explore 40k": LOAD, "MBPO(DQN) 160k": STEAL}
+FOOTNOTES = {("MBPO(DQN)", 40_000): LOAD, ("DQN(n=100,L=10)-Guide&Explore", 40_000): LOAD,
+             ("MBPO(DQN)", 160_000): STEAL}
 ROWS = tuple(
     Row(f"{name} {steps // 1000}k",
         [*overrides, f"guide.steps_per_episode={steps}", "guide.real_transitions=false"], paper=ref,
-        footnote=FOOTNOTES.get(f"{name} {steps // 1000}k", ""))
+        footnote=FOOTNOTES.get((name, steps), ""))
     for name, overrides, ref in AGENTS for steps in STEPS) + tuple(
     # the paper's other lever at the default budget: a point of its own line beside 40k
     Row(f"{name}{REAL} 40k", [*overrides, "guide.real_transitions=true"], paper=ref)

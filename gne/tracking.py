@@ -468,26 +468,19 @@ def previous_runs(uri: str, experiment: str, chash: str) -> tuple[Optional[Run],
     return finished, resumable
 
 
-def _in_multirun() -> bool:
+def _job_of_a_worker_sweep() -> bool:
+    """A multirun job run by a worker of its launcher (joblib, submitit): a SIGTERM is aimed at
+    this job, and the sweep goes on. Where the jobs run one after another in this process
+    (Hydra's basic launcher) a SIGTERM is aimed at the sweep."""
     try:
         from hydra.core.hydra_config import HydraConfig
 
-        mode = HydraConfig.get().mode
-        return mode is not None and mode.name == "MULTIRUN"
-    except (ImportError, ValueError):
-        return False
-
-
-def _jobs_in_this_process() -> bool:
-    """A multirun whose jobs run one after another in this process (Hydra's basic launcher):
-    a SIGTERM sent to it is aimed at the sweep, not at one job."""
-    try:
-        from hydra.core.hydra_config import HydraConfig
-
-        target = str(HydraConfig.get().launcher.get("_target_", ""))
+        hc = HydraConfig.get()
+        multirun = hc.mode is not None and hc.mode.name == "MULTIRUN"
+        target = str(hc.launcher.get("_target_", ""))
     except (ImportError, ValueError, AttributeError):
         return False
-    return target.endswith("BasicLauncher")
+    return multirun and not target.endswith("BasicLauncher")
 
 
 class _Stopped(KeyboardInterrupt):
@@ -814,7 +807,7 @@ class Recorder:
             raise
         except (KeyboardInterrupt, SystemExit) as exc:
             self.fail(exc, "KILLED")
-            if isinstance(exc, _Stopped) and _in_multirun() and not _jobs_in_this_process():
+            if isinstance(exc, _Stopped) and _job_of_a_worker_sweep():
                 raise JobKilled(f"{exc} (run {self.run_id} marked KILLED; the same command "
                                 "resumes it)") from exc
             raise
