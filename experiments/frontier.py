@@ -31,8 +31,10 @@ LOAD = ("its minutes are from a busier machine (session 5: 3-4 runs on the 2 cor
         "of the same config, two runs side by side: MBPO(DQN) 16 min, G&E 23-24 min a seed")
 STEAL = ("seeds 1-2 ran beside a full test suite for 25 min, and the host took ≈ 50 % of this "
          "machine's CPU for a while (top's steal time): 67-68 min a seed against seed 0's 41.6")
+SPLIT = ("seeds 1-2 ran in two sittings (sessions 7 and 8; their episodes' minutes summed), two runs side by "
+         "side: 57.8-57.9 min a seed; seed 0 (session 6, also two side by side) 42.5")
 FOOTNOTES = {("MBPO(DQN)", 40_000): LOAD, ("DQN(n=100,L=10)-Guide&Explore", 40_000): LOAD,
-             ("MBPO(DQN)", 160_000): STEAL}
+             ("MBPO(DQN)", 160_000): STEAL, ("DQN(n=100,L=10)-Guide&Explore", 160_000): SPLIT}
 ROWS = tuple(
     Row(f"{name} {steps // 1000}k",
         [*overrides, f"guide.steps_per_episode={steps}", "guide.real_transitions=false"], paper=ref,
