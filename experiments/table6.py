@@ -57,9 +57,11 @@ def u_shape(table) -> list[str]:
     multi = rows.get(MULTI)
     if multi is not None and multi.pooled.m >= 2:
         m, c = multi.pooled.mar_mean_ci
-        inside = best - best_ci <= m <= best + best_ci
-        out.append(f"multi-ε check: MAR {m:.3f} ± {c:.3f} is {'within' if inside else 'outside'} "
-                   f"the CI of the best fixed ε ({best - best_ci:.3f} .. {best + best_ci:.3f})")
+        lo, hi = best - best_ci, best + best_ci
+        # how far outside, at a precision that shows it: 3 decimals can print a near miss as the bound
+        where = "within" if lo <= m <= hi else (f"{lo - m:.4f} below" if m < lo else f"{m - hi:.4f} above")
+        out.append(f"multi-ε check: MAR {m:.3f} ± {c:.3f} is {where} "
+                   f"the CI of the best fixed ε ({lo:.3f} .. {hi:.3f})")
     else:
         out.append("multi-ε check: the multi-ε row has < 2 seeds")
     return out

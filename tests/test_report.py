@@ -414,7 +414,9 @@ def test_table6_u_check_states_what_it_finds():
     assert "best interior ε=0.4" in u[0] and "a U: both ends" in u[0]
     assert "is within the CI" in u[1]
     flat = check(rows([2.2, 2.1, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0], 1.5))
-    assert "not a U by the CIs: 1 of 2" in flat[0] and "is outside the CI" in flat[1]
+    # outside: by how much, at 4 decimals (best 2.1, CI 1.645·0.01/√3 = 0.0095)
+    assert "not a U by the CIs: 1 of 2" in flat[0] and "is 0.5905 below the CI" in flat[1]
+    assert "is 0.2905 above the CI" in check(rows([1.5, 1.7, 1.9, 2.0, 2.1, 2.2, 2.15, 2.1, 2.05], 2.5))[1]
     assert "needs >= 3 fixed-ε rows" in check([])[0]
 
 
