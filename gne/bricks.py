@@ -41,10 +41,12 @@ class Guide(Protocol):
     Built as ``GUIDES.make(cfg.guide, system, seed=seed)``; raises ConfigError when the
     system's action space is not the one it serves. ``sb3(cfg, env, seed)`` (a
     staticmethod) returns the stable-baselines3 algorithm with this guide's knobs on any
-    env: the model-free runner trains it on the real system.
+    env: the model-free runner trains it on the real system, and resumes it with
+    ``SB3.load`` (``SB3``: the class ``sb3`` returns).
     """
 
     NAME: ClassVar[str]  # the guide's part of the agent name: "DQN", "SAC"
+    SB3: ClassVar[type]  # the stable-baselines3 class sb3() builds
     DISCRETE: ClassVar[bool]  # True: discrete actions; False: a Box
 
     def learn(self, model: Any, traces: list) -> dict[str, float]:

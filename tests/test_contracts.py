@@ -132,3 +132,17 @@ def test_every_brick_has_a_yaml_and_every_yaml_a_brick():
 def test_agent_names_are_the_papers(overrides, name):
     cfg = compose(*overrides)
     assert RUNNERS.get(cfg.runner).agent_name(cfg) == name
+
+
+def _sb3_guides() -> list:
+    return [pytest.param(name, id=f"guide={name}") for name, impl in GUIDES.options() if name != "none"]
+
+
+@pytest.mark.parametrize("name", _sb3_guides())
+def test_guide_names_the_sb3_class_it_builds(name):
+    # the model-free runner resumes with Guide.SB3.load: it must be the class sb3() builds
+    from gne.systems import make_system
+    impl = GUIDES.get(compose(*SMOKE, f"guide={_option('guide', name)}").guide)
+    cfg = compose(*SMOKE, f"guide={_option('guide', name)}", *getattr(impl, "SMOKE", ()))
+    system = make_system(cfg.env, cfg.budget.T)
+    assert type(impl.sb3(cfg.guide, system.env, seed=0)) is impl.SB3

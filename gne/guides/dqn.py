@@ -78,6 +78,7 @@ def q_tilde(q: torch.Tensor) -> torch.Tensor:
 class DQNGuide:
     NAME = "DQN"
     DISCRETE = True
+    SB3 = LeanDQN  # the class sb3() builds: what a checkpoint of it is loaded with
     SMOKE = ("explorer=heating", "value=bootstrap", "guide.steps_per_episode=600",
              "guide.learning_starts=200", "guide.n_envs=4", "guide.horizon=20")
 

@@ -130,6 +130,7 @@ class SACGuide:
 
     NAME = "SAC"
     DISCRETE = False
+    SB3 = SAC  # the class sb3() builds: what a checkpoint of it is loaded with
     SMOKE = ("env=cartpole", "explorer=heating", "value=bootstrap", "guide.steps_per_episode=400",
              "guide.n_envs=4", "guide.horizon=10", "guide.learning_starts=100",
              "guide.buffer_size=5000", "guide.net_arch=[32,32]")

@@ -164,13 +164,13 @@ class ModelFreeRunner:
         env = FixedLengthEpisodes(system, c.budget.T)
         vec = DummyVecEnv([lambda: env])  # ours, not SB3's: no Monitor (it refuses a resumed env)
         device = resolve_device(c.device)
-        agent = self.guide_cls.sb3(c.guide, vec, c.seed, device)
         if self.state is None:
             tau = 0
+            agent = self.guide_cls.sb3(c.guide, vec, c.seed, device)
             torch.manual_seed(c.seed)
-        else:
+        else:  # load() builds the agent: no fresh one (SAC's would allocate a 1M-row buffer)
             tau = self.state["episode"] + 1
-            agent = restore(type(agent), self.state, env, vec, device)
+            agent = restore(self.guide_cls.SB3, self.state, env, vec, device)
         agent.learn((c.budget.N + 1) * c.budget.T - agent.num_timesteps, progress_bar=False,
                     reset_num_timesteps=tau == 0,
                     callback=_EpisodeEnd(env, lambda t, trace: log(t, trace, {}, lambda: checkpoint(agent, env)),
