@@ -431,6 +431,24 @@ def test_cost_columns_are_medians_over_seeds():
     assert cells(untimed, False)["ms/step"] == "–" and cells(untimed, False)["min/seed"] == "61.0"
 
 
+def test_dry_run_says_how_many_runs_are_left_and_about_how_long():
+    from gne.report.make import time_left
+
+    def rp(label, actions, **kw):
+        return RowPlan(smoke_row(label), [], [SeedPlan(s, "h", a) for s, a in enumerate(actions)], **kw)
+
+    plans = [rp("timed", ["reuse", "reuse", "new", "resume"]),  # 2 left at its own 20 min
+             rp("untimed", ["new", "rerun", "running"]),  # 2 left at the artifact's median 30
+             rp("other", ["new"], selected=False), rp("gpu", ["new"], gpu_skipped=True)]
+    table = [TableRow("acrobot", "timed", wall_min=[10.0, 30.0]), TableRow("acrobot", "untimed"),
+             TableRow("acrobot", "other", wall_min=[50.0]), TableRow("acrobot", "gpu")]
+    assert time_left(plans, table) == ("left: 4 run(s), ≈ 1.7 h of one job (rows' median minutes per "
+                                       "finished seed; a resume counted whole)")
+    assert time_left(plans, table, jobs=2).endswith("; ≈ 0.8 h at --jobs 2")
+    assert time_left(plans[1:2], table[1:2]) == "left: 2 run(s) (no finished run to time them by)"
+    assert time_left(plans[2:], table[2:]) is None  # nothing selected is left
+
+
 def test_run_minutes_are_its_episodes_not_the_time_it_lay_stopped(store):
     # a run killed in episode 2 and resumed much later: its minutes are the summed
     # episode_seconds (the resumed episode's last value), not end minus start

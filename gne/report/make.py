@@ -25,9 +25,11 @@ import time
 from pathlib import Path
 from typing import Optional, Sequence
 
+import numpy as np
+
 from gne.report.collect import collect
 from gne.report.execute import run_missing
-from gne.report.plan import plan, print_plan, seedlist
+from gne.report.plan import RowPlan, plan, print_plan, seedlist
 from gne.report.spec import Experiment, available, load_experiment, seeds_of
 from gne.report.table import TableRow
 from gne.report.write import check_kind, outputs_prefix, protocol, write_artifact
@@ -78,6 +80,8 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
 
     table = [collect(rp, uri, experiment, len(rp.seeds) or len(seeds_of(rp.row, exp, seeds)), dry_run)
              for rp in plans]
+    if dry_run and (left := time_left(plans, table, jobs)):
+        print(f"{exp.name}: {left}", flush=True)
     notes = [f"seeds {seeds_txt}; store {uri}, experiment {experiment!r}",
              "rows marked 'needs GPU' are run with --gpu (make ... GPU=1)"]
     notes += [f"{rp.row.label}: {rp.row.footnote}" for rp in plans if rp.row.footnote]
@@ -89,6 +93,27 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
     write_artifact(exp, table, outputs_prefix(exp, quick, extra, out), uri,
                    f"{exp.title} — {proto}", notes)
     return table
+
+
+def time_left(plans: Sequence[RowPlan], table: Sequence[TableRow], jobs: int = 1) -> Optional[str]:
+    """How many runs a (dry-run) plan has left and about how long they take: each run timed by
+    its row's median wall minutes over finished seeds, a row with none by the median over every
+    finished seed of the artifact; a run to resume counts whole (an upper bound). None when
+    nothing is left."""
+    todo = [(rp, row) for rp, row in zip(plans, table, strict=True)
+            if rp.selected and not rp.unavailable and not rp.gpu_skipped and rp.to_run]
+    if not todo:
+        return None
+    n = sum(len(rp.to_run) for rp, _ in todo)
+    every = [w for row in table for w in row.wall_min]
+    if not every:
+        return f"left: {n} run(s) (no finished run to time them by)"
+    fallback = float(np.median(every))
+    minutes = sum(len(rp.to_run) * (float(np.median(row.wall_min)) if row.wall_min else fallback)
+                  for rp, row in todo)
+    slots = f"; ≈ {minutes / 60 / jobs:.1f} h at --jobs {jobs}" if jobs > 1 else ""
+    return (f"left: {n} run(s), ≈ {minutes / 60:.1f} h of one job (rows' median minutes per "
+            f"finished seed; a resume counted whole){slots}")
 
 
 def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
