@@ -303,6 +303,7 @@ def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path
     assert "unavailable: MissingConfigException" in md and "not run (needs GPU)" in md
     assert (tmp_path / "res" / "t.csv").exists()
     assert "- big: what its steps mean" in md  # a row's footnote, under the table
+    assert f"- run time: 1 run(s) behind this table, {rows[0].wall_min[0]:.1f} min summed" in md
     # --rows restricts what is run, not what is shown
     rows = make(exp, store, EXP, dry_run=True, only=["big"], out=str(tmp_path / "res" / "sel"))
     assert rows[0].status == "3 seed(s) missing (row not selected; seed 3 resumable)" and len(rows) == 3

@@ -85,6 +85,10 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
     notes = [f"seeds {seeds_txt}; store {uri}, experiment {experiment!r}",
              "rows marked 'needs GPU' are run with --gpu (make ... GPU=1)"]
     notes += [f"{rp.row.label}: {rp.row.footnote}" for rp in plans if rp.row.footnote]
+    if timed := [w for row in table for w in row.wall_min if np.isfinite(w)]:
+        # the table's cost: what its runs took, however many sittings and cores they spanned
+        notes.append(f"run time: {len(timed)} run(s) behind this table, {_duration(sum(timed))} summed "
+                     f"(each run's episodes' minutes; runs side by side take less wall time)")
     for check in exp.checks:
         found = check(table)
         for line in found:
@@ -93,6 +97,10 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
     write_artifact(exp, table, outputs_prefix(exp, quick, extra, out), uri,
                    f"{exp.title} — {proto}", notes)
     return table
+
+
+def _duration(minutes: float) -> str:
+    return f"{minutes / 60:.1f} h" if minutes >= 60 else f"{minutes:.1f} min"
 
 
 def time_left(plans: Sequence[RowPlan], table: Sequence[TableRow], jobs: int = 1) -> Optional[str]:
