@@ -118,12 +118,13 @@ def restore(cls: type[OffPolicyAlgorithm], state: dict[str, Any], env: FixedLeng
     obs, actions = state["next_episode"]
     env.rec = TraceRecorder(env.system, obs[0])
     env.rec.obs, env.rec.actions = list(obs), list(actions)
-    agent = cls.load(io.BytesIO(state["sb3"]), env=vec, device=device, force_reset=False)
+    # loaded without the env, which load() would reseed for its next reset; set_env seeds nothing
+    agent = cls.load(io.BytesIO(state["sb3"]), device=device)
+    agent.set_env(vec, force_reset=False)
     assert agent.replay_buffer is not None
     load_buffer_state(agent.replay_buffer, state["buffer"])
-    # load() reseeds the global RNGs, the action space and the VecEnv's next reset: undo all
+    # load() reseeds the global RNGs and the action space: undo both
     agent.action_space.np_random.bit_generator.state = state["action_space_rng"]
-    vec._reset_seeds()
     set_global_rngs(state["rngs"])
     return agent
 
