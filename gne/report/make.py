@@ -85,7 +85,7 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
     notes = [f"seeds {seeds_txt}; store {uri}, experiment {experiment!r}",
              "rows marked 'needs GPU' are run with --gpu (make ... GPU=1)"]
     notes += [f"{rp.row.label}: {rp.row.footnote}" for rp in plans if rp.row.footnote]
-    if timed := [w for row in table for w in row.wall_min if np.isfinite(w)]:
+    if timed := _timed(table):
         # the table's cost: what its runs took, however many sittings and cores they spanned
         notes.append(f"run time: {len(timed)} run(s) behind this table, {_duration(sum(timed))} summed "
                      f"(each run's episodes' minutes; runs side by side take less wall time)")
@@ -97,6 +97,11 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
     write_artifact(exp, table, outputs_prefix(exp, quick, extra, out), uri,
                    f"{exp.title} — {proto}", notes)
     return table
+
+
+def _timed(table: Sequence[TableRow]) -> list[float]:
+    """The rows' per-seed wall minutes that were measured (NaN: a run that could not be timed)."""
+    return [w for row in table for w in row.wall_min if np.isfinite(w)]
 
 
 def _duration(minutes: float) -> str:
@@ -113,11 +118,11 @@ def time_left(plans: Sequence[RowPlan], table: Sequence[TableRow], jobs: int = 1
     if not todo:
         return None
     n = sum(len(rp.to_run) for rp, _ in todo)
-    every = [w for row in table for w in row.wall_min]
+    every = _timed(table)
     if not every:
         return f"left: {n} run(s) (no finished run to time them by)"
     fallback = float(np.median(every))
-    minutes = sum(len(rp.to_run) * (float(np.median(row.wall_min)) if row.wall_min else fallback)
+    minutes = sum(len(rp.to_run) * (float(np.median(_timed([row]))) if _timed([row]) else fallback)
                   for rp, row in todo)
     slots = f"; ≈ {minutes / 60 / jobs:.1f} h at --jobs {jobs}" if jobs > 1 else ""
     return (f"left: {n} run(s), ≈ {minutes / 60:.1f} h of one job (rows' median minutes per "
