@@ -134,15 +134,11 @@ def test_agent_names_are_the_papers(overrides, name):
     assert RUNNERS.get(cfg.runner).agent_name(cfg) == name
 
 
-def _sb3_guides() -> list:
-    return [pytest.param(name, id=f"guide={name}") for name, impl in GUIDES.options() if name != "none"]
-
-
-@pytest.mark.parametrize("name", _sb3_guides())
-def test_guide_names_the_sb3_class_it_builds(name):
+@pytest.mark.parametrize("name, impl", [pytest.param(n, i, id=f"guide={n}") for n, i in GUIDES.options()
+                                         if n != "none"])
+def test_guide_names_the_sb3_class_it_builds(name, impl):
     # the model-free runner resumes with Guide.SB3.load: it must be the class sb3() builds
     from gne.systems import make_system
-    impl = GUIDES.get(compose(*SMOKE, f"guide={_option('guide', name)}").guide)
-    cfg = compose(*SMOKE, f"guide={_option('guide', name)}", *getattr(impl, "SMOKE", ()))
+    cfg = compose(*_overrides("guide", _option("guide", name), impl))
     system = make_system(cfg.env, cfg.budget.T)
     assert type(impl.sb3(cfg.guide, system.env, seed=0)) is impl.SB3
