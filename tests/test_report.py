@@ -3,6 +3,7 @@
 Runs are written with MlflowClient (tags + a ``mean_reward`` history chosen by hand) or by
 one real smoke run of ``gne.run``; nothing is mocked.
 """
+import json
 import math
 import time
 
@@ -472,3 +473,46 @@ def test_run_minutes_are_its_episodes_not_the_time_it_lay_stopped(store):
     old = client.create_run(exp_id, start_time=t0).info.run_id
     client.set_terminated(old, end_time=t0 + 90_000)
     assert run_cost(client, client.get_run(old))[0] == pytest.approx(1.5)
+
+
+def test_an_archived_table_outlives_its_store(store, tmp_path, capsys):
+    """make saves the runs its table shows to the archive (records, config, first / middle /
+    last traces); a new, empty store gets them back before planning: the same table, nothing
+    rerun, each run restored once."""
+    from gne.report import archive as run_archive
+
+    exp = Experiment("t", "archived", rows=[smoke_row()], seeds=(0, 1))
+    runs = tmp_path / "runs"
+    (first,) = make(exp, store, EXP, out=str(tmp_path / "a"), archive=runs)  # two real smoke runs
+    assert first.pooled.seeds == [0, 1] and "archived 2 run(s)" in capsys.readouterr().out
+    folders = sorted(p.parent for p in runs.glob("*/run.json"))
+    assert len(folders) == 2
+    for folder in folders:  # N=3: first τ=1, middle τ=1, last τ=3; no checkpoint
+        kept = sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file())
+        assert kept == ["config.yaml", "run.json", "traces/episode_001.npz", "traces/episode_003.npz"]
+        rec = json.loads((folder / "run.json").read_text())
+        assert rec["status"] == "FINISHED" and rec["tags"]["gne.config_hash"] == folder.name
+        assert "gne.owner" not in rec["tags"] and len(rec["metrics"]["mean_reward"]["step"]) == 4
+    assert run_archive.save(store, list(first.run_ids.values()), runs) == []  # already there
+    killed = log_run(MlflowClient(tracking_uri=store), prepare_store(store, EXP), "k", 0, [0.1],
+                     status="KILLED")
+    assert run_archive.save(store, [killed], runs) == []  # only FINISHED runs are kept
+    assert run_archive.restore(store, runs) == 0  # the store's own runs win
+
+    other = f"sqlite:///{tmp_path / 'other.db'}"
+    (back,) = make(exp, other, EXP, dry_run=True, out=str(tmp_path / "b"), archive=runs)
+    assert "restored 2 run(s)" in capsys.readouterr().out
+    assert describe(plan(exp, other, EXP)[0]) == "reuse 2 / run 0"
+    assert back.histories == first.histories and back.pooled.mar == first.pooled.mar
+    assert back.wall_min == first.wall_min and back.decision_ms == first.decision_ms
+    assert run_archive.restore(other, runs) == 0  # once
+    client = MlflowClient(tracking_uri=other)
+    rid = back.run_ids[0]
+    tags = client.get_run(rid).data.tags
+    assert tags["gne.archived_run_id"] == first.run_ids[0] and tags["gne.restored_from"].endswith(
+        tags["gne.config_hash"])
+    assert [f.path for f in client.list_artifacts(rid, "traces")] == [
+        "traces/episode_001.npz", "traces/episode_003.npz"]
+    # a record it cannot read is named and skipped, not fatal
+    (folders[0] / "run.json").write_text("{not json")
+    assert len(run_archive.archived(runs)) == 1 and "skipping" in capsys.readouterr().err

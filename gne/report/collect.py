@@ -15,6 +15,7 @@ from gne.actors import plans
 from gne.bricks import RUNNERS
 from gne.config import Config
 from gne.report.aggregate import seeds_label
+from gne.report.archive import epoch_episodes
 from gne.report.group import group_runs
 from gne.report.plan import RowPlan, reason
 from gne.report.spec import PAPER_RBAR
@@ -96,7 +97,7 @@ def selected_param_series(tr: TableRow, uri: str, epochs: Sequence[str]) -> tupl
     if not tr.run_ids or not tr.budget:
         return {}, ["no finished runs"]
     N = tr.budget["N"]
-    where = {"first": 1, "middle": max(1, N // 2), "last": N}
+    where = epoch_episodes(N)
     client = MlflowClient(tracking_uri=uri)
     series: dict[str, np.ndarray] = {}
     notes: list[str] = []

@@ -27,6 +27,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from gne.report import archive as run_archive
 from gne.report.collect import collect
 from gne.report.execute import run_missing
 from gne.report.plan import RowPlan, plan, print_plan, seedlist
@@ -57,10 +58,13 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
          seeds: Optional[Sequence[int]] = None, quick: bool = False, extra: Sequence[str] = (),
          jobs: int = 1, gpu: bool = False, dry_run: bool = False, out: Optional[str] = None,
          only: Optional[Sequence[str]] = None, config_dir: Optional[Path] = None,
-         check_actor: bool = True, threads: Optional[int] = None) -> list[TableRow]:
+         check_actor: bool = True, threads: Optional[int] = None,
+         archive: Optional[Path] = None) -> list[TableRow]:
     """Plan, run what is missing (unless dry_run), write the artifact; returns its rows.
 
     ``only`` restricts what is run; the artifact still shows every row (what the store has).
+    With an ``archive`` (:mod:`gne.report.archive`) its runs missing from the store are
+    restored before planning, and every run the artifact shows is saved to it afterwards.
     """
     uri = resolve_uri(uri)
     check_kind(exp)
@@ -69,6 +73,8 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
     seeds_txt = seedlist(seeds if seeds is not None else exp.seeds)
 
     t0 = time.perf_counter()
+    if archive is not None and (n := run_archive.restore(uri, archive)):
+        print(f"{exp.name}: restored {n} run(s) from the archive {archive}", flush=True)
     plans = plan(exp, uri, experiment, seeds, quick, extra, gpu, None, config_dir, check_actor)
     for rp in plans:
         rp.selected = rp.row.label in selected
@@ -80,6 +86,9 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
 
     table = [collect(rp, uri, experiment, len(rp.seeds) or len(seeds_of(rp.row, exp, seeds)), dry_run)
              for rp in plans]
+    if archive is not None and (saved := run_archive.save(uri, [r for row in table for r in row.run_ids.values()],
+                                                          archive)):
+        print(f"{exp.name}: archived {len(saved)} run(s) in {archive}", flush=True)
     if dry_run and (left := time_left(plans, table, jobs)):
         print(f"{exp.name}: {left}", flush=True)
     notes = [f"seeds {seeds_txt}; store {uri}, experiment {experiment!r}",
@@ -147,6 +156,9 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
                    help="row labels (an exact one: that row alone) or parts of them, separated by ';'")
     p.add_argument("--out", default=None, help="output prefix (default experiments/results/<name>[.quick])")
     p.add_argument("--dry-run", action="store_true", help="print the plan and the table; run nothing")
+    p.add_argument("--archive", type=Path, default=None,
+                   help="the run archive restored from and saved to (default experiments/runs)")
+    p.add_argument("--no-archive", action="store_true", help="neither restore from nor save to the archive")
     p.add_argument("--list", action="store_true", help="list the experiments and their rows")
     a = p.parse_args(argv)
     if a.jobs < 1:
@@ -180,7 +192,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     only = [s.strip() for s in a.rows.split(";")] if a.rows else None
     for name in names:
         make(load_experiment(name), a.uri, a.experiment, a.seeds, a.quick, a.extra, a.jobs,
-             a.gpu, a.dry_run, a.out, only, threads=a.threads)
+             a.gpu, a.dry_run, a.out, only, threads=a.threads,
+             archive=None if a.no_archive else (a.archive or run_archive.default_dir()))
     return 0
 
 

@@ -1,0 +1,265 @@
+"""The run archive: the FINISHED runs behind the paper artifacts, kept in the repository so that
+a table outlives its MLflow store (a lost ``mlflow.db`` otherwise means rerunning every run).
+
+``python -m gne.report.make`` saves every run its artifact reuses into
+``experiments/runs/<config hash>/`` and, before it plans, restores into the store every
+archived run whose config hash has no FINISHED run there, so a table interrupted on one
+machine (or store) goes on from the next with nothing but a clone of the repository.
+
+A run is kept as ``run.json`` (its experiment, times, params, tags without the owner's, and
+every metric's whole history: step, value, timestamp), its ``config.yaml``, and the traces of
+its first, middle and last learning episodes (what Fig. 8 reads; about 7 KB each). The other
+traces (≈ 0.75 MB a run at N=100) and the checkpoint stay in the store: an archived run can be
+reported and reused, not resumed, and it is only archived once FINISHED.
+
+Restoring goes through MLflow's own client (create_run, log_batch, log_artifact,
+set_terminated), so reuse, the report and the UI see a restored run as any other, tagged
+``gne.restored_from`` (its folder) and ``gne.archived_run_id`` (its id in the store it left).
+
+    python -m gne.report.archive save [--filter "tags.`gne.env` = 'acrobot'"]   # runs made by gne.run
+    python -m gne.report.archive restore
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import fcntl
+import json
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any, Iterator, Optional, Sequence
+
+import mlflow
+from mlflow.entities import Metric, Param
+from mlflow.tracking import MlflowClient
+
+from gne.errors import describe
+from gne.tracking import (
+    HEARTBEAT_TAG,
+    JOB_TAG,
+    OWNER_TAG,
+    TOKEN_TAG,
+    prepare_store,
+    previous_runs,
+    project_root,
+    resolve_uri,
+)
+
+FORMAT = 1
+RUN_FILE = "run.json"
+HASH_TAG = "gne.config_hash"
+RESTORED_TAG, ARCHIVED_ID_TAG = "gne.restored_from", "gne.archived_run_id"
+# a process's claim on a run, meaningless once the run is FINISHED (and wrong in another store)
+NOT_KEPT = (OWNER_TAG, TOKEN_TAG, HEARTBEAT_TAG, JOB_TAG)
+# MLflow's per-request limits of log_batch
+MAX_PARAMS, MAX_TAGS, MAX_METRICS = 100, 100, 1000
+
+
+def default_dir() -> Path:
+    return project_root() / "experiments" / "runs"
+
+
+def epoch_episodes(N: int) -> dict[str, int]:
+    """The learning episodes called first, middle and last of a run of N (Fig. 8's epochs)."""
+    return {"first": 1, "middle": max(1, N // 2), "last": N}
+
+
+@contextlib.contextmanager
+def _locked(root: Path) -> Iterator[None]:
+    """One restorer at a time per archive: two report processes starting together would
+    otherwise both import the same run."""
+    root.mkdir(parents=True, exist_ok=True)
+    with open(root / ".lock", "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+# -- saving ----------------------------------------------------------------------------------
+def record(client: MlflowClient, run_id: str) -> dict[str, Any]:
+    """What ``run.json`` holds of a run: everything the report and reuse read."""
+    run = client.get_run(run_id)
+    info, data = run.info, run.data
+    metrics: dict[str, dict[str, list]] = {}
+    for key in sorted(data.metrics):
+        hist = sorted(client.get_metric_history(run_id, key), key=lambda m: (m.step, m.timestamp))
+        metrics[key] = {"step": [m.step for m in hist], "value": [m.value for m in hist],
+                        "timestamp": [m.timestamp for m in hist]}
+    return {
+        "format": FORMAT,
+        "run_id": info.run_id,
+        "experiment": client.get_experiment(info.experiment_id).name,
+        "status": info.status,
+        "start_time": info.start_time,
+        "end_time": info.end_time,
+        "params": dict(sorted(data.params.items())),
+        "tags": {k: v for k, v in sorted(data.tags.items()) if k not in NOT_KEPT},
+        "metrics": metrics,
+    }
+
+
+def _artifacts(client: MlflowClient, run_id: str, N: Optional[int]) -> list[str]:
+    """The run's artifacts that are kept: config.yaml and the first / middle / last traces."""
+    names = ["config.yaml"]
+    if N is not None:
+        names += [f"traces/episode_{tau:03d}.npz" for tau in sorted(set(epoch_episodes(N).values()))]
+    have = {f.path for f in client.list_artifacts(run_id)} | {
+        f.path for f in client.list_artifacts(run_id, "traces")}
+    return [n for n in names if n in have]
+
+
+def _dumps(rec: dict[str, Any]) -> str:
+    """One line per top-level key and per metric: diffable, and a third of indented JSON."""
+    def line(k: str, v: Any) -> str:
+        if k == "metrics":
+            inner = ",\n".join(f"  {json.dumps(m)}: {json.dumps(h)}" for m, h in v.items())
+            return f' "metrics": {{\n{inner}\n }}'
+        return f" {json.dumps(k)}: {json.dumps(v, ensure_ascii=False)}"
+    return "{\n" + ",\n".join(line(k, v) for k, v in sorted(rec.items())) + "\n}\n"
+
+
+def save_run(client: MlflowClient, run_id: str, root: Path) -> Optional[Path]:
+    """Archive one FINISHED run under ``root/<config hash>/``; returns the folder, or None when
+    the archive already holds this run (or the run is not FINISHED or has no config hash)."""
+    rec = record(client, run_id)
+    chash = rec["tags"].get(HASH_TAG)
+    if rec["status"] != "FINISHED" or not chash:
+        return None
+    folder = root / chash
+    old = folder / RUN_FILE
+    if old.is_file():
+        try:
+            if json.loads(old.read_text()).get("run_id") == run_id:
+                return None
+        except ValueError:
+            pass  # a corrupt record is replaced
+    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        N: Optional[int] = int(float(rec["params"]["budget.N"]))
+    except (KeyError, ValueError):
+        N = None
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in _artifacts(client, run_id, N):
+            dest = folder / name
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(client.download_artifacts(run_id, name, tmp), dest)
+    _write_atomic(old, _dumps(rec))  # last: a folder with a run.json is whole
+    return folder
+
+
+def save(uri: Optional[str], run_ids: Sequence[str], root: Optional[Path] = None) -> list[Path]:
+    """Archive these runs (those not yet archived); returns the folders written."""
+    root = root or default_dir()
+    client = MlflowClient(tracking_uri=resolve_uri(uri))
+    return [f for rid in dict.fromkeys(run_ids) if (f := save_run(client, rid, root)) is not None]
+
+
+# -- restoring -------------------------------------------------------------------------------
+def archived(root: Optional[Path] = None) -> list[dict[str, Any]]:
+    """The archive's run records (``folder`` added), oldest first; an unreadable one is
+    reported on stderr and skipped."""
+    root = root or default_dir()
+    out = []
+    for path in sorted(root.glob(f"*/{RUN_FILE}")):
+        try:
+            rec = json.loads(path.read_text())
+            if rec.get("format") != FORMAT:
+                raise ValueError(f"format {rec.get('format')!r}, this gne reads {FORMAT}")
+        except ValueError as err:
+            print(f"archive: skipping {path}: {describe(err)}", file=sys.stderr)
+            continue
+        out.append({**rec, "folder": path.parent})
+    return sorted(out, key=lambda r: (r["start_time"] or 0, r["run_id"]))
+
+
+def _batches(items: list, size: int) -> Iterator[list]:
+    for i in range(0, len(items), size):
+        yield items[i:i + size]
+
+
+def restore_run(client: MlflowClient, uri: str, rec: dict[str, Any]) -> str:
+    """Create one archived run in the store, FINISHED as it was; returns its new run id."""
+    folder: Path = rec["folder"]
+    exp_id = prepare_store(uri, rec["experiment"])
+    try:
+        where = str(folder.relative_to(project_root()))
+    except ValueError:
+        where = str(folder)
+    tags = {**rec["tags"], RESTORED_TAG: where, ARCHIVED_ID_TAG: rec["run_id"]}
+    run = client.create_run(exp_id, start_time=rec["start_time"], tags=tags)
+    rid = run.info.run_id
+    try:
+        for batch in _batches([Param(k, v) for k, v in rec["params"].items()], MAX_PARAMS):
+            client.log_batch(rid, params=batch)
+        metrics = [Metric(k, float(v), int(ts), int(s)) for k, h in rec["metrics"].items()
+                   for s, v, ts in zip(h["step"], h["value"], h["timestamp"], strict=True)]
+        for batch in _batches(metrics, MAX_METRICS):
+            client.log_batch(rid, metrics=batch)
+        for path in sorted(p for p in folder.rglob("*") if p.is_file() and p.name != RUN_FILE):
+            sub = path.parent.relative_to(folder)
+            client.log_artifact(rid, str(path), None if str(sub) == "." else str(sub))
+    except BaseException:
+        client.delete_run(rid)  # a half-restored run must not pass for the archived one
+        raise
+    client.set_terminated(rid, status="FINISHED", end_time=rec["end_time"])
+    return rid
+
+
+def restore(uri: Optional[str], root: Optional[Path] = None) -> int:
+    """Import every archived run whose config hash has no FINISHED run in the store (the
+    store's own runs win); returns how many were imported."""
+    root = root or default_dir()
+    if not root.is_dir():
+        return 0
+    uri = resolve_uri(uri)
+    client = MlflowClient(tracking_uri=uri)
+    n = 0
+    with _locked(root):
+        for rec in archived(root):
+            chash = rec["tags"].get(HASH_TAG)
+            if not chash:
+                continue
+            if client.get_experiment_by_name(rec["experiment"]) is not None:
+                finished, _ = previous_runs(uri, rec["experiment"], chash)
+                if finished is not None:
+                    continue
+            restore_run(client, uri, rec)
+            n += 1
+    return n
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m gne.report.archive", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("action", choices=("save", "restore"))
+    p.add_argument("--uri", default=None, help="MLflow tracking URI (default: sqlite mlflow.db at the project root)")
+    p.add_argument("--experiment", default="gne", help="save: the MLflow experiment (default gne)")
+    p.add_argument("--filter", default="", help="save: an MLflow filter on the runs (default: all FINISHED)")
+    p.add_argument("--dir", type=Path, default=None, help="the archive (default experiments/runs)")
+    a = p.parse_args(argv)
+    root = a.dir or default_dir()
+    uri = resolve_uri(a.uri)
+    if a.action == "restore":
+        print(f"restored {restore(uri, root)} run(s) from {root} into {uri}")
+        return 0
+    mlflow.set_tracking_uri(uri)
+    found = mlflow.search_runs(experiment_names=[a.experiment], filter_string=a.filter,
+                               output_format="list")
+    done = save(uri, [r.info.run_id for r in found if r.info.status == "FINISHED"], root)
+    print(f"saved {len(done)} run(s) to {root}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
