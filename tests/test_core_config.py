@@ -73,6 +73,11 @@ def test_config_hash_ignores_knobs_of_unused_bricks(make_cfg):
     assert rs != config_hash(validate(make_cfg("budget=smoke", "model.K=2")))
     ge = config_hash(validate(make_cfg("budget=smoke", "explorer=heating")))
     assert ge != config_hash(validate(make_cfg("budget=smoke", "explorer=heating", "explorer.t_min=0.002")))
+    assert rs != config_hash(validate(make_cfg("budget=smoke", "budget.n=17")))  # RSActor plans
+    # MBPO (the greedy guide, explorer=none) rolls nothing out: the planner's budget is not its own
+    mbpo = config_hash(validate(make_cfg("budget=smoke", "explorer=none")))
+    assert mbpo == config_hash(validate(make_cfg("budget=smoke", "explorer=none", "budget.n=17", "budget.L=9")))
+    assert mbpo != config_hash(validate(make_cfg("budget=smoke", "explorer=none", "budget.N=4")))
 
 
 @pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="this machine has CUDA")

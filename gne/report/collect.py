@@ -11,7 +11,6 @@ from typing import Sequence
 import numpy as np
 from mlflow.tracking import MlflowClient
 
-from gne.actors import plans
 from gne.bricks import RUNNERS
 from gne.config import Config
 from gne.report.aggregate import seeds_label
@@ -55,13 +54,11 @@ def _status(rp: RowPlan, found: int, planned: int, dry_run: bool) -> str:
 
 
 def used_budget(c: Config) -> dict[str, int]:
-    """The budget keys the row's agent uses: those its runner declares (model-free: N and T),
-    without n and L where nothing plans (MBPO: the greedy guide). The iterated runner still
-    hashes the whole budget, so MBPO's finished runs keep their config hash."""
+    """The budget keys the row's agent uses, as its runner declares (and hashes) them: N and T
+    where nothing plans (model-free, MBPO's greedy guide), else N, T, n, L."""
     used = RUNNERS.get(c.runner).uses(c)["budget"]
     have = used if isinstance(used, dict) else vars(used)
-    keys = BUDGET_KEYS if plans(c) else tuple(k for k in BUDGET_KEYS if k not in ("n", "L"))
-    return {k: int(have[k]) for k in keys if k in have}
+    return {k: int(have[k]) for k in BUDGET_KEYS if k in have}
 
 
 def collect(rp: RowPlan, uri: str, experiment: str, planned: int, dry_run: bool = False) -> TableRow:

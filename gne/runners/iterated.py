@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Optional
 
-from gne.actors import agent_name, make_actor, used_groups
+from gne.actors import agent_name, make_actor, plans, used_groups
 from gne.bricks import MODELS, RUNNERS
 from gne.config import Config, RunnerConfig
 from gne.device import resolve_device
@@ -37,7 +37,10 @@ class IteratedRunner:
     @staticmethod
     def uses(cfg: Config) -> dict[str, Any]:
         groups = ["env", "budget", "model", "runner", *used_groups(cfg)]
-        return {g: getattr(cfg, g) for g in groups}
+        used = {g: getattr(cfg, g) for g in groups}
+        if not plans(cfg):  # the greedy guide (MBPO) rolls nothing out: n and L change nothing
+            used["budget"] = {"N": cfg.budget.N, "T": cfg.budget.T}
+        return used
 
     def restore(self, state: dict) -> None:
         self.model.load_state_dict(state["model"])
