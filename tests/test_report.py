@@ -423,10 +423,10 @@ def test_table6_u_check_states_what_it_finds():
 
 
 def test_cost_columns_are_medians_over_seeds():
-    from gne.report.table import _median
+    from gne.report.table import finite_median
 
-    assert _median([82.0, 64.6]) == pytest.approx(73.3)  # two seeds: their mean, not the larger
-    assert _median([3.0, float("nan"), 1.0, 2.0]) == 2.0 and _median([]) is None
+    assert finite_median([82.0, 64.6]) == pytest.approx(73.3)  # two seeds: their mean, not the larger
+    assert finite_median([3.0, float("nan"), 1.0, 2.0]) == 2.0 and finite_median([]) is None
     from gne.report.table import cells
 
     untimed = TableRow("cartpole", "SAC", wall_min=[61.0], decision_ms=[0.0, 0.0])

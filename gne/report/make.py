@@ -32,7 +32,7 @@ from gne.report.collect import collect
 from gne.report.execute import run_missing
 from gne.report.plan import RowPlan, plan, print_plan, seedlist
 from gne.report.spec import Experiment, available, load_experiment, seeds_of
-from gne.report.table import TableRow, _median
+from gne.report.table import TableRow, finite_median
 from gne.report.write import check_kind, outputs_prefix, protocol, write_artifact
 from gne.seeds import parse_seeds
 from gne.tracking import resolve_uri
@@ -131,7 +131,7 @@ def time_left(plans: Sequence[RowPlan], table: Sequence[TableRow], jobs: int = 1
     if not every:
         return f"left: {n} run(s) (no finished run to time them by)"
     fallback = float(np.median(every))
-    medians = [_median(row.wall_min) for _, row in todo]  # NaN-skipping, None when untimed
+    medians = [finite_median(row.wall_min) for _, row in todo]  # NaN-skipping, None when untimed
     minutes = sum(len(rp.to_run) * (fallback if m is None else m) for (rp, _), m in zip(todo, medians, strict=True))
     slots = f"; ≈ {minutes / 60 / jobs:.1f} h at --jobs {jobs}" if jobs > 1 else ""
     return (f"left: {n} run(s), ≈ {minutes / 60:.1f} h of one job (rows' median minutes per "

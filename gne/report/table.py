@@ -54,7 +54,7 @@ def cells(row: TableRow, with_paper: bool) -> dict[str, str]:
     if with_paper:
         out["paper MAR"], out["paper MRCP"] = _paper_cells(row.paper)
     out["budget (N,T,n,L)"] = row.budget_str
-    wall, ms = _median(row.wall_min), _median(row.decision_ms)
+    wall, ms = finite_median(row.wall_min), finite_median(row.decision_ms)
     out["min/seed"] = DASH if wall is None else f"{wall:.1f}"
     # 0: nothing timed the decisions (model-free rows: SB3's own loop acts)
     out["ms/step"] = DASH if ms is None or ms == 0 else f"{ms:.2f}"
@@ -62,7 +62,8 @@ def cells(row: TableRow, with_paper: bool) -> dict[str, str]:
     return out
 
 
-def _median(values: Sequence[float]) -> Optional[float]:
+def finite_median(values: Sequence[float]) -> Optional[float]:
+    """The median of the values that are not NaN (a run that could not be timed); None if none."""
     v = [x for x in values if x == x]  # drop NaN
     return float(np.median(v)) if v else None  # of two seeds: their mean
 
@@ -135,7 +136,7 @@ def dataframe(rows: Sequence[TableRow]) -> pd.DataFrame:
             "paper_mrcp": ref.mrcp, "paper_mrcp_ci90": ref.mrcp_ci,
             "N": b.get("N"), "T": b.get("T"), "n": b.get("n"), "L": b.get("L"),
             "status": r.status,
-            "wall_min_median": _median(r.wall_min), "decision_ms_median": _median(r.decision_ms),
+            "wall_min_median": finite_median(r.wall_min), "decision_ms_median": finite_median(r.decision_ms),
             "mar_per_seed": " ".join(f"{v:.6g}" for v in p.mar),
             "mrcp_per_seed": " ".join(f"{v:.6g}" for v in p.mrcp),
         })
