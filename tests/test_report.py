@@ -501,7 +501,9 @@ def test_an_archived_table_outlives_its_store(store, tmp_path, capsys):
 
     other = f"sqlite:///{tmp_path / 'other.db'}"
     (back,) = make(exp, other, EXP, dry_run=True, out=str(tmp_path / "b"), archive=runs)
-    assert "restored 2 run(s)" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "restored 2 run(s)" in out and "archived 2 run(s)" not in out  # its own copies: not saved again
+    assert {json.loads((f / "run.json").read_text())["run_id"] for f in folders} == set(first.run_ids.values())
     assert describe(plan(exp, other, EXP)[0]) == "reuse 2 / run 0"
     assert back.histories == first.histories and back.pooled.mar == first.pooled.mar
     assert back.wall_min == first.wall_min and back.decision_ms == first.decision_ms

@@ -131,7 +131,8 @@ def _dumps(rec: dict[str, Any]) -> str:
 
 def save_run(client: MlflowClient, run_id: str, root: Path) -> Optional[Path]:
     """Archive one FINISHED run under ``root/<config hash>/``; returns the folder, or None when
-    the archive already holds this run (or the run is not FINISHED or has no config hash)."""
+    the archive already holds this run or the run it was restored from (or the run is not
+    FINISHED or has no config hash)."""
     rec = record(client, run_id)
     chash = rec["tags"].get(HASH_TAG)
     if rec["status"] != "FINISHED" or not chash:
@@ -140,7 +141,7 @@ def save_run(client: MlflowClient, run_id: str, root: Path) -> Optional[Path]:
     old = folder / RUN_FILE
     if old.is_file():
         try:
-            if json.loads(old.read_text()).get("run_id") == run_id:
+            if json.loads(old.read_text()).get("run_id") in (run_id, rec["tags"].get(ARCHIVED_ID_TAG)):
                 return None
         except ValueError:
             pass  # a corrupt record is replaced
