@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any, Iterator, Optional, Sequence
 
 import mlflow
-from mlflow.entities import Metric, Param
+from mlflow.entities import Metric, Param, Run
 from mlflow.tracking import MlflowClient
 
 from gne.errors import describe
@@ -55,7 +55,7 @@ RESTORED_TAG, ARCHIVED_ID_TAG = "gne.restored_from", "gne.archived_run_id"
 # a process's claim on a run, meaningless once the run is FINISHED (and wrong in another store)
 NOT_KEPT = (OWNER_TAG, TOKEN_TAG, HEARTBEAT_TAG, JOB_TAG)
 # MLflow's per-request limits of log_batch
-MAX_PARAMS, MAX_TAGS, MAX_METRICS = 100, 100, 1000
+MAX_PARAMS, MAX_METRICS = 100, 1000
 
 
 def default_dir() -> Path:
@@ -87,13 +87,12 @@ def _write_atomic(path: Path, text: str) -> None:
 
 
 # -- saving ----------------------------------------------------------------------------------
-def record(client: MlflowClient, run_id: str) -> dict[str, Any]:
+def record(client: MlflowClient, run: Run) -> dict[str, Any]:
     """What ``run.json`` holds of a run: everything the report and reuse read."""
-    run = client.get_run(run_id)
     info, data = run.info, run.data
     metrics: dict[str, dict[str, list]] = {}
     for key in sorted(data.metrics):
-        hist = sorted(client.get_metric_history(run_id, key), key=lambda m: (m.step, m.timestamp))
+        hist = sorted(client.get_metric_history(info.run_id, key), key=lambda m: (m.step, m.timestamp))
         metrics[key] = {"step": [m.step for m in hist], "value": [m.value for m in hist],
                         "timestamp": [m.timestamp for m in hist]}
     return {
@@ -133,18 +132,19 @@ def save_run(client: MlflowClient, run_id: str, root: Path) -> Optional[Path]:
     """Archive one FINISHED run under ``root/<config hash>/``; returns the folder, or None when
     the archive already holds this run or the run it was restored from (or the run is not
     FINISHED or has no config hash)."""
-    rec = record(client, run_id)
-    chash = rec["tags"].get(HASH_TAG)
-    if rec["status"] != "FINISHED" or not chash:
+    run = client.get_run(run_id)
+    chash = run.data.tags.get(HASH_TAG)
+    if run.info.status != "FINISHED" or not chash:
         return None
     folder = root / chash
     old = folder / RUN_FILE
     if old.is_file():
         try:
-            if json.loads(old.read_text()).get("run_id") in (run_id, rec["tags"].get(ARCHIVED_ID_TAG)):
+            if json.loads(old.read_text()).get("run_id") in (run_id, run.data.tags.get(ARCHIVED_ID_TAG)):
                 return None
         except ValueError:
             pass  # a corrupt record is replaced
+    rec = record(client, run)
     folder.mkdir(parents=True, exist_ok=True)
     try:
         N: Optional[int] = int(float(rec["params"]["budget.N"]))
@@ -207,7 +207,8 @@ def restore_run(client: MlflowClient, uri: str, rec: dict[str, Any]) -> str:
                    for s, v, ts in zip(h["step"], h["value"], h["timestamp"], strict=True)]
         for batch in _batches(metrics, MAX_METRICS):
             client.log_batch(rid, metrics=batch)
-        for path in sorted(p for p in folder.rglob("*") if p.is_file() and p.name != RUN_FILE):
+        kept = (p for p in folder.rglob("*") if p.is_file() and p.name != RUN_FILE and not p.name.startswith("."))
+        for path in sorted(kept):  # not a temporary file a stopped save left
             sub = path.parent.relative_to(folder)
             client.log_artifact(rid, str(path), None if str(sub) == "." else str(sub))
     except BaseException:
