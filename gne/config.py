@@ -131,6 +131,9 @@ class TrackingConfig:
     experiment: str = "gne"
     log_traces: bool = True
     rerun: bool = False  # False: a FINISHED run with the same config and seed is reused
+    # the run archive (gne.report.archive, e.g. experiments/runs) a FINISHED run saves itself
+    # to; `make <artifact>` sets it. None: only the store holds the run
+    archive: Optional[str] = None
 
 
 @dataclass

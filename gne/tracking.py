@@ -764,6 +764,18 @@ class Recorder:
         if self.run_id is not None and not self._ended:
             self.client.set_terminated(self.run_id, status=status)
             self._ended = True
+            if status == "FINISHED" and self.cfg.tracking.archive:
+                self._archive(Path(self.cfg.tracking.archive))
+
+    def _archive(self, root: Path) -> None:
+        """Save the FINISHED run to the run archive; a failure is a warning, the run stands."""
+        from gne.report.archive import save_run  # the report package imports this module
+
+        try:
+            save_run(self.client, self.rid, root if root.is_absolute() else project_root() / root)
+        except Exception as err:  # noqa: BLE001 - a full disk must not fail a finished run
+            log.warning("run %s is FINISHED but could not be archived in %s: %s", self.run_id, root,
+                        describe(err))
 
     def fail(self, exc: BaseException, status: str = "FAILED") -> None:
         """End the run with ``status``, recording the error (tag ``gne.error`` = "Type:

@@ -294,6 +294,8 @@ def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path
     assert "hydra/launcher=joblib" in cmd and "hydra.launcher.n_jobs=2" in cmd
     assert f"threads={max(1, cores() // 2)}" in cmd and cmd[-1] == "seed=1,2,3"
     assert "threads=1" in command(rs, store, EXP, jobs=2, sweep_dir=tmp_path / "sweep", threads=1)
+    assert not any(a.startswith("tracking.archive=") for a in cmd)
+    assert f"tracking.archive={tmp_path / 'runs'}" in command(rs, store, EXP, 2, tmp_path, archive=tmp_path / "runs")
     assert f"tracking.uri={store}" in cmd and f"tracking.experiment={EXP}" in cmd
 
     # dry run: nothing is launched, the table renders (one reused seed: CI –, N=3: MRCP inf)
@@ -477,14 +479,18 @@ def test_run_minutes_are_its_episodes_not_the_time_it_lay_stopped(store):
 
 def test_an_archived_table_outlives_its_store(store, tmp_path, capsys):
     """make saves the runs its table shows to the archive (records, config, first / middle /
-    last traces); a new, empty store gets them back before planning: the same table, nothing
-    rerun, each run restored once."""
+    last traces), a run it makes saves itself as it finishes; a new, empty store gets them
+    back before planning: the same table, nothing rerun, each run restored once."""
     from gne.report import archive as run_archive
 
     exp = Experiment("t", "archived", rows=[smoke_row()], seeds=(0, 1))
     runs = tmp_path / "runs"
-    (first,) = make(exp, store, EXP, out=str(tmp_path / "a"), archive=runs)  # two real smoke runs
-    assert first.pooled.seeds == [0, 1] and "archived 2 run(s)" in capsys.readouterr().out
+    make(Experiment("t", "archived", rows=[smoke_row()], seeds=(0,)), store, EXP,
+         out=str(tmp_path / "a0"))  # a real smoke run, made without the archive
+    assert not runs.exists()
+    (first,) = make(exp, store, EXP, out=str(tmp_path / "a"), archive=runs)  # seed 1 runs
+    # seed 0 saved by make after the table; seed 1 by the run itself (tracking.archive)
+    assert first.pooled.seeds == [0, 1] and "archived 1 run(s)" in capsys.readouterr().out
     folders = sorted(p.parent for p in runs.glob("*/run.json"))
     assert len(folders) == 2
     for folder in folders:  # N=3: first τ=1, middle τ=1, last τ=3; no checkpoint

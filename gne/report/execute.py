@@ -27,13 +27,15 @@ def cores() -> int:
 
 
 def command(rp: RowPlan, uri: str, experiment: str, jobs: int, sweep_dir: Path,
-            threads: Optional[int] = None) -> list[str]:
-    """The Hydra multirun that runs this row's missing seeds."""
+            threads: Optional[int] = None, archive: Optional[Path] = None) -> list[str]:
+    """The Hydra multirun that runs this row's missing seeds (each saving itself to the run
+    ``archive`` as it finishes, when there is one)."""
     seeds = [s.seed for s in rp.to_run]
     n_jobs = max(1, min(jobs, len(seeds)))
     threads = threads or max(1, cores() // n_jobs)
     return [sys.executable, "-m", "gne.run", "-m", *rp.overrides,
             f"tracking.uri={uri}", f"tracking.experiment={experiment}", f"threads={threads}",
+            *([f"tracking.archive={archive.resolve()}"] if archive is not None else []),
             "hydra/launcher=joblib", f"hydra.launcher.n_jobs={n_jobs}",
             f"hydra.sweep.dir={sweep_dir}", f"seed={seedlist(seeds)}"]
 
@@ -72,7 +74,7 @@ def execute(rp: RowPlan, cmd: list[str]) -> bool:
 
 
 def run_missing(plans: Sequence[RowPlan], name: str, uri: str, experiment: str, jobs: int,
-                threads: Optional[int] = None) -> None:
+                threads: Optional[int] = None, archive: Optional[Path] = None) -> None:
     """Run the missing seeds of every selected, available, non-skipped row, one after another
     (sweep folders under ``multirun/report/<time>/<name>-<row>``)."""
     stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
@@ -80,4 +82,4 @@ def run_missing(plans: Sequence[RowPlan], name: str, uri: str, experiment: str, 
         if rp.unavailable or rp.gpu_skipped or not rp.to_run or not rp.selected:
             continue
         sweep = project_root() / "multirun" / "report" / stamp / f"{name}-{i:02d}"
-        execute(rp, command(rp, uri, experiment, jobs, sweep, threads))
+        execute(rp, command(rp, uri, experiment, jobs, sweep, threads, archive))

@@ -64,7 +64,8 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
 
     ``only`` restricts what is run; the artifact still shows every row (what the store has).
     With an ``archive`` (:mod:`gne.report.archive`) its runs missing from the store are
-    restored before planning, and every run the artifact shows is saved to it afterwards.
+    restored before planning, each run made saves itself to it as it finishes
+    (``tracking.archive``), and every run the artifact shows is saved to it afterwards.
     """
     uri = resolve_uri(uri)
     check_kind(exp)
@@ -82,7 +83,7 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
                       f"store {uri}, experiment {experiment!r} ({time.perf_counter() - t0:.1f}s to plan)")
 
     if not dry_run:
-        run_missing(plans, exp.name, uri, experiment, jobs, threads)
+        run_missing(plans, exp.name, uri, experiment, jobs, threads, archive)
 
     table = [collect(rp, uri, experiment, len(rp.seeds) or len(seeds_of(rp.row, exp, seeds)), dry_run)
              for rp in plans]
