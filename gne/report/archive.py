@@ -189,10 +189,10 @@ def _batches(items: list, size: int) -> Iterator[list]:
         yield items[i:i + size]
 
 
-def restore_run(client: MlflowClient, uri: str, rec: dict[str, Any]) -> str:
-    """Create one archived run in the store, FINISHED as it was; returns its new run id."""
+def restore_run(client: MlflowClient, exp_id: str, rec: dict[str, Any]) -> str:
+    """Create one archived run in experiment ``exp_id``, FINISHED as it was; returns its new
+    run id."""
     folder: Path = rec["folder"]
-    exp_id = prepare_store(uri, rec["experiment"])
     try:
         where = str(folder.relative_to(project_root()))
     except ValueError:
@@ -226,17 +226,20 @@ def restore(uri: Optional[str], root: Optional[Path] = None) -> int:
         return 0
     uri = resolve_uri(uri)
     client = MlflowClient(tracking_uri=uri)
+    experiments: dict[str, str] = {}  # name -> id, each checked and made once
     n = 0
     with _locked(root):
         for rec in archived(root):
-            chash = rec["tags"].get(HASH_TAG)
+            chash, name = rec["tags"].get(HASH_TAG), rec["experiment"]
             if not chash:
                 continue
-            if client.get_experiment_by_name(rec["experiment"]) is not None:
-                finished, _ = previous_runs(uri, rec["experiment"], chash)
+            if client.get_experiment_by_name(name) is not None:
+                finished, _ = previous_runs(uri, name, chash)
                 if finished is not None:
                     continue
-            restore_run(client, uri, rec)
+            if name not in experiments:
+                experiments[name] = prepare_store(uri, name)
+            restore_run(client, experiments[name], rec)
             n += 1
     return n
 
