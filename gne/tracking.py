@@ -652,8 +652,7 @@ class Recorder:
             self._yield_to_earlier(run)
         self._hold(run.info.run_id)
         params = [mlflow.entities.Param(k, str(v)[:6000]) for k, v in flatten(cfg).items()]
-        for i in range(0, len(params), 100):  # MLflow takes at most 100 params a batch
-            self.client.log_batch(self.rid, params=params[i:i + 100])
+        self.client.log_batch(self.rid, params=params)  # split into MLflow's 100-a-request by the client
         self.client.log_text(self.rid, self.resolved_yaml, "config.yaml")
         if tags.get("mlflow.source.git.dirty") == "true":
             diff = provenance.git_diff(root)

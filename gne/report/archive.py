@@ -54,8 +54,6 @@ HASH_TAG = "gne.config_hash"
 RESTORED_TAG, ARCHIVED_ID_TAG = "gne.restored_from", "gne.archived_run_id"
 # a process's claim on a run, meaningless once the run is FINISHED (and wrong in another store)
 NOT_KEPT = (OWNER_TAG, TOKEN_TAG, HEARTBEAT_TAG, JOB_TAG)
-# MLflow's per-request limits of log_batch
-MAX_PARAMS, MAX_METRICS = 100, 1000
 
 
 def default_dir() -> Path:
@@ -172,7 +170,7 @@ def archived(root: Optional[Path] = None) -> list[dict[str, Any]]:
     reported on stderr and skipped."""
     root = root or default_dir()
     out = []
-    for path in sorted(root.glob(f"*/{RUN_FILE}")):
+    for path in root.glob(f"*/{RUN_FILE}"):
         try:
             rec = json.loads(path.read_text())
             if rec.get("format") != FORMAT:
@@ -182,11 +180,6 @@ def archived(root: Optional[Path] = None) -> list[dict[str, Any]]:
             continue
         out.append({**rec, "folder": path.parent})
     return sorted(out, key=lambda r: (r["start_time"] or 0, r["run_id"]))
-
-
-def _batches(items: list, size: int) -> Iterator[list]:
-    for i in range(0, len(items), size):
-        yield items[i:i + size]
 
 
 def restore_run(client: MlflowClient, exp_id: str, rec: dict[str, Any]) -> str:
@@ -201,16 +194,14 @@ def restore_run(client: MlflowClient, exp_id: str, rec: dict[str, Any]) -> str:
     run = client.create_run(exp_id, start_time=rec["start_time"], tags=tags)
     rid = run.info.run_id
     try:
-        for batch in _batches([Param(k, v) for k, v in rec["params"].items()], MAX_PARAMS):
-            client.log_batch(rid, params=batch)
-        metrics = [Metric(k, float(v), int(ts), int(s)) for k, h in rec["metrics"].items()
-                   for s, v, ts in zip(h["step"], h["value"], h["timestamp"], strict=True)]
-        for batch in _batches(metrics, MAX_METRICS):
-            client.log_batch(rid, metrics=batch)
-        kept = (p for p in folder.rglob("*") if p.is_file() and p.name != RUN_FILE and not p.name.startswith("."))
-        for path in sorted(kept):  # not a temporary file a stopped save left
-            sub = path.parent.relative_to(folder)
-            client.log_artifact(rid, str(path), None if str(sub) == "." else str(sub))
+        # log_batch splits into MLflow's per-request limits itself
+        client.log_batch(rid, params=[Param(k, v) for k, v in rec["params"].items()],
+                         metrics=[Metric(k, float(v), int(ts), int(s)) for k, h in rec["metrics"].items()
+                                  for s, v, ts in zip(h["step"], h["value"], h["timestamp"], strict=True)])
+        if (folder / "config.yaml").is_file():
+            client.log_artifact(rid, str(folder / "config.yaml"))
+        if (folder / "traces").is_dir():  # what save copied (its temporary files are run.json's, beside)
+            client.log_artifacts(rid, str(folder / "traces"), "traces")
     except BaseException:
         client.delete_run(rid)  # a half-restored run must not pass for the archived one
         raise
@@ -233,10 +224,9 @@ def restore(uri: Optional[str], root: Optional[Path] = None) -> int:
             chash, name = rec["tags"].get(HASH_TAG), rec["experiment"]
             if not chash:
                 continue
-            if client.get_experiment_by_name(name) is not None:
-                finished, _ = previous_runs(uri, name, chash)
-                if finished is not None:
-                    continue
+            finished, _ = previous_runs(uri, name, chash)  # (None, None) where no such experiment
+            if finished is not None:
+                continue
             if name not in experiments:
                 experiments[name] = prepare_store(uri, name)
             restore_run(client, experiments[name], rec)
