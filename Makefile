@@ -40,7 +40,7 @@ clean-store:
 # experiments/results/<name>[.quick].md / .csv / .png. See docs/report.md.
 #   make table1 SEEDS=0,1,2 QUICK=1 JOBS=2      GPU=1: also the rows marked as GPU work
 #   THREADS=1 (torch threads per run; default cores // JOBS, too many on a shared machine)
-#   make table6 DRY=1                            print the plan and the table, run nothing
+#   make table6 DRY=1                            print the plan and the table; run and write nothing
 #   URI=sqlite:////abs/m.db EXPERIMENT=name SET="budget=smoke" (extra overrides) OUT=prefix
 #   ROWS="RSActor(n=100,L=10);MBPO" (only the rows whose label contains one of these, ;-separated)
 SEEDS ?=

@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from hydra.core.override_parser.overrides_parser import OverridesParser
 from mlflow.entities import Metric, Param
 from mlflow.tracking import MlflowClient
 
@@ -17,14 +18,14 @@ from gne.report import __main__ as report_cli
 from gne.report import make as make_cli
 from gne.report.aggregate import fmt_pm, pool
 from gne.report.collect import collect, selected_param_series, status
-from gne.report.execute import command, cores
+from gne.report.execute import command, cores, hydra_value
 from gne.report.group import group_runs
 from gne.report.make import make, selected_rows
 from gne.report.plan import Composer, RowPlan, SeedPlan, describe, plan
 from gne.report.spec import Experiment, Ref, Row, available, load_experiment
 from gne.report.store import search
 from gne.report.table import TableRow, dataframe, markdown
-from gne.report.write import FIGURES, figure
+from gne.report.write import FIGURES, figure, outputs_prefix
 from gne.tracking import config_hash, prepare_store
 
 Z90 = 1.6448536269514722
@@ -242,7 +243,7 @@ def smoke_row(label="RS", *extra, **kw):
     return Row(label, ["budget=smoke", *extra], **kw)
 
 
-def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path):
+def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path, capsys):
     from gne.run import run
 
     run(make_cfg("budget=smoke", "seed=0", f"tracking.uri={store}", f"tracking.experiment={EXP}"))
@@ -297,6 +298,12 @@ def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path
     assert not any(a.startswith("tracking.archive=") for a in cmd)
     assert f"tracking.archive={tmp_path / 'runs'}" in command(rs, store, EXP, 2, tmp_path, archive=tmp_path / "runs")
     assert f"tracking.uri={store}" in cmd and f"tracking.experiment={EXP}" in cmd
+    # a path Hydra's override grammar would split (spaces, =, commas, quotes) goes quoted and
+    # parses back to itself
+    parser = OverridesParser.create()
+    for path in ["/a b/c=d", "/x/it's,[1]", "/t/a\\b", "/t/end\\", store]:
+        assert parser.parse_override(f"tracking.archive={hydra_value(path)}").value() == path
+    assert hydra_value(store) == store and hydra_value(tmp_path) == str(tmp_path)
 
     # dry run: nothing is launched, the table renders (one reused seed: CI –, N=3: MRCP inf)
     rows = make(exp, store, EXP, dry_run=True, out=str(tmp_path / "res" / "t"))
@@ -307,6 +314,15 @@ def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path
     assert (tmp_path / "res" / "t.csv").exists()
     assert "- big: what its steps mean" in md  # a row's footnote, under the table
     assert f"- run time: 1 run(s) behind this table, {rows[0].wall_min[0]:.1f} min summed" in md
+    # without --out a dry run prints the table and leaves the artifact as it was
+    artifact = outputs_prefix(exp, False, (), None).with_suffix(".md")
+    assert not artifact.exists()
+    try:
+        make(exp, store, EXP, dry_run=True)
+        assert not artifact.exists() and "dry run: nothing written" in capsys.readouterr().out
+    finally:
+        artifact.unlink(missing_ok=True)
+        artifact.with_suffix(".csv").unlink(missing_ok=True)
     # --rows restricts what is run, not what is shown
     rows = make(exp, store, EXP, dry_run=True, only=["big"], out=str(tmp_path / "res" / "sel"))
     assert rows[0].status == "3 seed(s) missing (row not selected; seed 3 resumable)" and len(rows) == 3

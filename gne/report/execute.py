@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import collections
 import os
+import re
 import subprocess
 import sys
 import time
@@ -26,6 +27,16 @@ def cores() -> int:
         return os.cpu_count() or 1
 
 
+def hydra_value(value: object) -> str:
+    """``value`` as a Hydra override's value: as it is when it is a plain path or URI, else
+    single-quoted (a path with spaces, ``=``, ``,`` or brackets would not parse), with the
+    quotes escaped and the backslashes Hydra would read as escapes (before a quote or the end)."""
+    text = str(value)
+    if re.fullmatch(r"[\w/.:~+@%-]+", text):
+        return text
+    return "'" + re.sub(r"(\\+)(?='|$)", lambda m: m.group(1) * 2, text).replace("'", "\\'") + "'"
+
+
 def command(rp: RowPlan, uri: str, experiment: str, jobs: int, sweep_dir: Path,
             threads: Optional[int] = None, archive: Optional[Path] = None) -> list[str]:
     """The Hydra multirun that runs this row's missing seeds (each saving itself to the run
@@ -34,10 +45,11 @@ def command(rp: RowPlan, uri: str, experiment: str, jobs: int, sweep_dir: Path,
     n_jobs = max(1, min(jobs, len(seeds)))
     threads = threads or max(1, cores() // n_jobs)
     return [sys.executable, "-m", "gne.run", "-m", *rp.overrides,
-            f"tracking.uri={uri}", f"tracking.experiment={experiment}", f"threads={threads}",
-            *([f"tracking.archive={archive.resolve()}"] if archive is not None else []),
+            f"tracking.uri={hydra_value(uri)}", f"tracking.experiment={hydra_value(experiment)}",
+            f"threads={threads}",
+            *([f"tracking.archive={hydra_value(archive.resolve())}"] if archive is not None else []),
             "hydra/launcher=joblib", f"hydra.launcher.n_jobs={n_jobs}",
-            f"hydra.sweep.dir={sweep_dir}", f"seed={seedlist(seeds)}"]
+            f"hydra.sweep.dir={hydra_value(sweep_dir)}", f"seed={seedlist(seeds)}"]
 
 
 def _error_line(tail: Sequence[str]) -> str:

@@ -11,7 +11,7 @@ table renders in every case.
 
     python -m gne.report.make table1                 # the paper's protocol, seeds 0-4
     python -m gne.report.make table1 --quick --seeds 0,1 --jobs 2
-    python -m gne.report.make table6 --dry-run       # print the plan and the table, run nothing
+    python -m gne.report.make table6 --dry-run       # print the plan and the table; run, write nothing
     python -m gne.report.make --list
 
 The steps are modules of their own: plan (gne.report.plan), run (gne.report.execute),
@@ -32,7 +32,7 @@ from gne.report.collect import collect
 from gne.report.execute import run_missing
 from gne.report.plan import RowPlan, plan, print_plan, seedlist
 from gne.report.spec import Experiment, available, load_experiment, seeds_of
-from gne.report.table import TableRow, finite_median
+from gne.report.table import TableRow, finite_median, markdown
 from gne.report.write import check_kind, outputs_prefix, protocol, write_artifact
 from gne.seeds import parse_seeds
 from gne.tracking import resolve_uri
@@ -60,7 +60,8 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
          only: Optional[Sequence[str]] = None, config_dir: Optional[Path] = None,
          check_actor: bool = True, threads: Optional[int] = None,
          archive: Optional[Path] = None) -> list[TableRow]:
-    """Plan, run what is missing (unless dry_run), write the artifact; returns its rows.
+    """Plan, run what is missing (unless dry_run), write the artifact (a dry run only to ``out``);
+    returns its rows.
 
     ``only`` restricts what is run; the artifact still shows every row (what the store has).
     With an ``archive`` (:mod:`gne.report.archive`) its runs missing from the store are
@@ -104,8 +105,13 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
         for line in found:
             print(f"{exp.name}: {line}")
         notes += found
-    write_artifact(exp, table, outputs_prefix(exp, quick, extra, out), uri,
-                   f"{exp.title} — {proto}", notes)
+    title = f"{exp.title} — {proto}"
+    if dry_run and out is None:
+        # a dry run shows what is there; it does not overwrite the artifact with "dry run:" statuses
+        print("\n" + markdown(table, title, notes))
+        print(f"dry run: nothing written ({outputs_prefix(exp, quick, extra, None)}.md is as it was; --out writes)")
+    else:
+        write_artifact(exp, table, outputs_prefix(exp, quick, extra, out), uri, title, notes)
     return table
 
 
@@ -156,7 +162,8 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
     p.add_argument("--rows", default=None,
                    help="row labels (an exact one: that row alone) or parts of them, separated by ';'")
     p.add_argument("--out", default=None, help="output prefix (default experiments/results/<name>[.quick])")
-    p.add_argument("--dry-run", action="store_true", help="print the plan and the table; run nothing")
+    p.add_argument("--dry-run", action="store_true",
+                   help="print the plan and the table; run nothing (write only with --out)")
     p.add_argument("--archive", type=Path, default=None,
                    help="the run archive restored from and saved to (default experiments/runs)")
     p.add_argument("--no-archive", action="store_true", help="neither restore from nor save to the archive")
