@@ -301,7 +301,7 @@ def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path
     # a path Hydra's override grammar would split (spaces, =, commas, quotes) goes quoted and
     # parses back to itself
     parser = OverridesParser.create()
-    for path in ["/a b/c=d", "/x/it's,[1]", "/t/a\\b", "/t/end\\", store]:
+    for path in ["/a b/c=d", "/x/it's,[1]", "~/ε", "/t/a\\b", "/t/end\\", store]:
         assert parser.parse_override(f"tracking.archive={hydra_value(path)}").value() == path
     assert hydra_value(store) == store and hydra_value(tmp_path) == str(tmp_path)
 

@@ -32,7 +32,7 @@ def hydra_value(value: object) -> str:
     single-quoted (a path with spaces, ``=``, ``,`` or brackets would not parse), with the
     quotes escaped and the backslashes Hydra would read as escapes (before a quote or the end)."""
     text = str(value)
-    if re.fullmatch(r"[\w/.:~+@%-]+", text):
+    if re.fullmatch(r"[A-Za-z0-9_/.:+@%-]+", text):  # what the grammar reads unquoted
         return text
     return "'" + re.sub(r"(\\+)(?='|$)", lambda m: m.group(1) * 2, text).replace("'", "\\'") + "'"
 
