@@ -22,39 +22,20 @@ s_L, the noise of the winning row) costs reward, whatever the guide's training.
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 import tempfile
 import time
 from dataclasses import replace
-from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "disable")
+import numpy as np
+import torch
+from common import stored_run
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from mlflow import MlflowClient  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from gne.actors import make_actor  # noqa: E402
-from gne.bricks import MODELS, load_bricks  # noqa: E402
-from gne.config import compose  # noqa: E402
-from gne.systems import make_system  # noqa: E402
-from gne.traces import rollout  # noqa: E402
-from gne.tracking import CHECKPOINT, config_hash, resolve_uri  # noqa: E402
-
-
-def find_run(client: MlflowClient, experiment: str, chash: str, run_id: str | None):
-    if run_id:
-        return client.get_run(run_id)
-    exp = client.get_experiment_by_name(experiment)
-    runs = client.search_runs([exp.experiment_id], f"tags.`gne.config_hash` = '{chash}'",
-                              order_by=["attributes.start_time DESC"]) if exp else []
-    if not runs:
-        raise SystemExit(f"no run with config hash {chash} in experiment {experiment!r}")
-    return runs[0]
+from gne.actors import make_actor
+from gne.bricks import MODELS
+from gne.config import compose
+from gne.store import CHECKPOINT
+from gne.systems import make_system
+from gne.traces import rollout
 
 
 def main() -> None:
@@ -71,11 +52,9 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    load_bricks()
     cfg = compose(f"env={args.env}", "explorer=heating", "value=bootstrap", "seed=0")
-    client = MlflowClient(tracking_uri=resolve_uri(args.uri))
     source = cfg if args.source == "ge" else compose(f"env={args.env}", "explorer=none", "seed=0")
-    run = find_run(client, args.experiment, config_hash(source), args.run)
+    client, run = stored_run(source, args.run, args.uri, args.experiment)
     with tempfile.TemporaryDirectory() as tmp:
         state = torch.load(client.download_artifacts(run.info.run_id, CHECKPOINT, tmp), weights_only=False)
     T = args.T or cfg.budget.T

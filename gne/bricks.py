@@ -28,6 +28,8 @@ from typing import Any, Callable, ClassVar, Generic, Optional, Protocol, TypeVar
 import numpy as np
 import torch
 
+from gne.errors import BrickError
+
 # -- the protocols -------------------------------------------------------------------------
 
 Step = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]  # (obs [n, d_s], act) -> next obs
@@ -155,10 +157,6 @@ class Runner(Protocol):
 # -- the registry ----------------------------------------------------------------------------
 
 T = TypeVar("T")
-
-
-class BrickError(ValueError):
-    """A brick that cannot be built for this config or system; the message says why."""
 
 
 class Registry(Generic[T]):

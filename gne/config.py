@@ -9,11 +9,15 @@ unknown key of a brick is refused, and ranges are checked by the schema's ``chec
 """
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import Field, dataclass, field, fields, is_dataclass
 from typing import Any, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
+
+from gne.errors import ConfigError
 
 
 @dataclass
@@ -58,10 +62,10 @@ class ModelConfig:
 DYNA = {"dyna": True}
 # field metadata of a knob added after runs were stored whose default reproduces the
 # earlier behaviour: at its default it is left out of the config hash, so those runs stay
-# reusable and resumable (gne.tracking.relevant)
+# reusable and resumable (:func:`relevant`)
 NEUTRAL = {"neutral": True}
 # field metadata of a knob whose whole effect is written into another field by validate()
-# (a brick's ``adjust``): that field is hashed, so this one never is (gne.tracking.relevant)
+# (a brick's ``adjust``): that field is hashed, so this one never is (:func:`relevant`)
 APPLIED = {"applied": True}
 
 
@@ -131,7 +135,7 @@ class TrackingConfig:
     experiment: str = "gne"
     log_traces: bool = True
     rerun: bool = False  # False: a FINISHED run with the same config and seed is reused
-    # the run archive (gne.report.archive, e.g. experiments/runs) a FINISHED run saves itself
+    # the run archive (gne.store.archive, e.g. experiments/runs) a FINISHED run saves itself
     # to; `make <artifact>` sets it. None: only the store holds the run
     archive: Optional[str] = None
 
@@ -163,11 +167,6 @@ def register() -> None:
 
     ConfigStore.instance().store(name="base_config", node=Config)
     load_bricks()
-
-
-class ConfigError(ValueError):
-    """A config value out of range, or bricks that do not fit together; the message names
-    the key."""
 
 
 def require(ok: bool, message: str) -> None:
@@ -248,3 +247,34 @@ def flatten(obj: Any, prefix: str = "", hashing: bool = False) -> dict[str, Any]
         else:
             out[name] = value
     return out
+
+
+# -- the config hash: which runs are the same run --------------------------------------------
+# top-level keys that never change a run's numbers: the report shows them apart from a run's
+# config (no runner's ``uses`` names them, so the hash never sees them either)
+UNHASHED_PREFIXES = ("tracking.", "threads", "progress")
+
+
+def relevant(cfg: Config) -> dict[str, Any]:
+    """The flattened config values that can change a run's numbers: the seed and the knobs
+    of exactly the bricks the run uses, as its runner declares them (``uses``). So a knob
+    added to (or retuned in) a brick a run does not use does not orphan its finished runs,
+    and tracking, threads and progress never count."""
+    from gne.bricks import RUNNERS  # the runners register themselves there
+
+    keep: dict[str, Any] = {"seed": cfg.seed}
+    for group, obj in RUNNERS.get(cfg.runner).uses(cfg).items():
+        keep.update(flatten(obj, group, hashing=True))
+    return keep
+
+
+def group_hash(cfg: Config) -> str:
+    """:func:`config_hash` without the seed: the runs a table pools over seeds (tag ``gne.group``)."""
+    flat = {k: v for k, v in relevant(cfg).items() if k != "seed"}
+    return hashlib.sha1(json.dumps(flat, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def config_hash(cfg: Config) -> str:
+    """Hash of every result-relevant config value (:func:`relevant`), seed included."""
+    flat = relevant(cfg)
+    return hashlib.sha1(json.dumps(flat, sort_keys=True, default=str).encode()).hexdigest()[:16]

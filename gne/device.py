@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import torch
 
-from gne.config import ConfigError
+from gne.errors import ConfigError
 
 
 def resolve_device(name: str) -> torch.device:

@@ -28,6 +28,15 @@ class GneError(Exception):
     """An error with a known cause; its message is meant to be read by a person."""
 
 
+class ConfigError(GneError, ValueError):
+    """A config value out of range, or bricks that do not fit together; the message names
+    the key."""
+
+
+class BrickError(ConfigError):
+    """A brick that cannot be built for this config or system; the message says why."""
+
+
 class StoreError(GneError):
     """The MLflow store cannot be reached or written."""
 
@@ -92,8 +101,6 @@ def one_line(exc: BaseException) -> Optional[str]:
     """A one-line message for a config / input error, or None when ``exc`` is not one."""
     from hydra.errors import ConfigCompositionException, MissingConfigException, OverrideParseException
     from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
-
-    from gne.config import ConfigError
 
     if isinstance(exc, MissingConfigException):
         missing = exc.missing_cfg_file or ""

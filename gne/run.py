@@ -27,8 +27,8 @@ from gne.errors import cli
 from gne.guards import check_reward
 from gne.runners.common import EpisodeLog
 from gne.seeds import expand_seed_ranges
+from gne.store import Recorder, mean_rewards
 from gne.systems import make_system
-from gne.tracking import Recorder, mean_rewards
 
 log = logging.getLogger("gne")
 register()

@@ -330,7 +330,7 @@ class LocalServer:
 
 
 def _default_folder() -> Path:
-    from gne.tracking import project_root
+    from gne.store import project_root
 
     return project_root() / ".server"
 

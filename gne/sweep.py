@@ -10,8 +10,8 @@ seed) failed, with its error and run, and the command that reruns just those (fi
 runs are reused, killed and failed ones resume), writes the same to
 ``<sweep dir>/failed.txt``, and exits with status 1.
 
-The callback is ``gne.tracking.PrepareStore`` (``hydra.callbacks`` in ``conf/config.yaml``),
-which also prepares the store; single runs are left to Hydra.
+The callback is :class:`PrepareStore` (``hydra.callbacks`` in ``conf/config.yaml``), which
+also prepares the store; single runs are left to Hydra.
 """
 from __future__ import annotations
 
@@ -24,7 +24,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional
 
+from hydra.core.utils import JobStatus
+from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
+
+from gne.errors import GneError, JobKilled, StoreError, describe, exit_with, full_error_wanted, one_line
+from gne.store import current_run_id, forget_current_run, prepare_store
 
 log = logging.getLogger("gne")
 RECORDS = Path(".gne") / "jobs"
@@ -67,19 +72,14 @@ def start(config: DictConfig) -> None:
 
 
 def job_start(config: DictConfig) -> None:
-    from gne import tracking
-
-    tracking._LAST_RUN["run_id"] = None
+    """Start of one job (its own process, maybe a reused worker): no run is its own yet."""
+    forget_current_run()
 
 
 def run_end(config: DictConfig, job_return: Any) -> None:
     """End of a single run: bad input (a config error, a :class:`~gne.errors.GneError`) is
     reported here as one line and exits (2 for config errors, else 1), before Hydra prints
     "Error executing job with overrides ..." and a traceback."""
-    from hydra.core.utils import JobStatus
-
-    from gne.errors import GneError, exit_with, full_error_wanted, one_line
-
     if job_return is None or job_return.status != JobStatus.FAILED or full_error_wanted():
         return
     exc = job_return._return_value
@@ -90,11 +90,6 @@ def run_end(config: DictConfig, job_return: Any) -> None:
 def job_end(config: DictConfig, job_return: Any) -> None:
     """End of one job (its own process): record it; a failed job's result becomes a
     :class:`FailedJob` so that Hydra's sweeper does not abort the sweep."""
-    from hydra.core.utils import JobStatus
-
-    from gne import tracking
-    from gne.errors import JobKilled, describe
-
     if not _multirun(config):
         return
     num = int(config.hydra.job.num)
@@ -102,7 +97,7 @@ def job_end(config: DictConfig, job_return: Any) -> None:
                               "status": job_return.status.name}
     if job_return.status == JobStatus.FAILED:
         exc = job_return._return_value
-        failed = FailedJob(num, record["overrides"], describe(exc), tracking.current_run_id(),
+        failed = FailedJob(num, record["overrides"], describe(exc), current_run_id(),
                            isinstance(exc, JobKilled))
         record.update(error=failed.error, run_id=failed.run_id, killed=failed.killed,
                       output_dir=str(config.hydra.runtime.output_dir))
@@ -111,7 +106,7 @@ def job_end(config: DictConfig, job_return: Any) -> None:
         job_return.status = JobStatus.COMPLETED
         job_return.return_value = failed
     else:
-        record["run_id"] = tracking.current_run_id()
+        record["run_id"] = current_run_id()
     folder = _records(config)
     folder.mkdir(parents=True, exist_ok=True)
     tmp = folder / f".{num}.json.tmp"
@@ -199,3 +194,36 @@ def end(config: DictConfig) -> None:
     sys.stderr.write(f"\ngne: {text}\n")
     sys.stderr.flush()
     raise SystemExit(1)
+
+
+class PrepareStore(Callback):
+    """Hydra callback (``hydra.callbacks`` in ``conf/config.yaml``): make the store and
+    experiment before the (parallel) jobs start (a store that cannot be written stops the
+    sweep here, before any job); in a multirun, collect the jobs that failed, let the others
+    go on, and at the end print which (config, seed) failed with the command that reruns
+    just those, and exit non-zero."""
+
+    def _prepare(self, config: DictConfig) -> None:
+        try:
+            prepare_store(config.tracking.uri, config.tracking.experiment)
+        except StoreError as err:  # Hydra would turn it into a warning and start the jobs
+            exit_with(err)
+
+    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        self._prepare(config)
+
+    def on_run_end(self, config: DictConfig, job_return: Any = None, **kwargs: Any) -> None:
+        run_end(config, job_return)
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        self._prepare(config)
+        start(config)
+
+    def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
+        job_start(config)
+
+    def on_job_end(self, config: DictConfig, job_return: Any, **kwargs: Any) -> None:
+        job_end(config, job_return)
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        end(config)

@@ -15,9 +15,9 @@ import pytest
 from mlflow.tracking import MlflowClient
 
 from gne.bricks import EXPLORERS, GUIDES, MODELS, PLANNERS, RUNNERS, VALUES
-from gne.config import compose, register
+from gne.config import compose, config_hash, register
 from gne.run import run
-from gne.tracking import Recorder, config_hash, mean_rewards
+from gne.store import Recorder, mean_rewards
 
 register()
 REGISTRIES = {"model": MODELS, "guide": GUIDES, "explorer": EXPLORERS, "planner": PLANNERS,

@@ -64,7 +64,7 @@ def test_cli_rejects_bad_budget_before_any_work(tmp_path):
 
 
 def test_config_hash_ignores_knobs_of_unused_bricks(make_cfg):
-    from gne.tracking import config_hash
+    from gne.config import config_hash
 
     rs = config_hash(validate(make_cfg("budget=smoke")))
     assert rs == config_hash(validate(make_cfg("budget=smoke", "threads=2", "guide.batch_size=7",
@@ -93,7 +93,7 @@ def test_device_cuda_without_cuda_fails_before_any_work(make_cfg):
 
 
 def test_config_hash_ignores_the_device(make_cfg):
-    from gne.tracking import config_hash
+    from gne.config import config_hash
 
     assert config_hash(validate(make_cfg("budget=smoke"))) == config_hash(
         validate(make_cfg("budget=smoke", "device=auto")))
@@ -102,7 +102,7 @@ def test_config_hash_ignores_the_device(make_cfg):
 def test_a_neutral_knob_at_its_default_leaves_the_hash_alone(make_cfg):
     # a knob added after runs were stored (metadata NEUTRAL) must not orphan them at its
     # default, and must count as soon as it is set
-    from gne.tracking import config_hash, relevant
+    from gne.config import config_hash, relevant
 
     base = validate(make_cfg("env=cartpole", "budget=smoke"))
     assert base.model.epoch_steps is None
@@ -128,7 +128,7 @@ def test_model_epoch_steps_sets_the_minibatch(make_cfg):
     ("cartpole", 0.99, None),  # SAC: its own gamma
 ])
 def test_value_bootstrap_sets_the_guides_discount(make_cfg, env, guide_gamma, bootstrap_gamma):
-    from gne.tracking import relevant
+    from gne.config import relevant
 
     total = validate(make_cfg(f"env={env}", "budget=smoke", "explorer=heating"))
     boot = validate(make_cfg(f"env={env}", "budget=smoke", "explorer=heating", "value=bootstrap"))

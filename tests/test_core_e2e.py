@@ -9,8 +9,8 @@ import pytest
 from mlflow.tracking import MlflowClient
 
 from gne.run import run
+from gne.store import mean_rewards
 from gne.traces import Trace
-from gne.tracking import mean_rewards
 from tests.conftest import ROOT
 
 

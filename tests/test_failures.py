@@ -19,11 +19,10 @@ import pytest
 import torch
 from mlflow.tracking import MlflowClient
 
-from gne import tracking
 from gne.errors import OwnerError, OwnerLost, ResumeError, RewardError, StoreError
 from gne.guards import check_reward
+from gne.store import Owner, Recorder, live_owner, location, mean_rewards
 from gne.traces import Trace
-from gne.tracking import Owner, Recorder, live_owner, mean_rewards
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
@@ -304,10 +303,10 @@ def test_an_unwritable_or_unreachable_store_fails_within_seconds(uri, words):
 def test_a_remote_experiment_with_local_artifacts_is_refused():
     exp = SimpleNamespace(name="gne", artifact_location="./mlruns/1")
     with pytest.raises(StoreError, match="each job's own disk"):
-        tracking._check_artifacts("http://127.0.0.1:5050", exp)
-    tracking._check_artifacts("http://127.0.0.1:5050", SimpleNamespace(
+        location._check_artifacts("http://127.0.0.1:5050", exp)
+    location._check_artifacts("http://127.0.0.1:5050", SimpleNamespace(
         name="gne", artifact_location="mlflow-artifacts:/1"))
-    tracking._check_artifacts("sqlite:////tmp/m.db", exp)  # one machine: fine
+    location._check_artifacts("sqlite:////tmp/m.db", exp)  # one machine: fine
 
 
 # -- resuming a damaged run ---------------------------------------------------------------------

@@ -13,7 +13,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from mlflow.entities import Metric, Param
 from mlflow.tracking import MlflowClient
 
-from gne.config import compose
+from gne.config import compose, config_hash
 from gne.report import __main__ as report_cli
 from gne.report import make as make_cli
 from gne.report.aggregate import fmt_pm, pool
@@ -25,8 +25,8 @@ from gne.report.plan import Composer, RowPlan, SeedPlan, describe, plan
 from gne.report.spec import Experiment, Ref, Row, available, load_experiment
 from gne.report.store import search
 from gne.report.table import TableRow, dataframe, markdown
-from gne.report.write import FIGURES, figure, outputs_prefix
-from gne.tracking import config_hash, prepare_store
+from gne.report.write import FIGURES, figure, outputs_prefix, store_label
+from gne.store import prepare_store
 
 Z90 = 1.6448536269514722
 EXP = "rep"
@@ -330,6 +330,17 @@ def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path
     assert describe(plan(exp, store, EXP, seeds=[0])[0]) == "reuse 1 / run 0"
 
 
+def test_committed_notes_name_no_absolute_store_path(tmp_path):
+    from gne.store import project_root, resolve_uri
+
+    assert store_label(resolve_uri(None)) == "the project's store mlflow.db"
+    inside = f"sqlite:///{project_root() / 'experiments' / 'm.db'}"
+    assert store_label(inside) == "store sqlite:///experiments/m.db"
+    outside = store_label(f"sqlite:///{tmp_path / 'm.db'}")
+    assert outside == "a sqlite store m.db outside the project" and str(tmp_path) not in outside
+    assert store_label("http://gne:secret@127.0.0.1:5050") == "store http://gne:***@127.0.0.1:5050"
+
+
 def test_rows_that_fail_are_reported_and_the_table_still_renders(store, tmp_path):
     exp = Experiment("t", "failing", seeds=(0,), rows=[
         # composes, but the job dies in gne.run (the probe is off, so it is launched)
@@ -351,7 +362,7 @@ def test_experiment_definitions_compose(store):
     assert [r.label for r in fr.rows if r.label.endswith("40k")] == [
         "MBPO(DQN) 40k", "DQN(n=100,L=10)-Guide&Explore 40k",
         "MBPO(DQN) + real transitions 40k", "DQN(n=100,L=10)-Guide&Explore + real transitions 40k"]
-    from gne.tracking import config_hash
+    from gne.config import config_hash
 
     def hashes(name):
         return {p.row.label: config_hash(p.config)
@@ -472,7 +483,7 @@ def test_dry_run_says_how_many_runs_are_left_and_about_how_long():
 def test_run_minutes_are_its_episodes_not_the_time_it_lay_stopped(store):
     # a run killed in episode 2 and resumed much later: its minutes are the summed
     # episode_seconds (the resumed episode's last value), not end minus start
-    from gne.tracking import run_cost
+    from gne.store import run_cost
 
     exp_id = prepare_store(store, EXP)
     client = MlflowClient(tracking_uri=store)
@@ -497,7 +508,7 @@ def test_an_archived_table_outlives_its_store(store, tmp_path, capsys):
     """make saves the runs its table shows to the archive (records, config, first / middle /
     last traces), a run it makes saves itself as it finishes; a new, empty store gets them
     back before planning: the same table, nothing rerun, each run restored once."""
-    from gne.report import archive as run_archive
+    from gne.store import archive as run_archive
 
     exp = Experiment("t", "archived", rows=[smoke_row()], seeds=(0, 1))
     runs = tmp_path / "runs"

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from mlflow.tracking import MlflowClient
 
-from gne.tracking import mean_rewards
+from gne.store import mean_rewards
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable

@@ -19,7 +19,7 @@ from gne.report.group import group_runs
 from gne.report.plots import learning_curves
 from gne.report.store import search
 from gne.report.table import markdown, write
-from gne.tracking import resolve_uri
+from gne.store import resolve_uri
 
 
 def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:

@@ -14,13 +14,13 @@ from mlflow.tracking import MlflowClient
 from gne.bricks import RUNNERS
 from gne.config import Config
 from gne.report.aggregate import seeds_label
-from gne.report.archive import epoch_episodes
 from gne.report.group import group_runs
 from gne.report.plan import RowPlan, reason
 from gne.report.spec import PAPER_RBAR
 from gne.report.store import BUDGET_KEYS, runs_by_id
 from gne.report.table import TableRow
-from gne.tracking import previous_runs
+from gne.store import previous_runs
+from gne.store.archive import epoch_episodes
 
 
 def status(rp: RowPlan, found: int, planned: int, dry_run: bool) -> str:

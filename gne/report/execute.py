@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from gne.report.plan import RowPlan, reason, seedlist
-from gne.tracking import project_root
+from gne.store import project_root
 
 
 def cores() -> int:

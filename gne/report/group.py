@@ -14,7 +14,7 @@ from mlflow.tracking import MlflowClient
 from gne.report.aggregate import pool
 from gne.report.store import budget_of, col, fingerprint, histories
 from gne.report.table import TableRow
-from gne.tracking import resolve_uri, run_cost
+from gne.store import resolve_uri, run_cost
 
 MAX_VARIANT_KEYS = 4
 

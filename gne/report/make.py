@@ -27,15 +27,15 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from gne.report import archive as run_archive
 from gne.report.collect import collect
 from gne.report.execute import run_missing
 from gne.report.plan import RowPlan, plan, print_plan, seedlist
 from gne.report.spec import Experiment, available, load_experiment, seeds_of
 from gne.report.table import TableRow, finite_median, markdown
-from gne.report.write import check_kind, outputs_prefix, protocol, write_artifact
+from gne.report.write import check_kind, outputs_prefix, protocol, store_label, write_artifact
 from gne.seeds import parse_seeds
-from gne.tracking import resolve_uri
+from gne.store import archive as run_archive
+from gne.store import resolve_uri
 
 # what `make figures` / the name `figures` stands for
 FIGURES = ("fig6", "fig6b", "fig8", "fig8t", "fig9", "fig10", "frontier")
@@ -64,7 +64,7 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
     returns its rows.
 
     ``only`` restricts what is run; the artifact still shows every row (what the store has).
-    With an ``archive`` (:mod:`gne.report.archive`) its runs missing from the store are
+    With an ``archive`` (:mod:`gne.store.archive`) its runs missing from the store are
     restored before planning, each run made saves itself to it as it finishes
     (``tracking.archive``), and every run the artifact shows is saved to it afterwards.
     """
@@ -93,11 +93,11 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
         print(f"{exp.name}: archived {len(saved)} run(s) in {archive}", flush=True)
     if dry_run and (left := time_left(plans, table, jobs)):
         print(f"{exp.name}: {left}", flush=True)
-    notes = [f"seeds {seeds_txt}; store {uri}, experiment {experiment!r}",
+    notes = [f"seeds {seeds_txt}; {store_label(uri)}, experiment {experiment!r}",
              "rows marked 'needs GPU' are run with --gpu (make ... GPU=1)"]
     notes += [f"{rp.row.label}: {rp.row.footnote}" for rp in plans if rp.row.footnote]
     if timed := _timed(table):
-        # the table's cost: what its runs took, however many sittings and cores they spanned
+        # the table's cost: what its runs took, however many interruptions and cores they spanned
         notes.append(f"run time: {len(timed)} run(s) behind this table, {_duration(sum(timed))} summed "
                      f"(each run's episodes' minutes; runs side by side take less wall time)")
     for check in exp.checks:

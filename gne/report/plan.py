@@ -10,9 +10,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional, Sequence
 
-from gne.config import Config, register, validate
+from gne.config import Config, config_hash, register, validate
 from gne.report.spec import Experiment, Row, seeds_of
-from gne.tracking import config_hash, find_runs, live_owner, previous_runs, project_root, resolve_uri
+from gne.store import find_runs, live_owner, previous_runs, project_root, resolve_uri
 
 RUN_ACTIONS = ("new", "resume", "rerun")  # what gne.run will do with a seed that is not reused
 

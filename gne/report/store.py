@@ -10,7 +10,8 @@ import mlflow
 import pandas as pd
 from mlflow.tracking import MlflowClient
 
-from gne.tracking import UNHASHED_PREFIXES, mean_rewards, resolve_uri
+from gne.config import UNHASHED_PREFIXES
+from gne.store import mean_rewards, resolve_uri
 
 HASH = "tags.gne.config_hash"
 BUDGET_KEYS = ("N", "T", "n", "L")

@@ -16,7 +16,7 @@ from gne.report.collect import selected_param_series
 from gne.report.spec import Experiment
 from gne.report.table import TableRow, markdown
 from gne.report.table import write as write_table
-from gne.tracking import project_root
+from gne.store import project_root, resolve_uri, safe_uri
 
 RESULTS = "experiments/results"
 
@@ -105,6 +105,28 @@ def outputs_prefix(exp: Experiment, quick: bool, extra: Sequence[str], out: Opti
         return Path(out)
     suffix = ".custom" if extra else ".quick" if quick else ""
     return project_root() / RESULTS / f"{exp.name}{suffix}"
+
+
+def store_label(uri: str) -> str:
+    """The store as an artifact's notes name it, without any machine's absolute path (the
+    notes are committed): the default store, a sqlite file under the project by its relative
+    path, any other sqlite file by its name alone, a server by its URI without password.
+
+    Args:
+        uri: the tracking URI the artifact's runs were read from.
+
+    Returns:
+        A phrase such as ``the project's store mlflow.db`` or ``store sqlite:///runs/m.db``.
+    """
+    if not uri.startswith("sqlite:///"):
+        return f"store {safe_uri(uri)}"
+    db = Path(uri[len("sqlite:///"):]).resolve()
+    if db == Path(resolve_uri(None)[len("sqlite:///"):]).resolve():
+        return "the project's store mlflow.db"
+    try:
+        return f"store sqlite:///{db.relative_to(project_root().resolve()).as_posix()}"
+    except ValueError:
+        return f"a sqlite store {db.name} outside the project"
 
 
 def protocol(exp: Experiment, quick: bool, extra: Sequence[str]) -> str:

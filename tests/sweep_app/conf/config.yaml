@@ -14,4 +14,4 @@ hydra:
     chdir: false
   callbacks:
     prepare_store:
-      _target_: gne.tracking.PrepareStore
+      _target_: gne.sweep.PrepareStore

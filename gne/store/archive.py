@@ -16,8 +16,8 @@ Restoring goes through MLflow's own client (create_run, log_batch, log_artifact,
 set_terminated), so reuse, the report and the UI see a restored run as any other, tagged
 ``gne.restored_from`` (its folder) and ``gne.archived_run_id`` (its id in the store it left).
 
-    python -m gne.report.archive save [--filter "tags.`gne.env` = 'acrobot'"]   # runs made by gne.run
-    python -m gne.report.archive restore
+    python -m gne.store.archive save [--filter "tags.`gne.env` = 'acrobot'"]   # runs made by gne.run
+    python -m gne.store.archive restore
 """
 from __future__ import annotations
 
@@ -37,16 +37,9 @@ from mlflow.entities import Metric, Param, Run
 from mlflow.tracking import MlflowClient
 
 from gne.errors import describe
-from gne.tracking import (
-    HEARTBEAT_TAG,
-    JOB_TAG,
-    OWNER_TAG,
-    TOKEN_TAG,
-    prepare_store,
-    previous_runs,
-    project_root,
-    resolve_uri,
-)
+from gne.store.location import prepare_store, project_root, resolve_uri
+from gne.store.owners import HEARTBEAT_TAG, JOB_TAG, OWNER_TAG, TOKEN_TAG
+from gne.store.runs import previous_runs
 
 FORMAT = 1
 RUN_FILE = "run.json"
@@ -235,7 +228,7 @@ def restore(uri: Optional[str], root: Optional[Path] = None) -> int:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m gne.report.archive", description=__doc__,
+    p = argparse.ArgumentParser(prog="python -m gne.store.archive", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("action", choices=("save", "restore"))
     p.add_argument("--uri", default=None, help="MLflow tracking URI (default: sqlite mlflow.db at the project root)")
