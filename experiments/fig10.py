@@ -9,7 +9,7 @@ then N = 3 independent test episodes of 1000 steps; the figure is the mean rewar
 paper's claim to check: a mean reward of 0.8 (swung up and balanced) needs CEM and L > 100.
 
 CPU minutes per seed (3000 decisions), from ``bench/bench_oracle.py --grid`` (CPU ms per
-decision on the shared 2-core machine, torch / MuJoCo threads = 1; * = extrapolated
+decision on a 2-core CPU, torch / MuJoCo threads = 1; * = extrapolated
 linearly in n·L from the largest measured n at that L; start-up and MLflow not included):
 
     RS              L=10    L=20    L=50    L=100   L=200
@@ -22,9 +22,9 @@ linearly in n·L from the largest measured n at that L; start-up and MLflow not 
     n=10k         370*    700*   1900*   3350*   6900*
 
 Cells over 30 CPU-min per seed are marked heavy (``gpu=True``: run with ``--gpu``); the
-others sum to ≈ 97 CPU-min per seed (≈ 4.9 CPU-hours for 3 seeds, wall 1.5-3x that on the
-loaded machine). The Cartpole oracle is MuJoCo on CPU threads, so a heavy cell needs CPU
-cores, not a GPU: on the 16-core device machine add ``threads=16`` (the rollout pool uses
+others sum to ≈ 97 CPU-min per seed (≈ 4.9 CPU-hours for 3 seeds, wall 1.5-3x that with the
+cores shared). The Cartpole oracle is MuJoCo on CPU threads, so a heavy cell needs CPU
+cores, not a GPU: on a 16-core machine add ``threads=16`` (the rollout pool uses
 torch's thread count; results are identical at any thread count).
 """
 from experiments.common import Experiment, Row
@@ -32,7 +32,7 @@ from experiments.common import Experiment, Row
 NS = (100, 1_000, 10_000)
 LS = (10, 20, 50, 100, 200)
 N_TEST = 3  # test episodes per seed after the random one
-HEAVY_CPU_MIN = 30.0  # per seed, above which a cell is not run on this CPU by default
+HEAVY_CPU_MIN = 30.0  # per seed, above which a cell is not run by default
 
 # CPU-min per seed (module docstring): {(planner, n, L): minutes}
 CPU_MIN_PER_SEED = {

@@ -8,8 +8,8 @@ over seeds. MRCP is not meaningful here (there is no learning curve). Note that 
 there are only 3^10 = 59 049 distinct sequences, so n = 100 000 is near-exhaustive.
 
 CPU cost per seed, 600 decisions (3 × 200), from ``bench/bench_oracle.py --grid`` (CPU ms
-per decision, torch threads = 1, measured on the shared 2-core machine; wall time there was
-1.5-3x the CPU time under load; per-run start-up and MLflow not included):
+per decision, torch threads = 1, on a 2-core CPU; wall time 1.5-3x the CPU time with the
+cores shared; per-run start-up and MLflow not included):
 
     CPU min / seed    n=10   n=100  n=1k   n=10k  n=100k
     L=1               0.01   0.01   0.02   0.04   0.6

@@ -16,8 +16,8 @@ ACROBOT = (
     Row("RSActor(n=100K,L=20)", ["explorer=random", "budget.n=100000", "budget.L=20"],
         paper=Ref(2.474, 0.022, 2280, 580, T1), gpu=True),
     # DQN trained on the real system (Table 3 settings); MRCP counts real steps. 250 episodes =
-    # 50k real steps (≈ 4 min per seed here); the paper trained 10M steps (MRCP 1.58M), ≈ 13 h
-    # per seed on this machine: raise budget.N to get closer to its asymptote.
+    # 50k real steps (≈ 4 min per seed on one core); the paper trained 10M steps (MRCP 1.58M),
+    # ≈ 13 h per seed on one core: raise budget.N to get closer to its asymptote.
     Row("model-free DQN", ["runner=model_free", "guide=dqn_paper", "budget.N=249"],
         paper=Ref(2.16, 0.018, 1.58e6, 0.20e6, T1),
         footnote="50 000 real steps (250 episodes of 200) against the paper's 10M: its MAR is "
@@ -32,7 +32,7 @@ CARTPOLE = (
     Row("SAC(n=500,L=20)-Guide&Explore", ["guide=sac", "explorer=heating", "value=bootstrap"],
         env="cartpole", paper=Ref(0.732, 0.021, 10500, 5020, T1)),
     # SAC on the real system at Table 5's settings (2 gradient steps per real step, measured
-    # ≈ 43 real steps/s on one core of the loaded machine): 150 episodes = 150k real steps,
+    # ≈ 43 real steps/s on one core, the other busy): 150 episodes = 150k real steps,
     # ≈ 58 min per seed; the paper trained it for 1M real steps (App. A.2), 6.7x this
     Row("model-free SAC", ["runner=model_free", "guide=sac_paper", "budget.N=149"], env="cartpole",
         paper=Ref(0.701, 0.05, 72250, 11000, T1),
