@@ -1,0 +1,24 @@
+# python -m gne.fit system=<name> logs=<path or glob>: fit the model and train the guide on
+# logged live tests, record one MLflow run with the actor for the next live test
+# (docs/campaign.md). The brick groups are the loop's.
+defaults:
+  - base_fit
+  - system: acrobot
+  - budget: acrobot
+  - model: acrobot
+  - guide: dqn
+  - explorer: heating
+  - planner: rs
+  - value: bootstrap
+  - actor: planning
+  - _self_
+
+logs: ???
+seed: 0
+threads: 1
+tracking:
+  experiment: campaign
+
+hydra:
+  job:
+    chdir: false

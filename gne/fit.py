@@ -1,0 +1,222 @@
+"""``python -m gne.fit system=<name> logs=<path or glob>``: learn from logged live tests.
+
+For a system described by its file alone (``conf/system/``): read and validate the logs
+(``gne.logs``, before any work), fit the model and train the guide exactly as the loop does
+after that many episodes (episode τ = the number of logged episodes: every RNG seeded from
+(seed, τ), ``Model.fit`` on all traces, ``actor.update``), and record one MLflow run: the
+config, the logs' content hash and row counts, the fit report, the held-out one-step and
+H-step error per observable, and the actor for the next live test (``actor/``, an MLflow
+pyfunc model; ``registered_model_name=...`` registers it).
+
+The held-out errors come from a second model fitted without the last ``holdout`` episodes:
+the deployed model is fitted on every episode, as the loop's is.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional
+
+import hydra
+import mlflow
+import numpy as np
+import torch
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from gne.actors import agent_name, make_actor
+from gne.bricks import MODELS
+from gne.config import (
+    ActorConfig,
+    BudgetConfig,
+    ExplorerConfig,
+    GuideConfig,
+    ModelConfig,
+    PlannerConfig,
+    TrackingConfig,
+    ValueConfig,
+    flatten,
+    positive,
+    register,
+    require,
+)
+from gne.errors import ConfigError, cli
+from gne.guards import check_reward
+from gne.logs import Logs, read_logs
+from gne.loop import episode_seed, seed_everything
+from gne.models.errors import HELDOUT, horizon_predictions, model_errors
+from gne.serve.actor_model import log_actor
+from gne.serve.decide import DeployConfig
+from gne.store import prepare_store, resolve_uri, safe_uri
+from gne.systems.spec import LOGGED, SystemConfig, spec_system
+from gne.traces import transitions
+
+log = logging.getLogger("gne")
+
+
+@dataclass
+class FitConfig:
+    system: SystemConfig = MISSING
+    logs: str = MISSING  # a file, or a glob of Parquet / CSV logs
+    budget: BudgetConfig = MISSING  # n, L of the deployed planner (N, T unused here)
+    model: ModelConfig = MISSING
+    guide: GuideConfig = MISSING
+    explorer: ExplorerConfig = MISSING
+    planner: PlannerConfig = MISSING
+    value: ValueConfig = MISSING
+    actor: ActorConfig = MISSING
+    tracking: TrackingConfig = field(default_factory=lambda: TrackingConfig(experiment="campaign"))
+    holdout: int = 1  # last episodes held out for the model's errors (0: none)
+    error_horizon: Optional[int] = None  # H of the H-step error; None: budget.L
+    log_actor: bool = True
+    registered_model_name: Optional[str] = None
+    seed: int = 0
+    threads: int = 1
+    device: str = "cpu"
+
+
+ConfigStore.instance().store(name="base_fit", node=FitConfig)
+
+
+def validate(cfg: DictConfig) -> FitConfig:
+    """Type- and range-check a composed fit config (the bricks' own checks included)."""
+    missing = sorted(OmegaConf.missing_keys(cfg))
+    if missing:
+        raise ConfigError(f"missing config value(s): {', '.join(missing)}")
+    c: FitConfig = OmegaConf.to_object(cfg)  # type: ignore[assignment]
+    c.system.check()
+    positive(c.budget, "budget", "n", "L")
+    require(c.holdout >= 0, f"holdout must be >= 0, got {c.holdout}")
+    require(c.error_horizon is None or c.error_horizon >= 1,
+            f"error_horizon must be >= 1 or null, got {c.error_horizon}")
+    require(c.threads >= 1, f"threads must be >= 1, got {c.threads}")
+    require(c.seed >= 0, f"seed must be >= 0, got {c.seed}")
+    from gne.device import resolve_device
+
+    resolve_device(c.device)
+    c.value.adjust(c.guide)
+    for group in ("model", "guide", "explorer", "planner", "value", "actor"):
+        getattr(c, group).check()
+    return c
+
+
+@dataclass
+class FitResult:
+    run_id: str
+    actor_uri: Optional[str]
+    logs: Logs
+    report: dict[str, float]
+    model: Any
+    actor: Any
+    policy: Any
+
+
+def _split(logs: Logs, holdout: int) -> tuple[list, list]:
+    k = len(logs.traces)
+    if holdout == 0 or k <= holdout:
+        return logs.traces, []
+    return logs.traces[:k - holdout], logs.traces[k - holdout:]
+
+
+def fit(c: FitConfig) -> FitResult:
+    """Validate the logs, fit, train, record; see the module docstring."""
+    torch.set_num_threads(c.threads)
+    system = spec_system(c.system)
+    logged = c.system.reward == LOGGED
+    if not logged:
+        acts = c.system.actions
+        example = np.int64(0) if acts.n is not None else np.asarray(acts.low, dtype=np.float32)
+        check_reward(c.system.reward, system.reward, system.obs_dim, example)
+    logs = read_logs(c.logs, c.system, None if logged else system.reward)
+    model = MODELS.make(c.model, system, device=c.device)
+    actor = make_actor(c, system, c.device)  # type: ignore[arg-type]  # a misfit guide fails here
+    uri = resolve_uri(c.tracking.uri)
+    exp_id = prepare_store(uri, c.tracking.experiment)
+    names, k = c.system.obs_names, len(logs.traces)
+    H = c.error_horizon or c.budget.L
+    report: dict[str, float] = {"episodes": k, "rows": logs.rows, "transitions": logs.transitions}
+    if logged:  # the planner scores imagined rollouts with a reward fitted to the logged one
+        s, a, s2 = transitions(logs.traces)
+        r = np.concatenate([tr.rewards for tr in logs.traces])
+        report["reward_fit_rmse"] = system.reward.fit(s, a, s2, r)  # type: ignore[attr-defined]
+    train, held = _split(logs, c.holdout)
+    report["holdout_episodes"] = len(held)
+    twin_predictions: list[dict[str, Any]] = []
+    if held:
+        seed_everything(episode_seed(c.seed, len(train)))
+        twin = MODELS.make(c.model, system, device=c.device)
+        twin.fit(train)
+        report.update(model_errors(twin, held, H, names))
+        # the held-out episodes beside the twin's predictions, for gne.report.model
+        twin_predictions = [{"obs": tr.obs, "actions": np.asarray(tr.actions), "H": np.int64(H),
+                             "one_step": horizon_predictions(twin, tr, 1), "h_step": horizon_predictions(twin, tr, H)}
+                            for tr in held]
+    else:
+        log.warning("no held-out episode (holdout=%d, %d episodes): no model errors", c.holdout, k)
+    seed_everything(episode_seed(c.seed, k))  # as the loop's episode τ = k
+    report.update({f"fit/{key}": float(v) for key, v in (model.fit(logs.traces) or {}).items()})
+    policy, actor_stats = actor.update(model, logs.traces)
+    report.update({f"guide/{key}": float(v) for key, v in actor_stats.items()})
+
+    mlflow.set_tracking_uri(uri)
+    agent = agent_name(c)  # type: ignore[arg-type]
+    tags = {"gne.kind": "fit", "gne.system": c.system.name, "gne.agent": agent, "gne.seed": str(c.seed),
+            "gne.logs_sha256": logs.sha256}
+    with mlflow.start_run(experiment_id=exp_id, tags=tags) as run:
+        mlflow.log_params({k_: str(v)[:500] for k_, v in flatten(c).items()})
+        mlflow.log_metrics({key: v for key, v in report.items() if np.isfinite(v)})
+        with tempfile.TemporaryDirectory() as tmp:
+            p = Path(tmp)
+            (p / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(c)))
+            files = [{"file": Path(f).name} for f in logs.files]
+            (p / "fit_report.json").write_text(json.dumps(
+                {"report": report, "logs": {"sha256": logs.sha256, "files": files, "rows": logs.rows,
+                                            "episodes": [list(e) for e in logs.episodes]}}, indent=1))
+            mlflow.log_artifacts(tmp)
+        with tempfile.TemporaryDirectory() as tmp:
+            for (name, ep), pred in zip(logs.episodes[len(train):], twin_predictions, strict=True):
+                np.savez_compressed(Path(tmp) / f"{Path(name).stem}.{ep}.npz", names=np.asarray(names), **pred)
+            if twin_predictions:
+                mlflow.log_artifacts(tmp, HELDOUT)
+        actor_uri = None
+        if c.log_actor:
+            state = {"model": model.state_dict(), "actor": actor.state_dict(),
+                     "reward": system.reward.state_dict() if logged else None}  # type: ignore[attr-defined]
+            acfg = DeployConfig(system=c.system, budget=c.budget, model=c.model, guide=c.guide,
+                               explorer=c.explorer, planner=c.planner, value=c.value, actor=c.actor,
+                               seed=c.seed,
+                               meta={"run_id": run.info.run_id, "agent": agent})
+            actor_uri = log_actor(acfg, state, c.registered_model_name, describe(c, report))
+    log.info("fit %s on %d episodes (%d rows, logs sha256 %s…): run %s in %s%s", agent, k, logs.rows,
+             logs.sha256[:12], run.info.run_id, safe_uri(uri), f", actor {actor_uri}" if actor_uri else "")
+    return FitResult(run.info.run_id, actor_uri, logs, report, model, actor, policy)
+
+
+def describe(c: FitConfig, report: dict[str, float]) -> str:
+    """The registered version's description: the data and the model's held-out errors."""
+    errs = "; ".join(f"{key} {v:.4g}" for key, v in report.items() if "rmse/" in key)
+    return (f"{agent_name(c)} fitted on {int(report['episodes'])} logged episodes "  # type: ignore[arg-type]
+            f"({int(report['transitions'])} transitions) of {c.system.name}; held-out errors: "
+            f"{errs or 'none (no held-out episode)'}")
+
+
+register()
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="fit")
+def _hydra_main(cfg: DictConfig) -> None:
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    res = fit(validate(cfg))
+    print(json.dumps({"run_id": res.run_id, "actor": res.actor_uri,
+                      **{k: v for k, v in res.report.items() if np.isfinite(v)}}, indent=1))
+
+
+def main() -> None:
+    cli(_hydra_main)()
+
+
+if __name__ == "__main__":
+    main()

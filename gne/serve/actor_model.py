@@ -1,0 +1,168 @@
+"""The actor as an MLflow pyfunc model (``actor/`` of a run): MLflow's own format, loader and
+server deploy it, nothing home-made.
+
+``log_actor`` stores one artifact folder (``actor.pt``: the bricks' configs and the model,
+guide and, for ``reward: logged``, reward states; ``actor.yaml``: the same configs readable)
+and a signature: one double column per observable in, per decision out the action, the
+chosen rollout's temperature or ε (``winner_param``), its ``predicted_return``, the model's
+``predicted_<observable>``, ``planned_steps``, ``deadline_hit`` and ``decision_ms``. Params:
+``deadline_ms`` (the request's time; the planner answers with its best action so far when
+it passes) and ``seed`` (reseed every RNG first, as the loop does per episode: the same
+seed and observations give the loop actor's actions).
+
+Bad input raises ``MlflowException`` (INVALID_PARAMETER_VALUE), which MLflow's server
+answers with a 400 and the reason: a missing observable (MLflow's own check), a NaN or inf,
+a value outside the declared bounds, a deadline that is not positive.
+"""
+from __future__ import annotations
+
+import tempfile
+import time
+from dataclasses import asdict
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Optional
+
+import mlflow
+import numpy as np
+import pandas as pd
+import torch
+from mlflow.exceptions import MlflowException
+from mlflow.models import ModelSignature
+from mlflow.pyfunc import PythonModel
+from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
+from omegaconf import OmegaConf
+
+from gne.logs import DECISION_COLUMNS, PREDICTED
+from gne.serve.decide import Decider, DeployConfig
+
+ARTIFACT = "actor"  # the model's name in the run
+_REQUIREMENTS = ("mlflow", "torch", "numpy", "pandas", "gymnasium", "stable-baselines3", "hydra-core")
+
+
+def _bad(message: str) -> MlflowException:
+    return MlflowException.invalid_parameter_value(message)
+
+
+class ActorModel(PythonModel):
+    """``predict(observations)`` -> one decision per row, rows planned in order."""
+
+    def load_context(self, context: Any) -> None:
+        folder = Path(context.artifacts[ARTIFACT])
+        blob = torch.load(folder / "actor.pt", map_location="cpu", weights_only=False)
+        self.cfg: DeployConfig = blob["config"]
+        torch.set_num_threads(int(blob.get("threads", 1)))  # a decision is one small batch
+        self.decider = Decider(self.cfg, blob["state"])
+        self.names = self.cfg.system.obs_names
+
+    def _observations(self, df: pd.DataFrame) -> np.ndarray:
+        obs = df[self.names].to_numpy(dtype=np.float64)
+        bad = ~np.isfinite(obs)
+        if bad.any():
+            i, j = (int(v) for v in np.argwhere(bad)[0])
+            raise _bad(f"observation row {i} column {self.names[j]!r} is {obs[i, j]}: every observable "
+                       "must be a finite number")
+        for j, o in enumerate(self.cfg.system.observations):
+            col = obs[:, j]
+            out = np.zeros(len(col), bool)
+            if o.low is not None:
+                out |= col < o.low
+            if o.high is not None:
+                out |= col > o.high
+            if out.any():
+                i = int(np.flatnonzero(out)[0])
+                raise _bad(f"observation row {i} column {o.name!r} is {col[i]}, outside the declared "
+                           f"bounds [{o.low}, {o.high}]")
+        return obs.astype(np.float32)
+
+    def predict(self, context: Any, model_input: pd.DataFrame,
+                params: Optional[dict[str, Any]] = None) -> pd.DataFrame:
+        t0 = time.perf_counter()
+        params = params or {}
+        if not isinstance(model_input, pd.DataFrame):
+            model_input = pd.DataFrame(model_input)
+        obs = self._observations(model_input)
+        deadline_ms = params.get("deadline_ms")
+        deadline = None
+        if deadline_ms is not None:
+            if not float(deadline_ms) > 0:
+                raise _bad(f"deadline_ms must be > 0, got {deadline_ms}")
+            if not self.decider.deadline_capable:
+                raise _bad("deadline_ms needs planner=rs (random shooting stops early); this actor "
+                           "plans in full or does not plan")
+            deadline = t0 + float(deadline_ms) / 1e3
+        if params.get("seed") is not None:
+            self.decider.seed(int(params["seed"]))
+        rows = [self.decider.decide(s, deadline) for s in obs]
+        return decisions_frame(rows, self.cfg)
+
+
+def decisions_frame(rows: list[dict[str, Any]], cfg: DeployConfig) -> pd.DataFrame:
+    """The decisions as the signature's columns (the plant logs them beside each step)."""
+    a = cfg.system.actions
+    out: dict[str, Any] = {}
+    if a.n is not None:
+        out[a.names[0]] = np.asarray([r["action"] for r in rows], dtype=np.int64)
+    else:
+        acts = np.stack([r["action"] for r in rows]).reshape(len(rows), -1)
+        for j, name in enumerate(a.names):
+            out[name] = acts[:, j].astype(np.float64)
+    for c in DECISION_COLUMNS:
+        out[c] = [r[c] for r in rows]
+    nxt = np.stack([r["predicted_next"] for r in rows]).reshape(len(rows), -1)
+    for j, name in enumerate(cfg.system.obs_names):
+        out[PREDICTED + name] = nxt[:, j]
+    return pd.DataFrame(out)
+
+
+def signature(cfg: DeployConfig) -> ModelSignature:
+    a = cfg.system.actions
+    act = ([ColSpec("long", a.names[0])] if a.n is not None else [ColSpec("double", n) for n in a.names])
+    outputs = Schema([*act, ColSpec("double", "winner_param"), ColSpec("double", "predicted_return"),
+                      ColSpec("boolean", "deadline_hit"), ColSpec("long", "planned_steps"),
+                      ColSpec("double", "decision_ms"),
+                      *(ColSpec("double", PREDICTED + n) for n in cfg.system.obs_names)])
+    return ModelSignature(inputs=Schema([ColSpec("double", n) for n in cfg.system.obs_names]),
+                          outputs=outputs,
+                          params=ParamSchema([ParamSpec("deadline_ms", "double", None),
+                                              ParamSpec("seed", "long", None)]))
+
+
+def _requirements() -> list[str]:
+    out = []
+    for dist in _REQUIREMENTS:
+        try:
+            out.append(f"{dist}=={metadata.version(dist)}")
+        except metadata.PackageNotFoundError:
+            continue
+    return out
+
+
+def log_actor(cfg: DeployConfig, state: dict[str, Any], registered_model_name: Optional[str] = None,
+              description: Optional[str] = None) -> str:
+    """Log the actor into the active MLflow run as ``actor/``; returns its ``runs:/`` URI.
+
+    ``registered_model_name`` also registers it in the model registry, ``description``
+    (the run's MAR, the fit's errors) written on the new version."""
+    run = mlflow.active_run()
+    if run is None:
+        raise RuntimeError("log_actor needs an active MLflow run")
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp) / ARTIFACT
+        folder.mkdir()
+        torch.save({"config": cfg, "state": state, "threads": 1}, folder / "actor.pt")
+        readable = {k: v for k, v in asdict(cfg).items() if k != "meta"}
+        (folder / "actor.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(readable)))
+        info = mlflow.pyfunc.log_model(name=ARTIFACT, python_model=ActorModel(),
+                                       artifacts={ARTIFACT: str(folder)}, signature=signature(cfg),
+                                       pip_requirements=_requirements(),
+                                       registered_model_name=registered_model_name)
+    if registered_model_name and description:
+        client = mlflow.MlflowClient()
+        version = info.registered_model_version
+        if version is not None:
+            client.update_model_version(registered_model_name, str(version), description=description)
+    return f"runs:/{run.info.run_id}/{ARTIFACT}"
+
+
+__all__ = ["ARTIFACT", "ActorModel", "decisions_frame", "log_actor", "signature"]

@@ -1,0 +1,319 @@
+"""The engineer's campaign: a system file, logged live tests, gne.fit, the actor as an MLflow
+pyfunc model, served by ``mlflow models serve`` to a plant that knows nothing of gne.
+
+Run as a script, this file is that plant: gymnasium's Acrobot stepped by its own loop,
+asking an HTTP endpoint (or a uniform draw) for each action, writing its episode as Parquet.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+OBS = ["cos1", "sin1", "cos2", "sin2", "dtheta1", "dtheta2"]
+DECISION = ["winner_param", "predicted_return", "deadline_hit", "planned_steps", "decision_ms"]
+
+
+# -- the plant: gymnasium, pandas and urllib only ------------------------------------------------
+def plant_reward(obs) -> float:
+    """The engineer's own reward, from the observation the action led to."""
+    c1, s1, c2, s2 = (float(v) for v in obs[:4])
+    return 2.0 - c1 - (c1 * c2 - s1 * s2)
+
+
+def ask(url: str, obs, seed=None, timeout: float = 30.0) -> dict:
+    body = {"dataframe_split": {"columns": OBS, "data": [[float(v) for v in obs]]}}
+    if seed is not None:
+        body["params"] = {"seed": seed}
+    req = urllib.request.Request(url, data=json.dumps(body).encode(), method="POST",
+                                 headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=timeout) as resp:
+        return json.loads(resp.read())["predictions"][0]
+
+
+def play(url: str, out: str, episode: str, seed: int, T: int) -> None:
+    """One live test of T steps; ``url`` empty: uniform random actions (the first test)."""
+    import gymnasium as gym
+    import numpy as np
+    import pandas as pd
+
+    env = gym.make("Acrobot-v1", max_episode_steps=T + 1)
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    rows = []
+    for t in range(T):
+        row = {"episode": episode, "t": t, **dict(zip(OBS, map(float, obs), strict=True))}
+        if url:
+            decision = ask(url, obs, seed=seed if t == 0 else None)
+            row.update({k: decision[k] for k in ["torque", *DECISION, *("predicted_" + n for n in OBS)]})
+        else:
+            row["torque"] = int(rng.integers(3))
+        obs, _, _, _, _ = env.step(int(row["torque"]))  # termination ignored: fixed-length tests
+        row["reward"] = plant_reward(obs)
+        rows.append(row)
+    rows.append({"episode": episode, "t": T, **dict(zip(OBS, map(float, obs), strict=True))})
+    pd.DataFrame(rows).to_parquet(out, index=False)
+
+
+if __name__ == "__main__":
+    url_, out_, episode_, seed_, T_ = sys.argv[1:6]
+    play(url_, out_, episode_, int(seed_), int(T_))
+    sys.exit(0)
+
+# -- the tests -------------------------------------------------------------------------------------
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import pytest  # noqa: E402
+import torch  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = ["budget.n=16", "budget.L=4", "guide.steps_per_episode=600", "guide.learning_starts=200",
+         "guide.n_envs=4", "guide.horizon=20", "model.patience=5", "model.lr_drops=0"]
+
+
+def fit_config(*overrides: str):
+    from hydra import compose, initialize_config_dir
+
+    from gne.fit import validate
+
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return validate(compose("fit", overrides=list(overrides)))
+
+
+def system_cfg(name: str = "acrobot"):
+    from gne.systems.spec import system_config
+
+    return system_config(str(ROOT / "conf" / "system" / f"{name}.yaml"))
+
+
+def write_random_logs(folder: Path, episodes: int, T: int) -> None:
+    for e in range(episodes):
+        play("", str(folder / f"live{e}.parquet"), str(e), e, T)
+
+
+def test_system_file_alone():
+    from gne.errors import ConfigError
+    from gne.systems.spec import spec_system, system_config
+
+    system = spec_system(system_cfg())
+    assert (system.obs_dim, system.act_dim, system.discrete, system.n_actions) == (6, 3, True, 3)
+    assert system.env.observation_space.high[5] == pytest.approx(9 * math.pi)
+    with pytest.raises(RuntimeError, match="cannot step it"):
+        system.reset(seed=0)
+    base = {"name": "p", "observations": [{"name": "x"}], "actions": {"low": [-1.0], "high": [1.0],
+                                                                     "names": ["u"]}, "T": 10}
+    with pytest.raises(ConfigError, match="system.reward"):
+        system_config(base)
+    with pytest.raises(ConfigError, match="system.actions has both n and low/high"):
+        system_config({**base, "reward": "logged", "actions": {"n": 3, "low": [0.0], "high": [1.0]}})
+    box = spec_system(system_config({**base, "reward": "gne.systems.cartpole:reward"}))
+    assert (box.obs_dim, box.act_dim, box.discrete) == (1, 1, False)
+
+
+def test_logs_round_trip_and_each_bad_input(tmp_path):
+    from gne.logs import LogError, read_logs
+    from gne.systems.acrobot import reward
+
+    write_random_logs(tmp_path, 2, 30)
+    logs = read_logs(str(tmp_path / "live*.parquet"), system_cfg(), reward)
+    assert [tr.T for tr in logs.traces] == [30, 30] and logs.rows == 62 and len(logs.sha256) == 64
+    df = pd.read_parquet(tmp_path / "live0.parquet")
+    assert np.allclose(logs.traces[0].obs, df[OBS].to_numpy(np.float32))
+    assert np.array_equal(logs.traces[0].actions, df["torque"].to_numpy()[:-1].astype(np.int64))
+    assert np.allclose(logs.traces[0].rewards, df["reward"].to_numpy()[:-1], atol=1e-5)
+
+    bad = {
+        "missing column 'dtheta2'": lambda d: d.drop(columns="dtheta2"),
+        "unknown column 'pressure'": lambda d: d.assign(pressure=1.0),
+        "row 6 column 'sin1': nan": lambda d: d.assign(sin1=d.sin1.where(d.index != 5, np.nan)),
+        "row 4 column 'dtheta1': inf": lambda d: d.assign(dtheta1=d.dtheta1.where(d.index != 3, np.inf)),
+        "row 8 column 'torque': action 3 is outside": lambda d: d.assign(
+            torque=d.torque.where(d.index != 7, 3)),
+        "row 10 column 't': t jumps from 8 to 10": lambda d: d.drop(index=9),
+        "row 11 column 't': t repeats": lambda d: d.assign(t=d.t.where(d.index != 10, 9)),
+        "row 32 column 'episode': episode 'b' has 1 step": lambda d: pd.concat(
+            [d, d.iloc[:1].assign(episode="b")], ignore_index=True),
+        "row 3 column 'reward': logged reward": lambda d: d.assign(
+            reward=d.reward.where(d.index != 2, d.reward + 0.5)),
+    }
+    for expected, change in bad.items():
+        path = tmp_path / "bad.csv"
+        change(df.copy()).to_csv(path, index=False)
+        with pytest.raises(LogError) as err:
+            read_logs(str(path), system_cfg(), reward)
+        assert str(path) in str(err.value) and expected in str(err.value), str(err.value)
+        assert "\n" not in str(err.value)
+
+
+def test_logged_reward_is_fitted_from_the_logs(tmp_path):
+    from gne.logs import read_logs
+    from gne.systems.acrobot import reward
+    from gne.systems.spec import QuadraticReward
+    from gne.traces import transitions
+
+    write_random_logs(tmp_path, 2, 50)
+    cfg = system_cfg()
+    cfg.reward = "logged"
+    logs = read_logs(str(tmp_path / "*.parquet"), cfg)
+    s, a, s2 = transitions(logs.traces)
+    r = np.concatenate([tr.rewards for tr in logs.traces])
+    learned = QuadraticReward(3)
+    assert learned.fit(s, a, s2, r) < 1e-3  # the height is quadratic in (cos, sin)
+    probe = torch.as_tensor(s2[:7])
+    assert torch.allclose(learned(torch.as_tensor(s[:7]), torch.as_tensor(a[:7]), probe),
+                          reward(None, None, probe), atol=1e-3)
+
+
+def test_deadline_trajopt_is_trajopt_until_the_deadline():
+    from gne.explorers.random import Pi0
+    from gne.planning.shooting import trajopt
+    from gne.planning.values import total_reward
+    from gne.serve.decide import deadline_trajopt
+    from gne.systems.acrobot import dynamics, reward
+    from gne.systems.spec import spec_system
+
+    space = spec_system(system_cfg()).env.action_space
+    s = torch.zeros(6)
+    s[0] = s[2] = 1.0
+
+    def score(rewards, last):
+        return total_reward(rewards)
+
+    torch.manual_seed(3)
+    full = trajopt(s, dynamics, reward, Pi0(space), 64, 6, score)
+    torch.manual_seed(3)
+    ours = deadline_trajopt(s, dynamics, reward, Pi0(space), 64, 6, score, deadline=None)
+    assert (int(ours.action), ours.best, ours.steps) == (int(full.action), full.best, 6)
+    assert ours.value == pytest.approx(float(full.values[full.best]))
+    cut = deadline_trajopt(s, dynamics, reward, Pi0(space), 64, 6, score, deadline=time.perf_counter())
+    assert cut.steps == 1 and torch.equal(cut.next_obs, dynamics(s.reshape(1, -1), cut.action.reshape(1))[0])
+
+
+def test_fit_records_a_run_whose_actor_reproduces_the_fitted_policy(tmp_path):
+    """The logged actor, loaded through mlflow.pyfunc, takes the in-loop policy's actions
+    for the same seed and states; bad input is refused with the reason."""
+    import mlflow
+    from mlflow.exceptions import MlflowException
+
+    from gne.fit import fit
+    from gne.loop import seed_everything
+
+    write_random_logs(tmp_path, 3, 40)
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    res = fit(fit_config(f"logs={tmp_path}/live*.parquet", f"tracking.uri={uri}", *SMALL))
+    client = mlflow.MlflowClient(tracking_uri=uri)
+    run = client.get_run(res.run_id)
+    assert run.data.tags["gne.logs_sha256"] == res.logs.sha256
+    assert run.data.tags["gne.agent"] == "DQN(n=16,L=4)-Guide&Explore"
+    m = run.data.metrics
+    assert (m["episodes"], m["rows"], m["transitions"], m["holdout_episodes"]) == (3, 123, 120, 1)
+    assert all(m[f"one_step_rmse/{n}"] < m[f"step4_rmse/{n}"] + 1e-6 for n in ("cos1", "dtheta2"))
+    assert m["fit/fit_epochs"] >= 1
+
+    states = res.logs.traces[2].obs[:5]
+    seed_everything(11)
+    expected = [res.policy(s)[0] for s in states]
+    mlflow.set_tracking_uri(uri)
+    actor = mlflow.pyfunc.load_model(res.actor_uri)
+    assert actor.metadata.get_input_schema().input_names() == OBS
+    out = actor.predict(pd.DataFrame(states.astype(np.float64), columns=OBS), params={"seed": 11})
+    assert out["torque"].tolist() == expected
+    assert out["planned_steps"].tolist() == [4] * 5 and not out["deadline_hit"].any()
+    assert np.isfinite(out["predicted_return"]).all() and (out["winner_param"] > 0).all()
+    one = pd.DataFrame(states[:1].astype(np.float64), columns=OBS)
+    with torch.inference_mode():
+        nxt = res.model.step(torch.as_tensor(states[:1]), torch.as_tensor([expected[0]]))[0].numpy()
+    assert np.allclose(out[[f"predicted_{n}" for n in OBS]].to_numpy()[0], nxt, atol=1e-5)
+
+    for frame, why in [(one.drop(columns="sin2"), "missing inputs ['sin2']"),
+                       (one.assign(cos1=np.nan), "column 'cos1' is nan"),
+                       (one.assign(cos1=3.0), "outside the declared bounds [-1.0, 1.0]")]:
+        with pytest.raises(MlflowException, match=__import__("re").escape(why)):
+            actor.predict(frame)
+    with pytest.raises(MlflowException, match="deadline_ms must be > 0"):
+        actor.predict(one, params={"deadline_ms": 0.0})
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _serve(actor_uri: str, uri: str, log: Path):
+    """``mlflow models serve`` of the actor on 127.0.0.1, in its own process group."""
+    port = _free_port()
+    env = {**os.environ, "MLFLOW_TRACKING_URI": uri,
+           "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+    proc = subprocess.Popen([sys.executable, "-m", "mlflow", "models", "serve", "-m", actor_uri,
+                             "--env-manager", "local", "-h", "127.0.0.1", "-p", str(port), "-w", "1"],
+                            env=env, stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, log.read_text()[-2000:]
+        try:
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/ping", timeout=2).close()
+            return proc, f"http://127.0.0.1:{port}/invocations"
+        except (urllib.error.URLError, ConnectionError, TimeoutError):
+            time.sleep(1)
+    _stop(proc)
+    raise AssertionError(f"the server did not answer in 240 s: {log.read_text()[-2000:]}")
+
+
+def _stop(proc) -> None:
+    if proc.poll() is None:
+        os.killpg(proc.pid, 15)
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, 9)
+            proc.wait()
+
+
+@pytest.mark.slow
+def test_campaign_two_rounds_over_http(tmp_path):
+    """Round 0: the plant plays random actions. Each round: gne.fit on every log so far, the
+    actor served by MLflow's server, the plant plays it over HTTP and logs each decision; the
+    next fit reads that log as it is."""
+    T = 40
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    write_random_logs(logs, 2, T)
+    env = {**os.environ, "MUJOCO_GL": "disable"}
+    for rnd in (1, 2):
+        fit = subprocess.run([sys.executable, "-m", "gne.fit", f"logs={logs}/*.parquet", f"tracking.uri={uri}",
+                              f"hydra.run.dir={tmp_path}/hydra{rnd}", *SMALL],
+                             capture_output=True, text=True, env=env, timeout=600)
+        assert fit.returncode == 0, fit.stderr[-3000:]
+        out = json.loads(fit.stdout[fit.stdout.index("{"):])
+        assert out["episodes"] == rnd + 1 and out["actor"].endswith("/actor")
+        server, url = _serve(out["actor"], uri, tmp_path / f"serve{rnd}.log")
+        try:
+            played = subprocess.run([sys.executable, __file__, url, str(logs / f"live{rnd + 1}.parquet"),
+                                     f"r{rnd}", str(100 + rnd), str(T)],
+                                    capture_output=True, text=True, timeout=300)
+            assert played.returncode == 0, played.stderr[-3000:]
+            bad = urllib.request.Request(url, method="POST", headers={"Content-Type": "application/json"},
+                                         data=json.dumps({"dataframe_split": {"columns": OBS[:5],
+                                                                              "data": [[1, 0, 1, 0, 0]]}}).encode())
+            with pytest.raises(urllib.error.HTTPError) as err:
+                urllib.request.urlopen(bad, timeout=30)
+            assert err.value.code == 400 and "missing inputs ['dtheta2']" in err.value.read().decode()
+        finally:
+            _stop(server)
+        log = pd.read_parquet(logs / f"live{rnd + 1}.parquet")
+        assert len(log) == T + 1 and log["planned_steps"].iloc[:-1].eq(4).all()
+        assert log["predicted_return"].iloc[:-1].notna().all()
+    final = subprocess.run([sys.executable, "-m", "gne.fit", f"logs={logs}/*.parquet", f"tracking.uri={uri}",
+                            f"hydra.run.dir={tmp_path}/hydra3", "log_actor=false", *SMALL],
+                           capture_output=True, text=True, env=env, timeout=600)
+    assert final.returncode == 0, final.stderr[-3000:]
+    assert json.loads(final.stdout[final.stdout.index("{"):])["episodes"] == 4
