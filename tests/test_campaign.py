@@ -240,6 +240,12 @@ def test_fit_records_a_run_whose_actor_reproduces_the_fitted_policy(tmp_path):
     with pytest.raises(MlflowException, match="deadline_ms must be > 0"):
         actor.predict(one, params={"deadline_ms": 0.0})
 
+    from gne.report.model import model_report
+
+    md = model_report(res.actor_uri, tmp_path / "twin", uri).read_text()
+    assert "| dtheta2 | " in md and "4-step RMSE" in md
+    assert (tmp_path / "twin.live2.2.png").stat().st_size > 10_000
+
 
 def _free_port() -> int:
     with socket.socket() as s:
@@ -317,3 +323,33 @@ def test_campaign_two_rounds_over_http(tmp_path):
                            capture_output=True, text=True, env=env, timeout=600)
     assert final.returncode == 0, final.stderr[-3000:]
     assert json.loads(final.stdout[final.stdout.index("{"):])["episodes"] == 4
+
+
+def test_a_loop_runs_actor_served_through_pyfunc_takes_the_loops_actions(tmp_path):
+    """ITERATEDMBRL on the benchmark Acrobot, then its actor logged and loaded back through
+    mlflow.pyfunc: the same seed and states give the in-loop policy's actions."""
+    import mlflow
+
+    from gne.actors import make_actor
+    from gne.bricks import MODELS
+    from gne.config import compose
+    from gne.loop import iterated_mbrl, seed_everything
+    from gne.serve.actor_model import log_run_actor
+    from gne.systems import make_system
+
+    c = compose("env=acrobot", "budget=smoke", "explorer=heating", "value=bootstrap", *SMALL[2:])
+    system = make_system(c.env, c.budget.T)
+    model, actor = MODELS.make(c.model, system), make_actor(c, system)
+    traces = iterated_mbrl(system, model, actor, 1, c.budget.T, c.seed)
+    policy = actor.policy(model)
+    states = traces[-1].obs[:6]
+    seed_everything(5)
+    expected = [policy(s)[0] for s in states]
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path / 'mlflow.db'}")
+    with mlflow.start_run():
+        uri = log_run_actor(c, model, actor)
+    served = mlflow.pyfunc.load_model(uri)
+    names = [f"obs_{i}" for i in range(6)]
+    assert served.metadata.get_input_schema().input_names() == names
+    out = served.predict(pd.DataFrame(states.astype(np.float64), columns=names), params={"seed": 5})
+    assert out["action"].tolist() == expected

@@ -34,7 +34,7 @@ from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
 from omegaconf import OmegaConf
 
 from gne.logs import DECISION_COLUMNS, PREDICTED
-from gne.serve.decide import Decider, DeployConfig
+from gne.serve.decide import Decider, DeployConfig, system_of_env
 
 ARTIFACT = "actor"  # the model's name in the run
 _REQUIREMENTS = ("mlflow", "torch", "numpy", "pandas", "gymnasium", "stable-baselines3", "hydra-core")
@@ -165,4 +165,15 @@ def log_actor(cfg: DeployConfig, state: dict[str, Any], registered_model_name: O
     return f"runs:/{run.info.run_id}/{ARTIFACT}"
 
 
-__all__ = ["ARTIFACT", "ActorModel", "decisions_frame", "log_actor", "signature"]
+def log_run_actor(cfg: Any, model: Any, actor: Any, registered_model_name: Optional[str] = None,
+                  description: Optional[str] = None) -> str:
+    """Log the actor of a loop run (``cfg``: its :class:`gne.config.Config`; ``model`` and
+    ``actor`` as the run left them) into the active MLflow run, as :func:`log_actor`."""
+    deploy = DeployConfig(system=system_of_env(cfg.env, cfg.budget.T), budget=cfg.budget, model=cfg.model,
+                          guide=cfg.guide, explorer=cfg.explorer, planner=cfg.planner, value=cfg.value,
+                          actor=cfg.actor, seed=cfg.seed, meta={"agent": actor.name})
+    return log_actor(deploy, {"model": model.state_dict(), "actor": actor.state_dict()},
+                     registered_model_name, description)
+
+
+__all__ = ["ARTIFACT", "ActorModel", "decisions_frame", "log_actor", "log_run_actor", "signature"]

@@ -22,6 +22,7 @@ from gne.bricks import EXPLORERS, MODELS, PLANNERS, Reward, Score, Step
 from gne.config import (
     ActorConfig,
     BudgetConfig,
+    EnvConfig,
     ExplorerConfig,
     GuideConfig,
     ModelConfig,
@@ -31,7 +32,7 @@ from gne.config import (
 from gne.loop import seed_everything
 from gne.planning.shooting import RandomShooting, ShootingPolicies
 from gne.systems import System
-from gne.systems.spec import LOGGED, SystemConfig, spec_system
+from gne.systems.spec import LOGGED, ActionsConfig, ObservableConfig, SystemConfig, spec_system
 
 
 @dataclass
@@ -49,6 +50,29 @@ class DeployConfig:
     seed: int = 0
     device: str = "cpu"
     meta: dict[str, Any] = field(default_factory=dict)  # the run it came from, its errors
+
+
+def system_of_env(env: EnvConfig, T: int) -> SystemConfig:
+    """The system file of a benchmark system (a gymnasium env): its spaces, reward and r̄,
+    observables named ``obs_0``.. (a gymnasium observation has no names), so the actor of a
+    loop run deploys as a fit's does."""
+    import gymnasium as gym
+
+    from gne.systems import make_system
+
+    spaces = make_system(env, T).env
+    box = spaces.observation_space
+    obs = [ObservableConfig(name=f"obs_{i}", low=float(lo) if np.isfinite(lo) else None,
+                            high=float(hi) if np.isfinite(hi) else None)
+           for i, (lo, hi) in enumerate(zip(box.low.reshape(-1), box.high.reshape(-1), strict=True))]
+    space = spaces.action_space
+    if isinstance(space, gym.spaces.Discrete):
+        actions = ActionsConfig(n=int(space.n), names=["action"])
+    else:
+        low, high = space.low.reshape(-1), space.high.reshape(-1)
+        actions = ActionsConfig(low=[float(v) for v in low], high=[float(v) for v in high],
+                                names=[f"action_{j}" for j in range(len(low))])
+    return SystemConfig(name=env.name, observations=obs, actions=actions, T=T, reward=env.reward, rbar=env.rbar)
 
 
 class Shot(NamedTuple):
@@ -147,4 +171,4 @@ class Decider:
                 "decision_ms": 1e3 * (time.perf_counter() - t0)}
 
 
-__all__ = ["Decider", "DeployConfig", "Shot", "deadline_trajopt"]
+__all__ = ["Decider", "DeployConfig", "Shot", "deadline_trajopt", "system_of_env"]
