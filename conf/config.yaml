@@ -5,6 +5,7 @@ defaults:
   - budget: ${env}
   - model: ${env}
   - guide: ${env}
+  - actor: planning
   - explorer: random
   - planner: rs
   - value: total

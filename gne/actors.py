@@ -1,47 +1,33 @@
 """ACTOR (paper Fig. 4): builds the policy deployed on the real system for the next episode.
 
-``PlanningActor`` runs the planner over the explorer's shooting policies: RSACTOR when the
-explorer is π0, GUIDE&EXPLOREACTOR when a guide is trained and decorated by an explorer.
-``GreedyGuideActor`` deploys the guide alone (MBPO(guide)). Which one, which guide and which
-score follow from the bricks' own declarations (``PLANS``, ``NEEDS_GUIDE``), never from
-their kind.
+The actor is chosen by the config group ``actor``: ``planning`` runs the planner over the
+explorer's shooting policies (RSACTOR when the explorer is π0, GUIDE&EXPLOREACTOR when a
+guide is trained and decorated by an explorer); ``greedy`` deploys the guide alone
+(MBPO(guide)). Whether a guide is built follows from the bricks' own declarations
+(``NEEDS_GUIDE``), never from their kind.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Optional
 
 import numpy as np
 import torch
 
-from gne.bricks import EXPLORERS, GUIDES, PLANNERS, VALUES, Policy
-from gne.config import Config
+from gne.bricks import ACTORS, EXPLORERS, GUIDES, PLANNERS, VALUES, Actor, Guide, Model, Policy
+from gne.config import ActorConfig, Config
+from gne.errors import ConfigError
 from gne.systems import System
 
 
-def needs_guide(cfg: Config) -> bool:
-    return EXPLORERS.get(cfg.explorer).NEEDS_GUIDE or VALUES.get(cfg.value).NEEDS_GUIDE
+@dataclass
+class PlanningConfig(ActorConfig):
+    kind: str = "planning"
 
 
-def plans(cfg: Config) -> bool:
-    return EXPLORERS.get(cfg.explorer).PLANS
-
-
-def used_groups(cfg: Config) -> list[str]:
-    """The config groups whose knobs can change what the actor does."""
-    groups = ["explorer"]
-    if plans(cfg):
-        groups += ["planner", "value"]
-    if needs_guide(cfg):
-        groups.append("guide")
-    return groups
-
-
-def agent_name(cfg: Config) -> str:
-    """The paper-style name of the actor a config runs (tag ``gne.agent``); each brick
-    names its own part."""
-    guide = GUIDES.get(cfg.guide).NAME if needs_guide(cfg) else None
-    if not plans(cfg):
-        return f"MBPO({guide})"
-    label = EXPLORERS.get(cfg.explorer).label(cfg.explorer)
-    return PLANNERS.get(cfg.planner).agent_name(cfg.planner, cfg.budget.n, cfg.budget.L, label, guide)
+@dataclass
+class GreedyConfig(ActorConfig):
+    kind: str = "greedy"
 
 
 def _to_system(a: torch.Tensor, system: System):
@@ -49,20 +35,37 @@ def _to_system(a: torch.Tensor, system: System):
     return int(a_np) if system.discrete else a_np
 
 
-class GuideActor:
-    """What both actors share: the guide (if any), trained on the newest model each episode."""
+class GuideActor(Actor):
+    """What both actors share: the guide (if any), trained on the newest model each episode,
+    then :meth:`policy` for the next live test."""
+
+    @classmethod
+    def needs_guide(cls, cfg: Config) -> bool:
+        """Whether this actor, with ``cfg``'s bricks, trains a guide."""
+        raise NotImplementedError
 
     def __init__(self, cfg: Config, system: System, device: torch.device | str = "cpu"):
         self.cfg, self.system, self.device = cfg, system, torch.device(device)
-        self.name = agent_name(cfg)
-        self.guide = (GUIDES.make(cfg.guide, system, seed=cfg.seed, device=device)
-                      if needs_guide(cfg) else None)
+        self.name = self.agent_name(cfg)
+        self.guide: Optional[Guide] = None
+        if self.needs_guide(cfg):
+            if not GUIDES.implemented(cfg.guide):
+                raise ConfigError(f"actor={cfg.actor.kind} with explorer={cfg.explorer.kind} and "
+                                  f"value={cfg.value.kind} needs a guide, and guide={cfg.guide.kind}: "
+                                  "set guide=dqn (discrete actions) or guide=sac (continuous)")
+            self.guide = GUIDES.make(cfg.guide, system, seed=cfg.seed, device=device)
 
     def _obs(self, s: np.ndarray) -> torch.Tensor:
         return torch.from_numpy(s).to(self.device)
 
-    def _learn(self, model, traces) -> dict[str, float]:
-        return self.guide.learn(model, traces) if self.guide is not None else {}
+    def update(self, model: Model, traces: list) -> tuple[Policy, dict[str, float]]:
+        """Train/continue the guide on the newest model, then return the real-system policy."""
+        stats = self.guide.learn(model, traces) if self.guide is not None else {}
+        return self.policy(model), stats
+
+    def policy(self, model: Model) -> Policy:
+        """The real-system policy with the guide as it is now."""
+        raise NotImplementedError
 
     def state_dict(self) -> dict:
         return {"guide": self.guide.state_dict() if self.guide is not None else None}
@@ -72,33 +75,58 @@ class GuideActor:
             self.guide.load_state_dict(state["guide"])
 
 
+@ACTORS.register(GreedyConfig, name="greedy")
 class GreedyGuideActor(GuideActor):
     """MBPO(guide): the greedy guide on the real system, no planning."""
 
-    def update(self, model, traces) -> tuple[Policy, dict[str, float]]:
-        stats = self._learn(model, traces)
-        return self.policy(model), stats
+    @classmethod
+    def needs_guide(cls, cfg: Config) -> bool:
+        return True
 
-    def policy(self, model) -> Policy:
-        """The real-system policy with the guide as it is now (``model`` is not read)."""
+    @classmethod
+    def agent_name(cls, cfg: Config) -> str:
+        return f"MBPO({GUIDES.get(cfg.guide).NAME})" if GUIDES.implemented(cfg.guide) else "MBPO(none)"
+
+    @classmethod
+    def uses(cls, cfg: Config) -> dict[str, Any]:
+        # no explorer (the hash keeps ``explorer.kind: none``, the option MBPO was first run
+        # as, so stored runs stay theirs) and no rollouts: n and L change nothing
+        return {"explorer": {"kind": "none"}, "guide": cfg.guide,
+                "budget": {"N": cfg.budget.N, "T": cfg.budget.T}}
+
+    def policy(self, model: Model) -> Policy:
         guide, system, obs = self.guide, self.system, self._obs
         assert guide is not None, "MBPO(guide) needs a guide"
-        return lambda s: _to_system(guide.act(obs(s).reshape(1, -1))[0], system)
+        return lambda s: (_to_system(guide.act(obs(s).reshape(1, -1))[0], system), {})
 
 
+@ACTORS.register(PlanningConfig, name="planning")
 class PlanningActor(GuideActor):
     """TRAJOPT over n shooting policies from the explorer; optional guide and bootstrap."""
+
+    @classmethod
+    def needs_guide(cls, cfg: Config) -> bool:
+        return EXPLORERS.get(cfg.explorer).NEEDS_GUIDE or VALUES.get(cfg.value).NEEDS_GUIDE
+
+    @classmethod
+    def agent_name(cls, cfg: Config) -> str:
+        guide = GUIDES.get(cfg.guide).NAME if cls.needs_guide(cfg) and GUIDES.implemented(cfg.guide) else None
+        label = EXPLORERS.get(cfg.explorer).label(cfg.explorer)
+        return PLANNERS.get(cfg.planner).agent_name(cfg.planner, cfg.budget.n, cfg.budget.L, label, guide)
+
+    @classmethod
+    def uses(cls, cfg: Config) -> dict[str, Any]:
+        used: dict[str, Any] = {"explorer": cfg.explorer, "planner": cfg.planner, "value": cfg.value,
+                                "budget": cfg.budget}
+        if cls.needs_guide(cfg):
+            used["guide"] = cfg.guide
+        return used
 
     def __init__(self, cfg: Config, system: System, device: torch.device | str = "cpu"):
         super().__init__(cfg, system, device)
         self.score = VALUES.make(cfg.value, guide=self.guide)
 
-    def update(self, model, traces) -> tuple[Policy, dict[str, float]]:
-        """Train/continue the guide on the newest model, then return the real-system policy."""
-        stats = self._learn(model, traces)
-        return self.policy(model), stats
-
-    def policy(self, model) -> Policy:
+    def policy(self, model: Model) -> Policy:
         """The real-system policy: plan on ``model`` with the guide as it is now."""
         b, system, cfg = self.cfg.budget, self.system, self.cfg
         explorer = EXPLORERS.make(cfg.explorer, system.env.action_space, b.n, self.guide)
@@ -113,9 +141,13 @@ class PlanningActor(GuideActor):
 
 
 def make_actor(cfg: Config, system: System, device: torch.device | str = "cpu") -> GuideActor:
-    """The actor of a config, with its guide built (and checked against the system)."""
-    return (PlanningActor if plans(cfg) else GreedyGuideActor)(cfg, system, device)
+    """The actor of a config (group ``actor``), with its guide built and checked against the system."""
+    return ACTORS.get(cfg.actor)(cfg, system, device)
 
 
-__all__ = ["GreedyGuideActor", "PlanningActor", "agent_name", "make_actor", "needs_guide",
-           "plans", "used_groups"]
+def agent_name(cfg: Config) -> str:
+    """The paper-style name of the actor a config runs (tag ``gne.agent``)."""
+    return ACTORS.get(cfg.actor).agent_name(cfg)
+
+
+__all__ = ["GreedyGuideActor", "PlanningActor", "agent_name", "make_actor"]

@@ -1,7 +1,7 @@
 """Structured configs: every knob of a run in one typed object (validated before any work).
 
 Hydra composes the groups ``env``, ``budget`` and the bricks ``model``, ``guide``,
-``explorer``, ``planner``, ``value``, ``runner`` into a :class:`Config`. Each brick option is
+``explorer``, ``planner``, ``value``, ``actor``, ``runner`` into a :class:`Config`. Each brick option is
 a schema of its own (a subclass of the brick's base below, stored as ``<group>/base_<name>``
 by the implementation's module), so types are checked by OmegaConf on composition, an
 unknown key of a brick is refused, and ranges are checked by the schema's ``check()`` in
@@ -49,13 +49,19 @@ class BudgetConfig:
 
 
 @dataclass
-class ModelConfig:
-    """The system model p̂ (implementations: gne/models/)."""
+class BrickConfig:
+    """What every brick's schema has: its ``kind`` (the option's name) and range checks."""
 
     kind: str = MISSING
 
     def check(self) -> None:
-        """Range checks of this brick's knobs (raise ConfigError naming the key)."""
+        """Range checks of this brick's knobs (raise ConfigError naming the key); a schema
+        that extends another calls its parent's first."""
+
+
+@dataclass
+class ModelConfig(BrickConfig):
+    """The system model p̂ (implementations: gne/models/)."""
 
 
 # field metadata of a guide knob that only the Dyna schedule on the model uses
@@ -70,63 +76,47 @@ APPLIED = {"applied": True}
 
 
 @dataclass
-class GuideConfig:
+class GuideConfig(BrickConfig):
     """The guide ξ (implementations: gne/guides/). Every guide has a discount ``gamma``;
     ``bootstrap_gamma`` (None: ``gamma``) is the one it trains with when ``value=bootstrap``
     scores rollouts with its value (each guide's default says why)."""
 
-    kind: str = MISSING
     gamma: float = 0.99
     bootstrap_gamma: Optional[float] = field(default=None, metadata=APPLIED)
 
     def check(self) -> None:
-        """Range checks of this brick's knobs (raise ConfigError naming the key); a guide's
-        own check() calls this one first."""
         b = self.bootstrap_gamma  # refused even where no value=bootstrap applies it
         require(b is None or 0.0 <= b <= 1.0, f"guide.bootstrap_gamma must be in [0, 1], got {b}")
 
 
 @dataclass
-class ExplorerConfig:
+class ExplorerConfig(BrickConfig):
     """How the guide becomes n shooting policies (implementations: gne/explorers/)."""
 
-    kind: str = MISSING
-
-    def check(self) -> None:
-        """Range checks of this brick's knobs (raise ConfigError naming the key)."""
-
 
 @dataclass
-class PlannerConfig:
+class PlannerConfig(BrickConfig):
     """TRAJOPT: how imagined rollouts choose an action (implementations: gne/planning/)."""
 
-    kind: str = MISSING
-
-    def check(self) -> None:
-        """Range checks of this brick's knobs (raise ConfigError naming the key)."""
-
 
 @dataclass
-class ValueConfig:
+class ValueConfig(BrickConfig):
     """The score of a rollout (implementations: gne/planning/values.py)."""
-
-    kind: str = MISSING
 
     def adjust(self, guide: GuideConfig) -> None:
         """Set the guide knobs this score depends on (validate() calls it before the checks)."""
 
-    def check(self) -> None:
-        """Range checks of this brick's knobs (raise ConfigError naming the key)."""
+
+@dataclass
+class ActorConfig(BrickConfig):
+    """ACTOR: what is deployed on the real system (implementations: gne/actors.py):
+    ``planning`` (TRAJOPT over the explorer's shooting policies) or ``greedy`` (the guide
+    alone: MBPO(guide))."""
 
 
 @dataclass
-class RunnerConfig:
+class RunnerConfig(BrickConfig):
     """What one (config, seed) run executes (implementations: gne/runners/)."""
-
-    kind: str = MISSING
-
-    def check(self) -> None:
-        """Range checks of this brick's knobs (raise ConfigError naming the key)."""
 
 
 @dataclass
@@ -149,6 +139,7 @@ class Config:
     explorer: ExplorerConfig = MISSING
     planner: PlannerConfig = MISSING
     value: ValueConfig = MISSING
+    actor: ActorConfig = MISSING
     runner: RunnerConfig = MISSING
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     seed: int = 0
@@ -157,7 +148,7 @@ class Config:
     progress: bool = True
 
 
-BRICKS = ("model", "guide", "explorer", "planner", "value", "runner")
+BRICKS = ("model", "guide", "explorer", "planner", "value", "actor", "runner")
 
 
 def register() -> None:
@@ -201,9 +192,8 @@ def validate(cfg: DictConfig) -> Config:
     resolve_device(obj.device)  # cuda where there is none fails here, before any work
     obj.value.adjust(obj.guide)
     for group in BRICKS:
-        check = getattr(getattr(obj, group), "check", None)
-        if check is not None:
-            check()
+        brick: BrickConfig = getattr(obj, group)
+        brick.check()
     return obj
 
 

@@ -1,6 +1,6 @@
-"""Guards run before any work: a system's reward and a resumed run must fit the system.
+"""Guards run before any work: a system's reward must fit the system.
 
-Both raise errors that name the culprit (the reward's import path, the run id) instead of
+They raise errors that name the culprit (the reward's import path) instead of
 failing deep inside planning with a broadcasting error or, worse, running on garbage.
 """
 from __future__ import annotations
@@ -10,7 +10,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import torch
 
-from gne.errors import ResumeError, RewardError
+from gne.errors import RewardError
 
 BATCH = (5, 3)  # the leading dims the probe uses: batched rewards must keep them
 
@@ -48,15 +48,3 @@ def check_reward(fn_path: str, reward_fn: Callable, obs_dim: int, act_example: A
     if not torch.is_floating_point(r):
         raise RewardError(f"{where} returns dtype {r.dtype}, expected a floating dtype "
                           "(torch.float32)")
-
-
-def check_obs_width(run_id: str, traces: Sequence[Any], obs_dim: int, env: str = "") -> None:
-    """A resumed run's traces must have the system's observation width; else
-    :class:`ResumeError` naming the run id (``Recorder.load(run, obs_dim=...)`` does this)."""
-    for tr in traces:
-        width = tr.obs.shape[-1]
-        if width != obs_dim:
-            raise ResumeError(f"cannot resume run {run_id}: its traces hold observations of "
-                              f"width {width}, the system{' ' + repr(env) if env else ''} has "
-                              f"width {obs_dim}; the run is left as it was")
-        break

@@ -79,12 +79,11 @@ def run(cfg: DictConfig) -> float:
         runner.restore(state)
         log.info("%s resuming run %s after episode %d", tag, resumable.info.run_id, state["episode"])
     # "test": nothing is learned (model=oracle), every episode after τ = 0 is a test episode
-    episodes = getattr(runner, "episodes", "learning")
-    rec.start(resume=resumable, tags={"gne.episodes": episodes})
+    rec.start(resume=resumable, tags={"gne.episodes": runner.episodes})
     log.info("%s MLflow run %s in %s", tag, rec.run_id, rec.uri)
     with rec.running():
         mr = runner.run(EpisodeLog(rec, tag, c.budget.N, c.progress), traces)
-        return _finish(c, rec, mr, test=episodes == "test")
+        return _finish(c, rec, mr, test=runner.episodes == "test")
 
 
 def _finish(c: Config, rec: Recorder, mr: list[float], test: bool = False) -> float:

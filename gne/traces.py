@@ -4,13 +4,12 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Optional
+from typing import Any, Iterable, Optional
 
 import numpy as np
 
+from gne.bricks import Policy
 from gne.systems import System
-
-Policy = Callable[[np.ndarray], "int | np.ndarray"]
 
 
 @dataclass
@@ -117,7 +116,7 @@ def rollout(policy: Policy, system: System, T: int, seed: int) -> Trace:
         t0 = time.perf_counter()
         out = policy(s)
         spent = time.perf_counter() - t0
-        a, step_info = out if isinstance(out, tuple) else (out, None)
+        a, step_info = out
         s, terminated = system.step(a)
         if terminated and not system.ignore_termination:
             raise RuntimeError(f"{system.name} terminated before T={T}; set env.ignore_termination")

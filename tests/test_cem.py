@@ -236,7 +236,8 @@ def test_warm_start_shifts_the_mean(warm):
     start = rec.sequences(L)[0].mean(0)  # iteration 0, mean over the n samples
     want = torch.cat([m1[1:], torch.ones(1, 1)]) if warm else torch.ones(L, 1)
     torch.testing.assert_close(start, want, atol=1e-5, rtol=0)
-    probe.reset()  # a new episode forgets it
+    # a new episode builds a new planner (PlanningActor.policy): it starts from the centre
+    probe = CEMPlanner(CEMConfig(iterations=1, init_std=1e-6, warm_start=warm), n, L, None, space)
     rec = Recorder(counter_step)
     probe.plan(torch.zeros(1), rec, reward, total)
     torch.testing.assert_close(rec.sequences(L)[0].mean(0), torch.ones(L, 1), atol=1e-5, rtol=0)

@@ -12,28 +12,26 @@ import re
 from pathlib import Path
 
 import pytest
-from mlflow.tracking import MlflowClient
 
-from gne.bricks import EXPLORERS, GUIDES, MODELS, PLANNERS, RUNNERS, VALUES
+from gne.bricks import ACTORS, EXPLORERS, GUIDES, MODELS, PLANNERS, RUNNERS, VALUES
 from gne.config import compose, config_hash, register
 from gne.run import run
 from gne.store import Recorder, mean_rewards
+from tests.helpers import store_runs
 
 register()
 REGISTRIES = {"model": MODELS, "guide": GUIDES, "explorer": EXPLORERS, "planner": PLANNERS,
-              "value": VALUES, "runner": RUNNERS}
+              "value": VALUES, "actor": ACTORS, "runner": RUNNERS}
 SMOKE = ("budget=smoke", "progress=false")
 
-PAPER_NAME = re.compile(
-    r"^(RSActor\(n=\d+,L=\d+\)|CEMActor\(n=\d+,L=\d+,i=\d+\)|MBPO\([A-Z]+\)|[A-Z]+|"
-    r"[A-Z]+\(n=\d+,L=\d+\)-(Guide&Explore|EpsGreedyExplore(\(ε=[0-9.e-]+\))?))$")
 
 
 def _overrides(group: str, name: str, impl: type) -> tuple[str, ...]:
-    ov = (*SMOKE, f"{group}={name}", *getattr(impl, "SMOKE", ()))
+    ov = (*SMOKE, f"{group}={name}", *impl.SMOKE)
     cfg = compose(*ov)
     # a brick that needs the system's guide gets that guide's quick knobs too
-    guide_knobs = tuple(o for o in getattr(GUIDES.get(cfg.guide), "SMOKE", ()) if o.startswith("guide."))
+    guide_knobs = tuple(o for o in GUIDES.get(cfg.guide).SMOKE if o.startswith("guide.")) \
+        if GUIDES.implemented(cfg.guide) else ()
     return ov + tuple(o for o in guide_knobs if o.split("=")[0] not in {x.split("=")[0] for x in ov})
 
 
@@ -68,20 +66,16 @@ def _cases() -> list:
     return cases
 
 
-def _runs(uri):
-    client = MlflowClient(tracking_uri=uri)
-    exp = client.get_experiment_by_name("gne")
-    return client, client.search_runs([exp.experiment_id])
-
-
 @pytest.mark.parametrize("overrides", _cases())
-def test_brick_contract(overrides, make_cfg, tmp_path, monkeypatch):
-    ref_uri, uri = f"sqlite:///{tmp_path / 'ref.db'}", f"sqlite:///{tmp_path / 'k.db'}"
+def test_brick_contract(overrides, make_cfg, new_store, monkeypatch):
+    ref_uri, uri = new_store("ref.db"), new_store("k.db")
     run(make_cfg(*overrides, f"tracking.uri={ref_uri}"))
-    client, (ref,) = _runs(ref_uri)
+    client, (ref,) = store_runs(ref_uri)
     reference = mean_rewards(client, ref.info.run_id)
     assert ref.info.status == "FINISHED" and len(reference) == 3 + 1
-    assert PAPER_NAME.match(ref.data.tags["gne.agent"]), ref.data.tags["gne.agent"]
+    # the name the bricks give themselves (each names its part), whatever the brick
+    cfg = compose(*overrides)
+    assert ref.data.tags["gne.agent"] == RUNNERS.get(cfg.runner).agent_name(cfg)
 
     real_episode, calls = Recorder.episode, {"n": 0}
 
@@ -94,12 +88,12 @@ def test_brick_contract(overrides, make_cfg, tmp_path, monkeypatch):
     monkeypatch.setattr(Recorder, "episode", killed_in_third_episode)
     with pytest.raises(KeyboardInterrupt):
         run(make_cfg(*overrides, f"tracking.uri={uri}"))
-    client, (killed,) = _runs(uri)
+    client, (killed,) = store_runs(uri)
     assert killed.info.status == "KILLED"
     monkeypatch.setattr(Recorder, "episode", real_episode)
 
     run(make_cfg(*overrides, f"tracking.uri={uri}"))
-    client, runs = _runs(uri)
+    client, runs = store_runs(uri)
     done = [r for r in runs if r.info.status == "FINISHED"]
     assert len(done) == 1
     assert done[0].info.run_id == killed.info.run_id  # resumed, not restarted

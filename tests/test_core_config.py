@@ -6,7 +6,7 @@ from hydra.errors import ConfigCompositionException
 
 from gne.config import ConfigError, validate
 from gne.run import normalize_argv
-from tests.conftest import ROOT
+from tests.helpers import ROOT, gne
 
 
 def test_defaults_compose_to_the_paper_acrobot_budget(make_cfg):
@@ -56,9 +56,7 @@ def test_multirun_flag_moves_first():
 
 
 def test_cli_rejects_bad_budget_before_any_work(tmp_path):
-    uri = f"sqlite:///{tmp_path / 'm.db'}"
-    out = subprocess.run([sys.executable, "-m", "gne.run", "budget.n=0", f"tracking.uri={uri}"],
-                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    out = gne("budget.n=0", f"tracking.uri=sqlite:///{tmp_path / 'm.db'}", timeout=120)
     assert out.returncode != 0
     assert "budget.n must be >= 1" in out.stderr
 
@@ -114,10 +112,10 @@ def test_a_neutral_knob_at_its_default_leaves_the_hash_alone(make_cfg):
 
 
 def test_model_epoch_steps_sets_the_minibatch(make_cfg):
-    from gne.models.mdn import Model
+    from gne.models.mdn import MDNModel
 
     c = validate(make_cfg("budget=smoke"))  # epoch_steps 30, batch 32..256
-    model = Model.for_dims(c.model, 6, 3, 3)
+    model = MDNModel.for_dims(c.model, 6, 3, 3)
     assert [model.batch_size(n) for n in (200, 1200, 3000, 5000, 20000)] == [32, 40, 100, 167, 256]
     with pytest.raises(ConfigError, match="model.epoch_steps"):
         validate(make_cfg("model.epoch_steps=0"))

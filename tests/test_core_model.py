@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import torch
 
-from gne.models import MDNConfig, Model
+from gne.models import MDNConfig, MDNModel
 from gne.planning import bootstrap_value, total_reward, trajopt
 
 
@@ -22,8 +22,8 @@ def test_fit_drives_nll_down_and_predicts(kind, K):
     torch.manual_seed(0)
     s, a, s2 = linear_system(1500)
     cfg = MDNConfig(kind=kind, K=K, hidden=[32, 32], max_epochs=60, patience=60)
-    model = Model.for_dims(cfg, obs_dim=2, act_dim=3, n_actions=3)
-    short = Model.for_dims(MDNConfig(kind=kind, K=K, hidden=[32, 32], max_epochs=1, patience=1), 2, 3, 3)
+    model = MDNModel.for_dims(cfg, obs_dim=2, act_dim=3, n_actions=3)
+    short = MDNModel.for_dims(MDNConfig(kind=kind, K=K, hidden=[32, 32], max_epochs=1, patience=1), 2, 3, 3)
     torch.manual_seed(0)
     first = short.fit_transitions(s, a, s2)
     torch.manual_seed(0)
@@ -64,12 +64,12 @@ def test_dmdn_fast_det_path_is_the_general_one_bit_for_bit():
 def test_step_is_batched_and_stochastic_sampling_differs():
     s, a, s2 = linear_system(300)
     torch.manual_seed(0)
-    det = Model.for_dims(MDNConfig(hidden=[16], max_epochs=3), 2, 3, 3)
+    det = MDNModel.for_dims(MDNConfig(hidden=[16], max_epochs=3), 2, 3, 3)
     det.fit_transitions(s, a, s2)
     obs, act = torch.as_tensor(s[:5]), torch.as_tensor(a[:5])
     one = torch.cat([det.step(obs[i:i + 1], act[i:i + 1]) for i in range(5)])
     assert torch.allclose(det.step(obs, act), one, atol=1e-6)
-    sto = Model.for_dims(MDNConfig(hidden=[16], max_epochs=3, sampling="stochastic"), 2, 3, 3)
+    sto = MDNModel.for_dims(MDNConfig(hidden=[16], max_epochs=3, sampling="stochastic"), 2, 3, 3)
     sto.load_state_dict(det.state_dict())
     assert not torch.allclose(sto.step(obs, act), sto.step(obs, act))
 
@@ -78,7 +78,7 @@ def test_nan_in_training_names_the_cause():
     s, a, s2 = linear_system(100)
     s2[3, 0] = np.nan
     with pytest.raises(FloatingPointError, match="model NLL"):
-        Model.for_dims(MDNConfig(hidden=[8], max_epochs=2), 2, 3, 3).fit_transitions(s, a, s2)
+        MDNModel.for_dims(MDNConfig(hidden=[8], max_epochs=2), 2, 3, 3).fit_transitions(s, a, s2)
 
 
 def TOTAL(rewards, last):

@@ -217,7 +217,7 @@ def test_oracle_model_is_the_dynamics(system):
     assert nxt.shape == obs.shape and nxt.dtype == obs.dtype
     assert torch.equal(nxt, fn(obs, act))
     assert not torch.equal(nxt, obs)
-    assert model.fit([]) is None
+    assert model.fit([]) == {}  # LEARN learns nothing: no stats
     assert model.state_dict() == {}
     model.load_state_dict({})
     with pytest.raises(ValueError):

@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from gne.bricks import EXPLORERS
+from gne.bricks import EXPLORERS, Explorer
 from gne.config import ExplorerConfig, require
 from gne.explorers.random import Pi0
 
@@ -45,9 +45,8 @@ class EpsGreedyConfig(ExplorerConfig):
 
 
 @EXPLORERS.register(EpsGreedyConfig, name="epsgreedy")
-class EpsGreedyExplorer:
+class EpsGreedyExplorer(Explorer):
     NEEDS_GUIDE = True
-    PLANS = True
     SMOKE = ("explorer.epsilon=0.4",)  # the multi-ε row runs in the test of defaults
 
     def __init__(self, cfg: EpsGreedyConfig, action_space: gym.Space, n: int, guide):

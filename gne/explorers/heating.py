@@ -14,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from gne.bricks import EXPLORERS
+from gne.bricks import EXPLORERS, Explorer
 from gne.config import ExplorerConfig, require
 
 _SCHEDULES = ("linear", "log", "exp", "logistic")
@@ -102,11 +102,10 @@ class HeatingConfig(ExplorerConfig):
 
 
 @EXPLORERS.register(HeatingConfig, name="heating")
-class HeatingExplorer:
+class HeatingExplorer(Explorer):
     """Row i of the n rollouts samples from the guide's distribution at temperature T_i."""
 
     NEEDS_GUIDE = True
-    PLANS = True
 
     def __init__(self, cfg: HeatingConfig, action_space: gym.Space, n: int, guide):
         self.guide = guide
@@ -127,18 +126,13 @@ class HeatingExplorer:
     def label(cls, cfg: HeatingConfig) -> Optional[str]:
         return "Guide&Explore"
 
-    def _log_probs(self, obs: torch.Tensor) -> torch.Tensor:
-        """log ρ(·|s) of the guide's Categorical: its ``log_probs`` fast path where it has one."""
-        fast = getattr(self.guide, "log_probs", None)
-        return fast(obs) if fast is not None else self.guide.dist(obs).logits
-
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
         if self.temps.device != obs.device:  # once: the explorer follows the rollouts' device
             self.temps = self.temps.to(obs.device)
             if not self.discrete:
                 self.low, self.high, self.half = (t.to(obs.device) for t in (self.low, self.high, self.half))
         if self.discrete:
-            return sample_categorical(heated_probs(self._log_probs(obs), self.temps))
+            return sample_categorical(heated_probs(self.guide.log_probs(obs), self.temps))
         mu = self.guide.act(obs)  # = dist(obs).mean, without building the distribution
         std = self.temps.unsqueeze(-1) * self.half
         return torch.maximum(torch.minimum(mu + std * torch.randn_like(mu), self.high), self.low)

@@ -1,16 +1,15 @@
 """π0, the uniform random policy — the one place it is written — and the explorers that
-use it alone: ``random`` (π0 in every rollout: with it TRAJOPT is RSACTOR) and ``none``
-(no shooting policies: the greedy guide acts alone, MBPO)."""
+use it alone: ``random`` (π0 in every rollout: with it TRAJOPT is RSACTOR); ``none`` (no
+shooting policies) is the option that selects ``actor=greedy``."""
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Optional, cast
 
 import gymnasium as gym
-import numpy as np
 import torch
 
-from gne.bricks import EXPLORERS
+from gne.bricks import EXPLORERS, Explorer, Policy
 from gne.config import ExplorerConfig
 
 
@@ -39,9 +38,9 @@ class Pi0:
         low, high = self.low.to(dev), self.high.to(dev)
         return low + (high - low) * torch.rand(n, *low.shape, device=dev)
 
-    def on_system(self, seed: int):
+    def on_system(self, seed: int) -> Policy:
         self.space.seed(seed)
-        return lambda s: self.space.sample()
+        return lambda s: (self.space.sample(), {})
 
 
 @dataclass
@@ -50,37 +49,18 @@ class RandomConfig(ExplorerConfig):
 
 
 @EXPLORERS.register(RandomConfig, name="random")
-class RandomExplorer(Pi0):
-    """π0 for every rollout."""
-
-    NEEDS_GUIDE = False
-    PLANS = True
-    params: Optional[np.ndarray] = None  # no per-row temperature / ε to record
+class RandomExplorer(Pi0, Explorer):
+    """π0 for every rollout (no per-row parameter to record, no name part)."""
 
     def __init__(self, cfg: RandomConfig, action_space: gym.Space, n: int, guide=None):
         super().__init__(action_space)
 
-    @classmethod
-    def label(cls, cfg: RandomConfig) -> Optional[str]:
-        return None
-
 
 @dataclass
 class NoExplorerConfig(ExplorerConfig):
+    """``explorer=none``: no shooting policies; its yaml selects ``actor=greedy``."""
+
     kind: str = "none"
 
 
-@EXPLORERS.register(NoExplorerConfig, name="none")
-class NoExplorer:
-    """No planning: the actor deploys the greedy guide (MBPO(guide))."""
-
-    NEEDS_GUIDE = True
-    PLANS = False
-    params: Optional[np.ndarray] = None
-
-    def __init__(self, cfg: NoExplorerConfig, action_space: gym.Space, n: int, guide=None):
-        raise TypeError("explorer=none has no shooting policies: the greedy guide acts alone")
-
-    @classmethod
-    def label(cls, cfg: NoExplorerConfig) -> Optional[str]:
-        return None
+EXPLORERS.option(NoExplorerConfig, "none")

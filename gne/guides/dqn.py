@@ -17,7 +17,7 @@ from typing import Optional
 import numpy as np
 import torch
 
-from gne.bricks import GUIDES
+from gne.bricks import GUIDES, Guide
 from gne.config import APPLIED, DYNA, NEUTRAL, GuideConfig, positive, require
 from gne.guides.replay import add_real_transitions
 from gne.guides.sb3_fast import LeanDQN
@@ -75,7 +75,7 @@ def q_tilde(q: torch.Tensor) -> torch.Tensor:
 
 
 @GUIDES.register(DQNConfig, name="dqn")
-class DQNGuide:
+class DQNGuide(Guide):
     NAME = "DQN"
     DISCRETE = True
     SB3 = LeanDQN  # the class sb3() builds: what a checkpoint of it is loaded with

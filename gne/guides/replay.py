@@ -9,16 +9,15 @@ the real system end by the time limit T only, so every transition bootstraps fro
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 
+from gne.bricks import Reward
 from gne.traces import Trace, transitions
-
-RewardFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 def buffer_actions(action_space: spaces.Space, actions: np.ndarray) -> np.ndarray:
@@ -33,7 +32,7 @@ def buffer_actions(action_space: spaces.Space, actions: np.ndarray) -> np.ndarra
 
 
 def add_real_transitions(replay_buffer: ReplayBuffer | None, traces: Sequence[Trace],
-                         reward_fn: RewardFn) -> int:
+                         reward_fn: Reward) -> int:
     """Write every real transition (s_t, a_t, r_t, s_{t+1}, done=False) of ``traces`` into
     ``replay_buffer`` in one batched write; returns the number of slots written (the
     padding below included).

@@ -28,7 +28,7 @@ from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 
-from gne.bricks import GUIDES
+from gne.bricks import GUIDES, Guide
 from gne.config import APPLIED, DYNA, ConfigError, GuideConfig, positive, require
 from gne.guides.replay import add_real_transitions
 from gne.models.model_env import ModelVecEnv
@@ -125,7 +125,7 @@ def _seed() -> int:
 
 
 @GUIDES.register(SACConfig, name="sac")
-class SACGuide:
+class SACGuide(Guide):
     """ξ = SB3 SAC trained on the model (see the module docstring)."""
 
     NAME = "SAC"

@@ -23,7 +23,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from gne.bricks import MODELS
+from gne.bricks import MODELS, Model
 from gne.config import NEUTRAL, ModelConfig, positive, require
 
 LOG_SIGMA_MIN, LOG_SIGMA_MAX = -7.0, 2.0
@@ -210,7 +210,7 @@ class MDNConfig(ModelConfig):
 
 
 @MODELS.register(MDNConfig, name="mdn")
-class Model:
+class MDNModel(Model):
     """p̂: a mixture density network with its input/output normalisation.
 
     ``fit(traces)`` learns from the transitions it selects (``first`` / ``last``);
@@ -226,7 +226,7 @@ class Model:
         self._init(cfg, obs_dim, act_dim, n_actions, torch.device(device))
 
     @classmethod
-    def for_dims(cls, cfg: MDNConfig, obs_dim: int, act_dim: int, n_actions: Optional[int]) -> "Model":
+    def for_dims(cls, cfg: MDNConfig, obs_dim: int, act_dim: int, n_actions: Optional[int]) -> "MDNModel":
         """A model for observations of ``obs_dim`` and actions of ``act_dim`` (one-hot width
         for ``n_actions`` discrete actions), without a system (tests, benchmarks)."""
         model = cls.__new__(cls)

@@ -15,12 +15,14 @@ import torch
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
+from gne.bricks import Reward
+
 
 class ModelVecEnv(VecEnv):
     """``num_envs`` imaginary systems: s_{t+1} = p̂(s_t, a_t) for all envs in one call."""
 
     def __init__(self, step: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
-                 reward: Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor],
+                 reward: Reward,
                  start_states: np.ndarray, num_envs: int, horizon: int,
                  observation_space: gym.Space, action_space: gym.Space, seed: int = 0,
                  device: torch.device | str = "cpu"):

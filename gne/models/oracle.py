@@ -14,7 +14,7 @@ from typing import Any, Callable, Optional
 import numpy as np
 import torch
 
-from gne.bricks import MODELS
+from gne.bricks import MODELS, Model
 from gne.config import ConfigError, ModelConfig
 from gne.systems.base import load_callable
 
@@ -25,18 +25,17 @@ class OracleConfig(ModelConfig):
 
 
 @MODELS.register(OracleConfig, name="oracle")
-class OracleModel:
+class OracleModel(Model):
     """p̂ = p_real: ``step`` is the system's true batched dynamics."""
 
     LEARNS = False  # the loop skips LEARN: nothing to fit, no traces needed
 
     def __init__(self, cfg: OracleConfig, system: Any, device: torch.device | str = "cpu"):
         self.cfg, self.device = cfg, torch.device(device)
-        path = getattr(system, "dynamics", None)
-        name = getattr(system, "name", "?")
+        path = system.dynamics
         if path is None:
             raise ConfigError(f"model=oracle needs the system's true dynamics, but env "
-                              f"{name!r} has none: set env.dynamics='module:function'")
+                              f"{system.name!r} has none: set env.dynamics='module:function'")
         try:
             self._dynamics: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] = (
                 path if callable(path) else load_callable(path))
@@ -48,9 +47,7 @@ class OracleModel:
     def _check_shapes(self, system: Any) -> None:
         """One transition of the system's spaces through the dynamics, so a wrong
         ``env.dynamics`` fails when the model is built, not mid-episode."""
-        env = getattr(system, "env", None)
-        if env is None:
-            return
+        env = system.env
         obs_space, act_space = env.observation_space, env.action_space
         obs = torch.zeros((1, *obs_space.shape), dtype=torch.float32)
         sample = np.asarray(act_space.sample())
@@ -60,9 +57,9 @@ class OracleModel:
             raise ConfigError(f"env.dynamics={self.path!r} maps obs {tuple(obs.shape)} to "
                               f"{tuple(nxt.shape)}; it must return the next observation")
 
-    def fit(self, traces: list) -> None:
+    def fit(self, traces: list) -> dict[str, float]:
         """LEARN is a no-op: the true dynamics need no data."""
-        return None
+        return {}
 
     @torch.inference_mode()
     def step(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:

@@ -23,14 +23,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Optional
 
 import gymnasium as gym
 import numpy as np
 import torch
 from torch.nn import functional as F
 
-from gne.bricks import PLANNERS, Plan, Reward, Score, Step
+from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Step
 from gne.config import ConfigError, PlannerConfig, require
 
 
@@ -64,12 +64,12 @@ def n_elites(elites: float, n: int) -> int:
 
 
 @PLANNERS.register(CEMConfig, name="cem")
-class CEMPlanner:
+class CEMPlanner(Planner):
     """CEM-MPC from state s: ``plan`` returns a_1 of the best sequence (module docstring)."""
 
-    def __init__(self, cfg: CEMConfig, n: int, L: int, explorer: Any, action_space: gym.Space):
+    def __init__(self, cfg: CEMConfig, n: int, L: int, explorer: Optional[Explorer], action_space: gym.Space):
         cfg.check()
-        if explorer is not None and getattr(explorer, "NEEDS_GUIDE", False):
+        if explorer is not None and explorer.NEEDS_GUIDE:
             raise ConfigError(f"planner=cem samples its own action sequences and uses no "
                               f"shooting policies: it takes explorer=random, got "
                               f"{type(explorer).__name__}")
@@ -100,10 +100,6 @@ class CEMPlanner:
     def agent_name(cls, cfg: CEMConfig, n: int, L: int, explorer_label: Optional[str],
                    guide_name: Optional[str]) -> str:
         return f"CEMActor(n={n},L={L},i={cfg.iterations})"
-
-    def reset(self) -> None:
-        """Forget the warm start (a new episode)."""
-        self._mean = None
 
     # -- the sampling distribution ----------------------------------------------------------
     def _initial(self) -> tuple[torch.Tensor, torch.Tensor]:

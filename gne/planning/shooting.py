@@ -14,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from gne.bricks import PLANNERS, Plan, Reward, Score, Step
+from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Step
 from gne.config import PlannerConfig
 
 # (obs [n, d_s]) -> actions [n] or [n, d_a]; row i is the shooting policy ρ_i
@@ -22,9 +22,12 @@ ShootingPolicies = Callable[[torch.Tensor], torch.Tensor]
 
 
 class Shot(NamedTuple):
+    """What TRAJOPT saw: enough for a planner variant to aggregate rather than take the best."""
+
     action: torch.Tensor  # a_1 of the best rollout
     best: int  # i*, the index of the best rollout (which temperature / ε won)
     values: torch.Tensor  # [n] score of every rollout
+    first: torch.Tensor  # [n, ...] the first action of every rollout
 
 
 @torch.inference_mode()
@@ -51,7 +54,7 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
         raise FloatingPointError(f"rollout score {float(values[best])} in TRAJOPT: the model, the "
                                  "guide or the reward produced a non-finite value")
     assert first is not None, "trajopt needs L >= 1"
-    return Shot(first[best], best, values)
+    return Shot(first[best], best, values, first)
 
 
 @dataclass
@@ -60,12 +63,12 @@ class RSConfig(PlannerConfig):
 
 
 @PLANNERS.register(RSConfig, name="rs")
-class RandomShooting:
+class RandomShooting(Planner):
     """TRAJOPT over the explorer's n shooting policies; records which row won."""
 
-    def __init__(self, cfg: RSConfig, n: int, L: int, explorer, action_space: gym.Space):
+    def __init__(self, cfg: RSConfig, n: int, L: int, explorer: Explorer, action_space: gym.Space):
         self.n, self.L, self.explorer = n, L, explorer
-        self.params: Optional[np.ndarray] = getattr(explorer, "params", None)
+        self.params: Optional[np.ndarray] = explorer.params
 
     @classmethod
     def agent_name(cls, cfg: RSConfig, n: int, L: int, explorer_label: Optional[str],

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import torch
 
-from gne.bricks import VALUES
+from gne.bricks import VALUES, Score
 from gne.config import GuideConfig, ValueConfig
 
 
@@ -25,7 +25,7 @@ class TotalConfig(ValueConfig):
 
 
 @VALUES.register(TotalConfig, name="total")
-class TotalReward:
+class TotalReward(Score):
     NEEDS_GUIDE = False
 
     def __init__(self, cfg: TotalConfig, guide=None):
@@ -48,7 +48,7 @@ class BootstrapConfig(ValueConfig):
 
 
 @VALUES.register(BootstrapConfig, name="bootstrap")
-class Bootstrap:
+class Bootstrap(Score):
     NEEDS_GUIDE = True
 
     def __init__(self, cfg: BootstrapConfig, guide):

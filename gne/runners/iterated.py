@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Optional
 
-from gne.actors import agent_name, make_actor, plans, used_groups
-from gne.bricks import MODELS, RUNNERS
+from gne.actors import agent_name, make_actor
+from gne.bricks import ACTORS, MODELS, RUNNERS, Runner
 from gne.config import Config, RunnerConfig
 from gne.device import resolve_device
 from gne.loop import iterated_mbrl
@@ -20,7 +20,7 @@ class IteratedConfig(RunnerConfig):
 
 
 @RUNNERS.register(IteratedConfig, name="iterated")
-class IteratedRunner:
+class IteratedRunner(Runner):
     def __init__(self, cfg: Config, system):
         self.cfg, self.system = cfg, system
         self.device = resolve_device(cfg.device)
@@ -36,11 +36,8 @@ class IteratedRunner:
 
     @staticmethod
     def uses(cfg: Config) -> dict[str, Any]:
-        groups = ["env", "budget", "model", "runner", *used_groups(cfg)]
-        used = {g: getattr(cfg, g) for g in groups}
-        if not plans(cfg):  # the greedy guide (MBPO) rolls nothing out: n and L change nothing
-            used["budget"] = {"N": cfg.budget.N, "T": cfg.budget.T}
-        return used
+        # the actor names the groups it reads (and the part of the budget it spends)
+        return {"env": cfg.env, "model": cfg.model, "runner": cfg.runner, **ACTORS.get(cfg.actor).uses(cfg)}
 
     def restore(self, state: dict) -> None:
         self.model.load_state_dict(state["model"])

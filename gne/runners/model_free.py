@@ -27,9 +27,10 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from gne.bricks import GUIDES, RUNNERS
+from gne.bricks import GUIDES, RUNNERS, Runner
 from gne.config import Config, RunnerConfig, hashed
 from gne.device import resolve_device
+from gne.errors import ConfigError
 from gne.guides.replay import buffer_state, load_buffer_state
 from gne.runners.common import EpisodeLog
 from gne.seeds import global_rngs, set_global_rngs
@@ -135,11 +136,14 @@ class ModelFreeConfig(RunnerConfig):
 
 
 @RUNNERS.register(ModelFreeConfig, name="model_free")
-class ModelFreeRunner:
+class ModelFreeRunner(Runner):
     SMOKE = ("guide=dqn_paper", "guide.learning_starts=50")
 
     def __init__(self, cfg: Config, system: System):
         self.cfg, self.system = cfg, system
+        if not GUIDES.implemented(cfg.guide):
+            raise ConfigError(f"runner=model_free trains a guide's algorithm, and guide={cfg.guide.kind}: "
+                              "set guide=dqn_paper or guide=sac_paper")
         self.guide_cls = GUIDES.get(cfg.guide)
         self.name = self.agent_name(cfg)
         self.state: Optional[dict[str, Any]] = None

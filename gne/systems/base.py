@@ -9,9 +9,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from gne.bricks import Reward
 from gne.config import EnvConfig
-
-RewardFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 def load_callable(path: str) -> Callable:
@@ -37,7 +36,7 @@ class System:
     """
 
     env: gym.Env
-    reward: RewardFn
+    reward: Reward
     name: str
     ignore_termination: bool = True
     dynamics: Optional[str] = None  # "module:function" of the true batched dynamics (model=oracle)
