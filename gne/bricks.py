@@ -277,6 +277,7 @@ class Registry(Generic[T]):
         self.brick = brick
         self._impl: dict[type, type] = {}
         self.names: dict[type, str] = {}  # schema -> its option name in conf/<brick>/
+        self.bare: dict[type, str] = {}  # schemas of options without an implementation ("none")
 
     def register(self, schema: type, name: Optional[str] = None) -> Callable[[type[T]], type[T]]:
         """Class decorator: ``cls`` implements ``schema``; with ``name``, the schema is also
@@ -300,6 +301,7 @@ class Registry(Generic[T]):
         ``<brick>/base_<name>`` like the others; :meth:`implemented` is False for it."""
         from hydra.core.config_store import ConfigStore
 
+        self.bare[schema] = name
         ConfigStore.instance().store(group=self.brick, name=f"base_{name}", node=schema)
 
     def implemented(self, cfg: Any) -> bool:

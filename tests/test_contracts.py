@@ -102,7 +102,7 @@ def test_brick_contract(overrides, make_cfg, new_store, monkeypatch):
 
 def test_every_brick_has_a_yaml_and_every_yaml_a_brick():
     for group, registry in REGISTRIES.items():
-        names = {n for n, _ in registry.options()}
+        names = {n for n, _ in registry.options()} | set(registry.bare.values())
         for yaml in (CONF / group).glob("*.yaml"):
             bases = set(re.findall(r"base_(\w+)", yaml.read_text()))
             assert bases <= names, f"{yaml} names an unregistered schema"
