@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -152,6 +153,29 @@ def test_logs_round_trip_and_each_bad_input(tmp_path):
         assert "\n" not in str(err.value)
 
 
+def test_box_actions_are_read_and_checked(tmp_path):
+    from gne.logs import LogError, read_logs
+    from gne.systems.spec import system_config
+
+    cfg = system_config({"name": "cart", "T": 5, "reward": "logged",
+                         "observations": [{"name": "x"}, {"name": "v", "low": -2.0, "high": 2.0}],
+                         "actions": {"low": [-1.0, 0.0], "high": [1.0, 5.0], "names": ["force", "valve"]}})
+    df = pd.DataFrame({"episode": ["e"] * 4, "t": [3, 4, 5, 6], "x": [0.0, 0.1, 0.2, 0.3], "v": [0.0, 1.0, 1.5, 1.0],
+                       "force": [0.5, -1.0, 1.0, np.nan], "valve": [0.0, 2.5, 5.0, np.nan],
+                       "reward": [1.0, 0.5, 0.25, np.nan]})
+    df.to_csv(tmp_path / "ok.csv", index=False)
+    (tr,) = read_logs(str(tmp_path / "ok.csv"), cfg).traces
+    assert tr.actions.shape == (3, 2) and tr.actions[1].tolist() == [-1.0, 2.5]
+    assert tr.rewards.tolist() == [1, 0.5, 0.25]
+    for change, why in [(dict(valve=[0.0, 5.5, 5.0, np.nan]), "row 2 column 'valve': action 5.5 is outside the "
+                                                                   "declared box [0.0, 5.0]"),
+                        (dict(v=[0.0, 1.0, 2.5, 1.0]), "row 3 column 'v': 2.5 is outside the declared bounds"),
+                        (dict(reward=[1.0, np.nan, 0.25, np.nan]), "row 2 column 'reward': nan")]:
+        df.assign(**change).to_csv(tmp_path / "bad.csv", index=False)
+        with pytest.raises(LogError, match=re.escape(why)):
+            read_logs(str(tmp_path / "bad.csv"), cfg)
+
+
 def test_logged_reward_is_fitted_from_the_logs(tmp_path):
     from gne.logs import read_logs
     from gne.systems.acrobot import reward
@@ -203,12 +227,21 @@ def test_fit_records_a_run_whose_actor_reproduces_the_fitted_policy(tmp_path):
     from mlflow.exceptions import MlflowException
 
     from gne.fit import fit
+    from gne.logs import LogError
     from gne.loop import seed_everything
 
     write_random_logs(tmp_path, 3, 40)
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
-    res = fit(fit_config(f"logs={tmp_path}/live*.parquet", f"tracking.uri={uri}", *SMALL))
+    pd.read_parquet(tmp_path / "live0.parquet").assign(torque=7).to_csv(tmp_path / "bad.csv", index=False)
+    with pytest.raises(LogError, match="column 'torque': action 7 is outside"):
+        fit(fit_config(f"logs={tmp_path}/*.*", f"tracking.uri={uri}", *SMALL))
+    assert not (tmp_path / "mlflow.db").exists()  # refused before the store is touched
+    (tmp_path / "bad.csv").unlink()
+    res = fit(fit_config(f"logs={tmp_path}/live*.parquet", f"tracking.uri={uri}", "registered_model_name=plant",
+                         *SMALL))
     client = mlflow.MlflowClient(tracking_uri=uri)
+    (version,) = client.search_model_versions("name='plant'")
+    assert version.run_id == res.run_id and "held-out errors: one_step_rmse/cos1" in version.description
     run = client.get_run(res.run_id)
     assert run.data.tags["gne.logs_sha256"] == res.logs.sha256
     assert run.data.tags["gne.agent"] == "DQN(n=16,L=4)-Guide&Explore"
@@ -235,7 +268,7 @@ def test_fit_records_a_run_whose_actor_reproduces_the_fitted_policy(tmp_path):
     for frame, why in [(one.drop(columns="sin2"), "missing inputs ['sin2']"),
                        (one.assign(cos1=np.nan), "column 'cos1' is nan"),
                        (one.assign(cos1=3.0), "outside the declared bounds [-1.0, 1.0]")]:
-        with pytest.raises(MlflowException, match=__import__("re").escape(why)):
+        with pytest.raises(MlflowException, match=re.escape(why)):
             actor.predict(frame)
     with pytest.raises(MlflowException, match="deadline_ms must be > 0"):
         actor.predict(one, params={"deadline_ms": 0.0})
