@@ -313,7 +313,11 @@ class Registry(Generic[T]):
             if klass in self._impl:
                 return self._impl[klass]
         known = ", ".join(sorted(s.__name__ for s in self._impl))
-        raise BrickError(f"no {self.brick} is registered for {type(cfg).__name__} (known: {known})")
+        bases = ", ".join(f"base_{n}" for n in sorted(self.names.values()))
+        kind = getattr(cfg, "kind", "?")  # any schema: a dataclass of the brick's group
+        raise BrickError(f"no {self.brick} is registered for {type(cfg).__name__} (known: {known}): "
+                         f"conf/{self.brick}/ yaml of {self.brick}.kind={kind} must start with a "
+                         f"`defaults:` list naming its schema, one of {bases}")
 
     def make(self, cfg: Any, *args: Any, **kwargs: Any) -> T:
         factory: Callable[..., T] = self.get(cfg)  # implementations take (cfg, ...)

@@ -29,6 +29,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 from gne.actors import agent_name, make_actor
 from gne.bricks import MODELS
+from gne.cli import cli
 from gne.config import (
     ActorConfig,
     BudgetConfig,
@@ -43,12 +44,12 @@ from gne.config import (
     register,
     require,
 )
-from gne.errors import ConfigError, cli
+from gne.errors import ConfigError
 from gne.guards import check_reward
 from gne.logs import Logs, read_logs
 from gne.loop import episode_seed, seed_everything
 from gne.models.errors import HELDOUT, horizon_predictions, model_errors
-from gne.serve.actor_model import log_actor
+from gne.serve.actor_model import load_logged_actor, log_actor
 from gne.serve.decide import DeployConfig
 from gne.store import prepare_store, resolve_uri, safe_uri
 from gne.systems.spec import LOGGED, SystemConfig, spec_system
@@ -72,6 +73,9 @@ class FitConfig:
     holdout: int = 1  # last episodes held out for the model's errors (0: none)
     error_horizon: Optional[int] = None  # H of the H-step error; None: budget.L
     log_actor: bool = True
+    # runs:/<id>/actor of the previous round's fit: its model and guide continue here, as the
+    # loop's do from one episode to the next (None: both start afresh)
+    previous: Optional[str] = None
     registered_model_name: Optional[str] = None
     seed: int = 0
     threads: int = 1
@@ -134,6 +138,8 @@ def fit(c: FitConfig) -> FitResult:
     model = MODELS.make(c.model, system, device=c.device)
     actor = make_actor(c, system, c.device)  # type: ignore[arg-type]  # a misfit guide fails here
     uri = resolve_uri(c.tracking.uri)
+    if c.previous:
+        continue_from(c, c.previous, uri, model, actor, len(logs.traces))
     exp_id = prepare_store(uri, c.tracking.experiment)
     names, k = c.system.obs_names, len(logs.traces)
     H = c.error_horizon or c.budget.L
@@ -188,11 +194,31 @@ def fit(c: FitConfig) -> FitResult:
             acfg = DeployConfig(system=c.system, budget=c.budget, model=c.model, guide=c.guide,
                                explorer=c.explorer, planner=c.planner, value=c.value, actor=c.actor,
                                seed=c.seed,
-                               meta={"run_id": run.info.run_id, "agent": agent})
+                               meta={"run_id": run.info.run_id, "agent": agent, "episodes": k})
             actor_uri = log_actor(acfg, state, c.registered_model_name, describe(c, report))
     log.info("fit %s on %d episodes (%d rows, logs sha256 %s…): run %s in %s%s", agent, k, logs.rows,
              logs.sha256[:12], run.info.run_id, safe_uri(uri), f", actor {actor_uri}" if actor_uri else "")
     return FitResult(run.info.run_id, actor_uri, logs, report, model, actor, policy)
+
+
+def continue_from(c: FitConfig, ref: str, uri: str, model: Any, actor: Any, episodes: int) -> None:
+    """Restore the model and the guide of the previous round's actor ``ref``; refuse one of
+    another system, of other bricks, or fitted on as many episodes or more."""
+    blob = load_logged_actor(ref, uri)
+    prev = blob["config"]
+    for key in ("model", "guide", "explorer", "planner", "value", "actor"):
+        if getattr(prev, key) != getattr(c, key):
+            raise ConfigError(f"previous={ref} has another {key} ({getattr(prev, key)}): a round continues "
+                              f"the bricks of the one before it")
+    if prev.system.obs_names != c.system.obs_names or prev.system.actions != c.system.actions:
+        raise ConfigError(f"previous={ref} is an actor of system {prev.system.name!r} with other observables "
+                          f"or actions than {c.system.name!r}")
+    seen = int(prev.meta.get("episodes", -1))
+    if seen >= episodes:
+        raise ConfigError(f"previous={ref} was fitted on {seen} episodes; these logs hold {episodes}: "
+                          "a round continues on more episodes")
+    model.load_state_dict(blob["state"]["model"])
+    actor.load_state_dict(blob["state"]["actor"])
 
 
 def describe(c: FitConfig, report: dict[str, float]) -> str:

@@ -22,8 +22,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from gne import metrics
 from gne.bricks import RUNNERS
+from gne.cli import cli
 from gne.config import Config, register, validate
-from gne.errors import cli
 from gne.guards import check_reward
 from gne.runners.common import EpisodeLog
 from gne.seeds import expand_seed_ranges

@@ -28,7 +28,8 @@ from hydra.core.utils import JobStatus
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
-from gne.errors import GneError, JobKilled, StoreError, describe, exit_with, full_error_wanted, one_line
+from gne.cli import exit_with, full_error_wanted, one_line
+from gne.errors import GneError, JobKilled, StoreError, describe
 from gne.store import current_run_id, forget_current_run, prepare_store
 
 log = logging.getLogger("gne")

@@ -18,6 +18,7 @@ from typing import Iterator, Optional
 from mlflow.tracking import MlflowClient
 
 from gne.errors import JobKilled, OwnerError, describe
+from gne.store.location import lost_connection
 from gne.store.owners import HEARTBEAT_TAG, Owner, heartbeat_interval
 
 log = logging.getLogger("gne")
@@ -102,6 +103,11 @@ class RunLifecycle:
         """End the run with ``status``, recording the error (tag ``gne.error`` = "Type:
         message", artifact ``error.txt`` = the traceback); KILLED runs get ``gne.killed``."""
         if self.run_id is None or self._ended:
+            return
+        if lost_connection(exc) is not None:  # each write would wait out the client's retries again
+            log.warning("run %s is left %s: the tracking server stopped answering", self.run_id,
+                        "RUNNING (resumable by the same command)")
+            self._release()
             return
         try:
             if status == "KILLED":

@@ -230,3 +230,27 @@ def _prepare(uri: str, experiment: str) -> str:
         client.set_experiment_tag(exp.experiment_id, EXPERIMENT_KIND_TAG, EXPERIMENT_KIND)
     _check_artifacts(uri, exp)
     return exp.experiment_id
+
+
+# -- a server lost mid-run ---------------------------------------------------------------------
+def _chain(exc: BaseException, depth: int = 12) -> Iterator[BaseException]:
+    """``exc`` and its causes (explicit or implicit: MLflow raises without ``from``)."""
+    seen = set()
+    link: Optional[BaseException] = exc
+    while link is not None and id(link) not in seen and depth > 0:
+        seen.add(id(link))
+        yield link
+        link = link.__cause__ or link.__context__
+        depth -= 1
+
+
+def lost_connection(exc: BaseException) -> Optional[BaseException]:
+    """The refused connection or time-out behind an MLflow client error, after the client's
+    own retries (:data:`HTTP_ENV`): the tracking server stopped answering. None for any
+    other error."""
+    import requests
+    from mlflow.exceptions import MlflowException
+
+    if not isinstance(exc, (MlflowException, requests.RequestException)):
+        return None
+    return next((e for e in _chain(exc) if isinstance(e, (requests.ConnectionError, requests.Timeout))), None)

@@ -11,6 +11,7 @@ import torch
 
 from gne.bricks import Reward
 from gne.config import EnvConfig
+from gne.errors import ConfigError
 
 
 def load_callable(path: str) -> Callable:
@@ -21,9 +22,9 @@ def load_callable(path: str) -> Callable:
     try:
         obj = getattr(importlib.import_module(module_name), attr)
     except (ImportError, AttributeError, ValueError) as err:
-        raise ValueError(f"cannot import {path!r} (expected 'module:function'): {err}") from err
+        raise ConfigError(f"cannot import {path!r} (expected 'module:function'): {err}") from err
     if not callable(obj):
-        raise ValueError(f"{path!r} is not callable")
+        raise ConfigError(f"{path!r} is not callable")
     return obj
 
 
@@ -86,8 +87,8 @@ def make_system(cfg: EnvConfig, T: int) -> System:
     try:
         env = gym.make(cfg.id, max_episode_steps=max(T, 1) + 1, **cfg.kwargs)
     except gym.error.Error as err:
-        raise ValueError(f"env.id={cfg.id!r}: {err}") from err
+        raise ConfigError(f"env.id={cfg.id!r}: {err}") from err
     if not cfg.reward:
-        raise ValueError(f"env {cfg.name!r} has no reward: set env.reward='module:function'")
+        raise ConfigError(f"env {cfg.name!r} has no reward: set env.reward='module:function'")
     return System(env=env, reward=load_callable(cfg.reward), name=cfg.name,
                   ignore_termination=cfg.ignore_termination, dynamics=cfg.dynamics)

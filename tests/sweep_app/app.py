@@ -1,4 +1,4 @@
-"""A tiny Hydra app wired like ``gne.run`` (the gne callback, ``gne.errors.cli``), for
+"""A tiny Hydra app wired like ``gne.run`` (the gne callback, ``gne.cli.cli``), for
 tests of sweeps that survive failures and of one-line config errors, independent of the
 project's own config. A job fails when its seed is in ``FAIL_SEEDS`` (comma-separated)."""
 import os
@@ -9,8 +9,8 @@ import hydra
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the checkout's gne
 
+from gne.cli import cli  # noqa: E402
 from gne.config import ConfigError  # noqa: E402
-from gne.errors import cli  # noqa: E402
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="config")
