@@ -9,7 +9,10 @@ H-step error per observable, and the actor for the next live test (``actor/``, a
 pyfunc model; ``registered_model_name=...`` registers it).
 
 The held-out errors come from a second model fitted without the last ``holdout`` episodes:
-the deployed model is fitted on every episode, as the loop's is.
+the deployed model is fitted on every episode, as the loop's is. ``previous=runs:/<id>/actor``
+(the round before's actor) continues its model and guide, as the loop continues them from
+one episode to the next: rounds of fits on the loop's own traces end with the loop's model
+and guide, bit for bit (tests/test_campaign.py).
 """
 from __future__ import annotations
 

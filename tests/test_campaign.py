@@ -386,3 +386,47 @@ def test_a_loop_runs_actor_served_through_pyfunc_takes_the_loops_actions(tmp_pat
     assert served.metadata.get_input_schema().input_names() == names
     out = served.predict(pd.DataFrame(states.astype(np.float64), columns=names), params={"seed": 5})
     assert out["action"].tolist() == expected
+
+
+def test_rounds_of_fits_continue_exactly_as_the_loop(tmp_path):
+    """ITERATEDMBRL for two episodes, and gne.fit on its traces as logs, round 2 continuing
+    round 1 (``previous=``): the same model and guide, so the same actions for the same
+    seed and states."""
+    import mlflow
+
+    from gne.actors import make_actor
+    from gne.bricks import MODELS
+    from gne.config import compose
+    from gne.errors import ConfigError
+    from gne.fit import fit
+    from gne.logs import write_log
+    from gne.loop import iterated_mbrl, seed_everything
+    from gne.systems import make_system
+
+    c = compose("env=acrobot", "budget=smoke", "explorer=heating", "value=bootstrap", *SMALL[2:])
+    system = make_system(c.env, c.budget.T)
+    model, actor = MODELS.make(c.model, system), make_actor(c, system)
+    traces = iterated_mbrl(system, model, actor, 2, c.budget.T, c.seed)
+    for e, tr in enumerate(traces[:2]):
+        write_log(str(tmp_path / f"ep{e}.parquet"), tr, system_cfg(), str(e))
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    common = (f"tracking.uri={uri}", "holdout=0", *SMALL)
+    first = fit(fit_config(f"logs={tmp_path}/ep0.parquet", *common))
+    with pytest.raises(ConfigError, match="fitted on 1 episodes; these logs hold 1"):
+        fit(fit_config(f"logs={tmp_path}/ep0.parquet", f"previous={first.actor_uri}", *common))
+    second = fit(fit_config(f"logs={tmp_path}/ep*.parquet", f"previous={first.actor_uri}", *common))
+    for a, b in zip(model.state_dict()["net"].values(), second.model.state_dict()["net"].values(), strict=True):
+        assert torch.equal(a, b)
+    q_loop, q_fit = actor.guide.agent.q_net.state_dict(), second.actor.guide.agent.q_net.state_dict()
+    assert all(torch.equal(q_loop[k], q_fit[k]) for k in q_loop)
+    assert second.actor.guide.agent.num_timesteps == 2 * first.actor.guide.agent.num_timesteps
+    states = traces[2].obs[:8]
+    ours, loops = second.actor.policy(second.model), actor.policy(model)
+    seed_everything(9)
+    expected = [loops(s)[0] for s in states]
+    seed_everything(9)
+    assert [ours(s)[0] for s in states] == expected
+    mlflow.set_tracking_uri(uri)
+    served = mlflow.pyfunc.load_model(second.actor_uri)
+    out = served.predict(pd.DataFrame(states.astype(np.float64), columns=OBS), params={"seed": 9})
+    assert out["torque"].tolist() == expected

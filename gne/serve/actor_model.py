@@ -33,6 +33,7 @@ from mlflow.pyfunc import PythonModel
 from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
 from omegaconf import OmegaConf
 
+from gne.errors import ConfigError
 from gne.logs import DECISION_COLUMNS, PREDICTED
 from gne.serve.decide import Decider, DeployConfig, system_of_env
 
@@ -48,8 +49,7 @@ class ActorModel(PythonModel):
     """``predict(observations)`` -> one decision per row, rows planned in order."""
 
     def load_context(self, context: Any) -> None:
-        folder = Path(context.artifacts[ARTIFACT])
-        blob = torch.load(folder / "actor.pt", map_location="cpu", weights_only=False)
+        blob = read_blob(Path(context.artifacts[ARTIFACT]) / "actor.pt")
         self.cfg: DeployConfig = blob["config"]
         torch.set_num_threads(int(blob.get("threads", 1)))  # a decision is one small batch
         self.decider = Decider(self.cfg, blob["state"])
@@ -95,6 +95,32 @@ class ActorModel(PythonModel):
             self.decider.seed(int(params["seed"]))
         rows = [self.decider.decide(s, deadline) for s in obs]
         return decisions_frame(rows, self.cfg)
+
+
+def read_blob(path: Path) -> dict[str, Any]:
+    """``actor.pt``: {"config": DeployConfig, "state": model / actor / reward states}."""
+    return torch.load(path, map_location="cpu", weights_only=False)
+
+
+def load_logged_actor(ref: str, tracking_uri: Optional[str] = None) -> dict[str, Any]:
+    """The configs and states of a logged actor (``runs:/<id>/actor``), without building it.
+
+    Raises ConfigError when ``ref`` cannot be read or holds no gne actor."""
+    before = mlflow.get_tracking_uri()
+    if tracking_uri:  # download_artifacts resolves a runs:/ model through the global URI only
+        mlflow.set_tracking_uri(tracking_uri)
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            try:
+                local = mlflow.artifacts.download_artifacts(artifact_uri=ref, dst_path=tmp)
+            except MlflowException as err:
+                raise ConfigError(f"{ref}: cannot be read: {str(err).splitlines()[0]}") from err
+            found = sorted(Path(local).rglob("actor.pt"))
+            if not found:
+                raise ConfigError(f"{ref} holds no actor (no actor.pt): is it the actor/ of a gne run?")
+            return read_blob(found[0])
+    finally:
+        mlflow.set_tracking_uri(before)
 
 
 def decisions_frame(rows: list[dict[str, Any]], cfg: DeployConfig) -> pd.DataFrame:
@@ -176,4 +202,5 @@ def log_run_actor(cfg: Any, model: Any, actor: Any, registered_model_name: Optio
                      registered_model_name, description)
 
 
-__all__ = ["ARTIFACT", "ActorModel", "decisions_frame", "log_actor", "log_run_actor", "signature"]
+__all__ = ["ARTIFACT", "ActorModel", "decisions_frame", "load_logged_actor", "log_actor", "log_run_actor",
+           "read_blob", "signature"]

@@ -62,6 +62,7 @@ def system_of_env(env: EnvConfig, T: int) -> SystemConfig:
 
     spaces = make_system(env, T).env
     box = spaces.observation_space
+    assert isinstance(box, gym.spaces.Box), f"env {env.name!r}: the observation space is not a Box"
     obs = [ObservableConfig(name=f"obs_{i}", low=float(lo) if np.isfinite(lo) else None,
                             high=float(hi) if np.isfinite(hi) else None)
            for i, (lo, hi) in enumerate(zip(box.low.reshape(-1), box.high.reshape(-1), strict=True))]
@@ -69,6 +70,7 @@ def system_of_env(env: EnvConfig, T: int) -> SystemConfig:
     if isinstance(space, gym.spaces.Discrete):
         actions = ActionsConfig(n=int(space.n), names=["action"])
     else:
+        assert isinstance(space, gym.spaces.Box), f"env {env.name!r}: the action space is neither Discrete nor Box"
         low, high = space.low.reshape(-1), space.high.reshape(-1)
         actions = ActionsConfig(low=[float(v) for v in low], high=[float(v) for v in high],
                                 names=[f"action_{j}" for j in range(len(low))])
