@@ -22,24 +22,19 @@ at every decision.
 from __future__ import annotations
 
 import argparse
-import os
 import time
-from dataclasses import replace
 
-os.environ.setdefault("MUJOCO_GL", "disable")
+import numpy as np
+import torch
+from common import fitted, random_traces
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-
-import gne.models.mdn as mdn  # noqa: E402
-from gne.bricks import EXPLORERS, GUIDES, MODELS, VALUES  # noqa: E402
-from gne.config import compose  # noqa: E402
-from gne.explorers import Pi0  # noqa: E402
-from gne.explorers.heating import HeatingExplorer, heated_probs  # noqa: E402
-from gne.guides.dqn import DQNGuide  # noqa: E402
-from gne.planning import trajopt  # noqa: E402
-from gne.systems import make_system  # noqa: E402
-from gne.traces import rollout  # noqa: E402
+import gne.models.mdn as mdn
+from gne.bricks import EXPLORERS, VALUES
+from gne.config import compose
+from gne.explorers.heating import HeatingExplorer, heated_probs
+from gne.guides.dqn import DQNGuide
+from gne.planning import trajopt
+from gne.systems import make_system
 
 
 def general_darmdn_sample(self, x, det):
@@ -91,11 +86,8 @@ def bench(env: str, reps: int, decisions: int) -> None:
     ge = compose(*overrides, "explorer=heating", "value=bootstrap")
     T = ge.budget.T
     system = make_system(ge.env, T)
-    traces = [rollout(Pi0(system.env.action_space).on_system(s), system, T, seed=s) for s in range(2)]
-    model = MODELS.make(ge.model, system)
-    model.fit(traces)
-    guide = GUIDES.make(replace(ge.guide, steps_per_episode=2000, learning_starts=500), system, seed=0)
-    guide.learn(model, traces)
+    traces = random_traces(system, T, 2)
+    model, guide = fitted(ge, system, traces)
     states = torch.as_tensor(np.concatenate([t.obs for t in traces]))
     heating = EXPLORERS.make(ge.explorer, system.env.action_space, n, guide)
     boot = VALUES.make(ge.value, guide=guide)

@@ -2,8 +2,9 @@
 
     .venv/bin/python bench/bench_guide.py [--steps 20000] [--threads 1]
 
-Prints model env-steps/s, gradient steps/s and the projected guide time per seed at
-N = 100 episodes for each schedule (the paper's Table 3 setting included).
+The model is conf/model/acrobot.yaml fitted on 5 random Acrobot episodes. Prints model
+env-steps/s, gradient steps/s and the projected guide time per seed at N = 100 episodes for
+each schedule (the paper's Table 3 setting included).
 """
 from __future__ import annotations
 
@@ -12,13 +13,12 @@ import time
 from dataclasses import asdict, replace
 
 import torch
+from common import random_traces
 
+from gne.bricks import MODELS
 from gne.config import compose
-from gne.explorers import Pi0
 from gne.guides import DQNGuide
-from gne.models import MDNConfig, Model
 from gne.systems import make_system
-from gne.traces import rollout
 
 SCHEDULES = {
     # name: overrides of conf/guide/dqn.yaml (our default: 16 envs, train_freq 1, 1 gradient
@@ -45,9 +45,9 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     cfg0 = compose("env=acrobot", "guide=dqn")
     system = make_system(cfg0.env, 200)
-    traces = [rollout(Pi0(system.env.action_space).on_system(s), system, 200, seed=s) for s in range(5)]
+    traces = random_traces(system, 200, 5)
     torch.manual_seed(0)
-    model = Model(MDNConfig(), system)
+    model = MODELS.make(cfg0.model, system)  # conf/model/acrobot.yaml, the loop's model
     model.fit(traces)
     base = asdict(cfg0.guide)
     print(f"threads={args.threads}, {args.steps} model steps per measurement")

@@ -10,38 +10,26 @@
 3. ``--grid``: RS / CEM decision times over the Fig. 9 / Fig. 10 grids (cells up to a few
    seconds per decision), the CPU-minute estimates in experiments/fig9.py and fig10.py.
 
-RS here is a local baseline (uniform random sequences, the best one's first action), the
-same arithmetic as the lead's planner=rs. Medians over ``--reps`` calls after a warm-up.
+RS is the package's TRAJOPT over π0 scored by the total reward (planner=rs, explorer=random,
+value=total), CEM its CEMPlanner. Medians over ``--reps`` calls after a warm-up; CPU time is
+this process's (the MuJoCo rollout pool at 0 threads runs on this process's thread).
 """
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
-os.environ.setdefault("MUJOCO_GL", "disable")
+import gymnasium as gym
+import numpy as np
+import torch
+from common import machine, median_s
 
-import gymnasium as gym  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-
-from gne.planning.cem import CEMConfig, CEMPlanner  # noqa: E402
-from gne.systems import acrobot, cartpole  # noqa: E402
-from gne.systems.cartpole import CartpoleSwingupEnv  # noqa: E402
-
-
-def median_s(fn, reps: int, warm_up: bool = True) -> tuple[float, float]:
-    """Median (wall, CPU) seconds of ``fn()``: on a shared machine the CPU time is the
-    load-independent cost (the MuJoCo pool at 0 threads runs on this process's thread)."""
-    if warm_up:
-        fn()
-    wall, cpu = [], []
-    for _ in range(reps):
-        t0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        wall.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-    return float(np.median(wall)), float(np.median(cpu))
+from gne.explorers import Pi0
+from gne.planning import trajopt
+from gne.planning.cem import CEMConfig, CEMPlanner
+from gne.planning.values import TotalConfig, TotalReward
+from gne.systems import acrobot, cartpole
+from gne.systems.cartpole import CartpoleSwingupEnv
 
 
 def single_env_rate(env, actions, steps: int) -> tuple[float, float]:
@@ -53,32 +41,6 @@ def single_env_rate(env, actions, steps: int) -> tuple[float, float]:
     return steps / (time.perf_counter() - t0), steps / (time.process_time() - c0)
 
 
-class RS:
-    """Random shooting on a step function: n uniform sequences of horizon L, a_1 of the best."""
-
-    def __init__(self, n, L, space):
-        self.n, self.L, self.space = n, L, space
-
-    @torch.inference_mode()
-    def plan(self, s, step, reward):
-        n, L = self.n, self.L
-        if isinstance(self.space, gym.spaces.Discrete):
-            seqs = torch.randint(int(self.space.n), (n, L))
-        else:
-            lo, hi = torch.as_tensor(self.space.low), torch.as_tensor(self.space.high)
-            seqs = lo + (hi - lo) * torch.rand(n, L, *self.space.shape)
-        obs, total = s.reshape(1, -1).expand(n, -1), torch.zeros(n)
-        for t in range(L):
-            nxt = step(obs, seqs[:, t])
-            total += reward(obs, seqs[:, t], nxt)
-            obs = nxt
-        return seqs[int(torch.argmax(total)), 0]
-
-
-def total(rewards, last_obs):
-    return rewards.sum(-1)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=1)
@@ -87,10 +49,9 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
+    total = TotalReward(TotalConfig())
     rng = np.random.default_rng(0)
-    load = os.getloadavg()
-    print(f"torch threads={args.threads} (MuJoCo rollout pool: the same), {os.cpu_count()} "
-          f"cores, load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (shared machine)")
+    print(f"torch threads={args.threads} (MuJoCo rollout pool: the same), {machine()}")
 
     # states visited by random play, so the physics is in its usual regime
     acro_env = gym.make("Acrobot-v1")
@@ -135,8 +96,8 @@ def main() -> None:
         return (args.reps, True) if steps <= 20_000 else (max(1, min(3, 200_000 // steps)), False)
 
     def rs_ms(S, n, L):
-        rs = RS(n, L, S["space"])
-        t, c = median_s(lambda: rs.plan(state(S), S["dyn"], S["reward"]), *reps_for(n * L))
+        pi0 = Pi0(S["space"])
+        t, c = median_s(lambda: trajopt(state(S), S["dyn"], S["reward"], pi0, n, L, total), *reps_for(n * L))
         return f"{1e3 * t:10.1f} {1e3 * c:10.1f}"
 
     def cem_ms(S, n, L, it):

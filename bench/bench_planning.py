@@ -11,30 +11,21 @@ from __future__ import annotations
 
 import argparse
 import time
-from dataclasses import replace
 
 import numpy as np
 import torch
+from common import fitted, median_s, random_traces
 
-from gne.bricks import EXPLORERS, GUIDES, MODELS, VALUES
+from gne.bricks import EXPLORERS, VALUES
 from gne.config import compose
 from gne.device import resolve_device
-from gne.explorers import Pi0
 from gne.planning import trajopt
 from gne.systems import make_system
-from gne.traces import rollout
 
 
 def median_ms(fn, reps: int, device: torch.device | str = "cpu") -> float:
-    fn()  # warm-up
-    times = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        fn()
-        if torch.device(device).type == "cuda":  # the planner's int(argmax) syncs already; be explicit
-            torch.cuda.synchronize()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(times))
+    """Median wall ms of ``fn()`` after a warm-up call."""
+    return 1e3 * median_s(fn, reps, device=device)[0]
 
 
 def looped_rs(s, model, reward, n, L, n_actions):
@@ -96,18 +87,13 @@ def main() -> None:
     dev = resolve_device(args.device)
     T = rs_cfg.budget.T
     system = make_system(rs_cfg.env, T)
-    traces = [rollout(Pi0(system.env.action_space).on_system(s), system, T, seed=s) for s in range(5)]
-    model = MODELS.make(rs_cfg.model, system, device=dev)
-    model.fit(traces)
-    # a briefly trained guide: decision time depends on its size, not on how well it plays
-    gcfg = replace(ge_cfg.guide, steps_per_episode=2000, learning_starts=500)
-    guide = GUIDES.make(gcfg, system, seed=0, device=dev)
-    guide.learn(model, traces)
+    traces = random_traces(system, T, 5)
+    model, guide = fitted(ge_cfg, system, traces, device=dev)
     states = torch.as_tensor(np.concatenate([t.obs for t in traces]), device=dev)
     total, boot = VALUES.make(rs_cfg.value), VALUES.make(ge_cfg.value, guide=guide)
     print(f"torch threads={args.threads}; median over {args.decisions} decisions; model "
           f"{rs_cfg.model.kind.upper()}(1) {list(rs_cfg.model.hidden)}, guide {guide.NAME} "
-          f"{list(gcfg.net_arch)}; device {dev}; {args.env}")
+          f"{list(guide.cfg.net_arch)}; device {dev}; {args.env}")
     print(f"{'actor':38s} {'n':>6s} {'L':>3s} {'ms/decision':>12s}")
     for n, L in (tuple(int(v) for v in cell.split("x")) for cell in args.grid):
         rs = EXPLORERS.make(rs_cfg.explorer, system.env.action_space, n)
@@ -129,9 +115,9 @@ def main() -> None:
             parts = breakdown(lambda f: trajopt(state(), f["model"], f["reward"], f["explorer"], n, L, f["score"]),
                               {"model": model.step, "reward": system.reward, "explorer": he, "score": boot},
                               args.decisions)
-            total = sum(parts.values())
+            whole = sum(parts.values())  # not `total`: the lambdas above read that score
             print("  where G&E's decision goes (ms): " + ", ".join(
-                f"{k} {v:.2f} ({100 * v / total:.0f} %)" for k, v in parts.items()))
+                f"{k} {v:.2f} ({100 * v / whole:.0f} %)" for k, v in parts.items()))
         if args.no_loop or n * L > 20_000 or not system.discrete:  # minutes; discrete only
             continue
         batched = median_ms(cases[f"RSActor(n={n},L={L})"], 20)

@@ -1,24 +1,26 @@
 """SAC guide training throughput on a DARMDN Cartpole model, and SBX against SB3 SAC.
 
     .venv/bin/python bench/bench_sac.py [--measure 4000] [--threads 1] [--only default paper]
-    .venv/bin/python bench/bench_sac.py --sbx [--sbx-python /tmp/sbx-venv/bin/python]
+    .venv/bin/python bench/bench_sac.py --sbx [--sbx-python PYTHON]
     .venv/bin/python bench/bench_sac.py --pendulum     # does the default schedule learn?
 
-Part 1 trains ``SACGuide`` (gne/guides/sac.py) on a DARMDN(1), 1×128 model (the paper's
-Cartpole model, fitted briefly on random swing-up traces) under each schedule, and prints
-model env-steps/s, gradient steps/s, seconds per episode and hours of guide training per
-seed at N = 35 episodes. Schedules whose episode is longer than ``--measure`` model steps
-are measured on that many (the second of two such episodes of one SAC, so past its warm-up) and
-extrapolated linearly; the default (conf/guide/sac.yaml) is measured on two whole
-consecutive episodes (the second continues the first's SAC). Seconds
-are CPU seconds of this process (``time.process_time``) next to wall seconds: on a loaded
-machine CPU time is the better estimate of what one free core would take.
+Part 1 trains ``SACGuide`` (gne/guides/sac.py) on the paper's Cartpole model
+(conf/model/cartpole.yaml: DARMDN(1), 1×128, fitted on 5 random swing-up traces) under each
+schedule (conf/guide/sac.yaml, conf/guide/sac_paper.yaml, variations of the first), and
+prints model env-steps/s, gradient steps/s, seconds per episode and hours of guide training
+per seed at N = 35 episodes. Schedules whose episode is longer than ``--measure`` model
+steps are measured on that many (the second of two such episodes of one SAC, so past its
+warm-up) and extrapolated linearly; the default (conf/guide/sac.yaml) is measured on two
+whole consecutive episodes (the second continues the first's SAC). Seconds are CPU seconds
+of this process (``time.process_time``) next to wall seconds: where other jobs share the
+machine, CPU time is the better estimate of what one free core would take.
 
-Part 2 (``--sbx``) runs SB3 SAC and SBX SAC (JAX) in one process of a venv that has
-``sbx-rl`` (``pip install sbx-rl==0.28.0 jax==0.10.2``: it leaves torch and SB3 as they
-are), on gymnasium Pendulum-v1 at Table 5's settings, then SB3 DQN, the project's LeanDQN
-(gne/guides/sb3_fast.py, SB3's Adam) and SBX DQN on Acrobot-v1 at Table 3's and at
-conf/guide/dqn.yaml's settings (one env), and prints gradient steps/s of each and the ratios.
+Part 2 (``--sbx``) runs SB3 SAC and SBX SAC (JAX) in one process of a Python that has gne
+with its ``sbx`` extra (``pip install -e '.[sbx]'``: it leaves torch and SB3 as they are;
+``--sbx-python``, default this one), on gymnasium Pendulum-v1 at Table 5's settings, then SB3
+DQN, the project's LeanDQN (gne/guides/sb3_fast.py, SB3's Adam) and SBX DQN on Acrobot-v1 at
+Table 3's and at conf/guide/dqn.yaml's settings (one env), and prints gradient steps/s of
+each and the ratios.
 """
 from __future__ import annotations
 
@@ -28,14 +30,21 @@ import os
 import subprocess
 import sys
 import time
-from pathlib import Path
+from dataclasses import replace
 
 import numpy as np
 import torch
+from common import machine, random_traces
 
-ROOT = Path(__file__).resolve().parents[1]
-LOADED = ("figures taken on a shared 2-core machine under load from other jobs; CPU seconds "
-          "are this process's own")
+from gne.bricks import MODELS
+from gne.config import compose
+from gne.guides.sac import SACConfig, SACGuide
+from gne.guides.sb3_fast import LeanDQN
+from gne.loop import seed_everything
+from gne.systems import make_system
+from gne.traces import rollout
+
+LOADED = "CPU seconds are this process's own, wall seconds include any other jobs on the machine"
 
 # one SB3/SBX settings set for part 2: Table 5 (learning_starts: SB3's default)
 TABLE5 = dict(learning_rate=5e-4, buffer_size=1_000_000, learning_starts=100, batch_size=128,
@@ -50,7 +59,20 @@ DQN_SETTINGS = {"Table 3, MLP(256, 256)": (TABLE3, [256, 256]),
                                              "train_freq": 1, "gradient_steps": 1}, [128, 128])}
 
 
-# -- part 2, run inside the SBX venv -----------------------------------------------------------
+# -- part 2, run in a Python with gne[sbx] ------------------------------------------------------
+
+def timed_learn(agent, warm_up: int, steps: int) -> dict:
+    """``warm_up`` steps of ``agent.learn`` (the buffer filled, JAX's jit done), then ``steps``
+    more, timed: their env steps, gradient steps, CPU and wall seconds, and the warm-up's CPU."""
+    c0 = time.process_time()
+    agent.learn(warm_up)
+    warm = time.process_time() - c0
+    n0, t0 = agent._n_updates, agent.num_timesteps
+    c0, w0 = time.process_time(), time.perf_counter()
+    agent.learn(steps, reset_num_timesteps=False)
+    return dict(env_steps=agent.num_timesteps - t0, grads=int(agent._n_updates - n0),
+                cpu=time.process_time() - c0, wall=time.perf_counter() - w0, warmup_cpu=warm)
+
 
 def sbx_worker(steps: int, threads: int) -> None:
     """SB3 SAC vs SBX SAC on Pendulum-v1, same settings, both pinned to ``threads`` cores."""
@@ -69,19 +91,8 @@ def sbx_worker(steps: int, threads: int) -> None:
             if name == "SB3":  # SBX has no target_update_interval: it updates the target every step
                 kwargs["target_update_interval"] = 1000
             agent = cls("MlpPolicy", env, policy_kwargs={"net_arch": net}, seed=0, verbose=0, **kwargs)
-            c0, w0 = time.process_time(), time.perf_counter()
-            agent.learn(TABLE5["learning_starts"] + 2 * TABLE5["train_freq"])  # warm up (JAX: jit)
-            first = (time.process_time() - c0, time.perf_counter() - w0)
-            n0, t0 = agent._n_updates, agent.num_timesteps
-            c0, w0 = time.process_time(), time.perf_counter()
-            agent.learn(steps, reset_num_timesteps=False)
-            cpu, wall = time.process_time() - c0, time.perf_counter() - w0
-            env_steps, grads = agent.num_timesteps - t0, agent._n_updates - n0
-            out[f"{name} MLP{tuple(net)} batch {batch}"] = dict(
-                env_steps=env_steps, grads=int(grads), cpu=cpu, wall=wall, warmup_cpu=first[0])
-    sys.path.insert(0, str(ROOT))
-    from gne.guides.sb3_fast import LeanDQN
-
+            out[f"{name} MLP{tuple(net)} batch {batch}"] = timed_learn(
+                agent, TABLE5["learning_starts"] + 2 * TABLE5["train_freq"], steps)
     for label, (kw, net) in DQN_SETTINGS.items():
         for name, cls, extra in (("SB3 DQN", sb3.DQN, {}), ("LeanDQN", LeanDQN, {"fused_adam": False}),
                                  ("SBX DQN", sbx.DQN, {})):
@@ -89,23 +100,14 @@ def sbx_worker(steps: int, threads: int) -> None:
             args = {k: v for k, v in kw.items() if not (name == "SBX DQN" and k == "tau")}
             agent = cls("MlpPolicy", gym.make("Acrobot-v1"), policy_kwargs={"net_arch": net},
                         seed=0, verbose=0, **args, **extra)
-            c0 = time.process_time()
-            agent.learn(kw["learning_starts"] + 4 * kw["train_freq"])  # fill, warm up (JAX: jit)
-            warm = time.process_time() - c0
-            n0, t0 = agent._n_updates, agent.num_timesteps
-            c0, w0 = time.process_time(), time.perf_counter()
-            agent.learn(steps, reset_num_timesteps=False)
-            cpu, wall = time.process_time() - c0, time.perf_counter() - w0
-            out[f"{name} {label}"] = dict(env_steps=agent.num_timesteps - t0,
-                                          grads=int(agent._n_updates - n0), cpu=cpu, wall=wall,
-                                          warmup_cpu=warm)
+            out[f"{name} {label}"] = timed_learn(agent, kw["learning_starts"] + 4 * kw["train_freq"], steps)
     print(json.dumps(out))
 
 
 def run_sbx(python: str, steps: int, threads: int) -> None:
-    if not Path(python).exists():
-        print(f"no SBX venv at {python}: python3 -m venv /tmp/sbx-venv && /tmp/sbx-venv/bin/pip "
-              f"install torch==2.13.0 -e '{ROOT}' sbx-rl==0.28.0 jax==0.10.2")
+    if subprocess.run([python, "-c", "import gne, jax, sbx"], capture_output=True, check=False).returncode:
+        print(f"{python} lacks gne, sbx or jax: `{python} -m pip install -e '.[sbx]'` in this "
+              f"checkout (sbx-rl and jax, leaving torch and SB3 as they are)")
         return
     env = dict(os.environ, XLA_FLAGS="--xla_cpu_multi_thread_eigen=false "
                "intra_op_parallelism_threads=1", OMP_NUM_THREADS=str(threads),
@@ -139,37 +141,6 @@ def run_sbx(python: str, steps: int, threads: int) -> None:
 
 # -- part 1: SACGuide on a DARMDN Cartpole model ----------------------------------------------
 
-class DarmdnModel:
-    """The paper's Cartpole model for benchmarking: DARMDN(1), one hidden layer of 128, on
-    normalised increments, sampled det (the mean); ``step(obs, act)`` batched as gne's Model."""
-
-    def __init__(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray, epochs: int):
-        from gne.models.mdn import DARMDN
-
-        s_t, a_t, s2_t = (torch.as_tensor(v, dtype=torch.float32) for v in (s, a, s2))
-        d = s2_t - s_t
-        self.sm, self.ss = s_t.mean(0), s_t.std(0).clamp_min(1e-6)
-        self.dm, self.ds = d.mean(0), d.std(0).clamp_min(1e-6)
-        self.net = DARMDN(s.shape[1] + a.shape[1], s.shape[1], 1, [128])
-        x, y = self._x(s_t, a_t), (d - self.dm) / self.ds
-        opt = torch.optim.Adam(self.net.parameters(), lr=1e-3)
-        for _ in range(epochs):
-            for idx in torch.randperm(len(x)).split(256):
-                loss = self.net.nll(x[idx], y[idx]).mean()
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-        self.net.eval()
-        self.nll = float(loss.detach())
-
-    def _x(self, obs, act):
-        return torch.cat([(obs - self.sm) / self.ss, act.reshape(len(act), -1).float()], -1)
-
-    def step(self, obs, act):
-        with torch.inference_mode():
-            return obs + self.net.sample(self._x(obs, act), det=True) * self.ds + self.dm
-
-
 def pendulum_step(obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
     """gymnasium Pendulum-v1's dynamics, batched in torch (g=10, m=l=1, dt=0.05)."""
     th, thdot = torch.atan2(obs[:, 1], obs[:, 0]), obs[:, 2]
@@ -199,22 +170,20 @@ def check_pendulum(args) -> None:
     episodes, act() on the real env)? Pendulum-v1 with its true dynamics as the model."""
     import gymnasium as gym
 
-    from gne.guides.sac import SACConfig, SACGuide
     from gne.systems import System
-    from gne.traces import rollout
 
     system = System(env=gym.make("Pendulum-v1", max_episode_steps=201), reward=pendulum_reward,
                     name="pendulum")
     rng = np.random.default_rng(0)
     traces = [rollout(lambda s: rng.uniform(-2, 2, size=1).astype(np.float32), system, 200, seed=0)]
-    cfg = SACConfig(**{**load_yaml("sac"), "steps_per_episode": args.pendulum_steps})
+    cfg = replace(compose("env=cartpole", "guide=sac").guide, steps_per_episode=args.pendulum_steps)
     guide = SACGuide(cfg, system, seed=0)
     print(f"\nPendulum-v1, true dynamics as the model, conf/guide/sac.yaml with "
           f"steps_per_episode={cfg.steps_per_episode}; random policy: "
           f"{traces[0].mean_reward:.2f} per step")
     greedy = lambda s: guide.act(torch.as_tensor(s)[None])[0].numpy()  # noqa: E731
     for episode in range(args.pendulum_episodes):
-        reseed(episode)
+        seed_everything(episode)
         c0 = time.process_time()
         st = guide.learn(PendulumModel(), traces)
         traces.append(rollout(greedy, system, 200, seed=100 + episode))  # a live test
@@ -223,25 +192,17 @@ def check_pendulum(args) -> None:
               f"{traces[-1].mean_reward:.2f} per step (a swung-up, balanced pendulum: about -0.5 to -1)")
 
 
-def load_yaml(name: str) -> dict:
-    from omegaconf import OmegaConf
-
-    d = OmegaConf.to_container(OmegaConf.load(ROOT / "conf" / "guide" / f"{name}.yaml"))
-    d.pop("defaults", None)
-    return d
-
-
-def schedules() -> dict[str, dict]:
-    default, paper = load_yaml("sac"), load_yaml("sac_paper")
+def schedules(cartpole) -> dict[str, SACConfig]:
+    """The schedules measured, by name; ``cartpole`` the composed Cartpole run config."""
+    default, paper = cartpole.guide, compose("env=cartpole", "guide=sac_paper").guide
     return {
-        # name: full SACConfig kwargs
         "paper: Table 5, 250k steps, 1 env, from scratch": paper,
         "default (conf/guide/sac.yaml)": default,
-        "default, Table 5's MLP(256,256)": {**default, "net_arch": [256, 256]},
-        "default, batch 256": {**default, "batch_size": 256},
+        "default, Table 5's MLP(256,256)": replace(default, net_arch=[256, 256]),
+        "default, batch 256": replace(default, batch_size=256),
         # the same gradient steps per model step, one env per model forward
-        "default, 1 env (train_freq x50)": {**default, "n_envs": 1,
-                                             "train_freq": default["train_freq"] * default["n_envs"]},
+        "default, 1 env (train_freq x50)": replace(default, n_envs=1,
+                                                   train_freq=default.train_freq * default.n_envs),
     }
 
 
@@ -254,7 +215,7 @@ def main() -> None:
     ap.add_argument("--only", nargs="*", help="schedules whose name contains one of these")
     ap.add_argument("--sbx", action="store_true", help="also run part 2 (SBX vs SB3)")
     ap.add_argument("--sbx-only", action="store_true", help="run only part 2")
-    ap.add_argument("--sbx-python", default="/tmp/sbx-venv/bin/python")
+    ap.add_argument("--sbx-python", default=sys.executable, help="a Python with gne[sbx] (default: this one)")
     ap.add_argument("--sbx-steps", type=int, default=1000,
                     help="env steps timed per agent (Pendulum for SAC, Acrobot for DQN)")
     ap.add_argument("--sbx-worker", action="store_true", help=argparse.SUPPRESS)
@@ -266,7 +227,6 @@ def main() -> None:
     if args.sbx_worker:
         return sbx_worker(args.sbx_steps, args.threads)
     if args.pendulum:
-        sys.path.insert(0, str(ROOT))
         torch.set_num_threads(args.threads)
         return check_pendulum(args)
     if not args.sbx_only:
@@ -275,56 +235,36 @@ def main() -> None:
         run_sbx(args.sbx_python, args.sbx_steps, args.threads)
 
 
-def reseed(s: int) -> None:
-    import random
-
-    torch.manual_seed(s)
-    np.random.seed(s)
-    random.seed(s)
-
-
 def bench_guide(args) -> None:
-    os.environ.setdefault("MUJOCO_GL", "disable")
-    sys.path.insert(0, str(ROOT))
-    from omegaconf import OmegaConf
-
-    from gne.config import EnvConfig
-    from gne.guides.sac import SACConfig, SACGuide
-    from gne.systems import make_system
-    from gne.traces import rollout
-
     torch.set_num_threads(args.threads)
-    system = make_system(EnvConfig(**OmegaConf.to_container(OmegaConf.load(ROOT / "conf/env/cartpole.yaml"))), 1000)
-    rng = np.random.default_rng(0)
+    cartpole = compose("env=cartpole", "guide=sac")
+    system = make_system(cartpole.env, 1000)
     c0 = time.process_time()
-    traces = [rollout(lambda s: rng.uniform(-1, 1, size=1).astype(np.float32), system, 1000, seed=k)
-              for k in range(5)]
-    s = np.concatenate([tr.obs[:-1] for tr in traces])
-    a = np.concatenate([tr.actions for tr in traces]).reshape(len(s), -1)
-    s2 = np.concatenate([tr.obs[1:] for tr in traces])
-    reseed(0)
-    model = DarmdnModel(s, a, s2, epochs=10)
-    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; threads={args.threads}; "
-          f"model: DARMDN(1) 1x128 fitted on 5 random Cartpole traces (5000 transitions, "
-          f"nll {model.nll:.2f}), {time.process_time() - c0:.1f} s cpu")
-    SACGuide.sb3(SACConfig(buffer_size=1000), system.env, seed=0)  # one-off imports (torch._dynamo)
+    traces = random_traces(system, 1000, 5)
+    seed_everything(0)
+    model = MODELS.make(cartpole.model, system)
+    fit = model.fit(traces)
+    print(f"{machine()}; threads={args.threads}; "
+          f"model: conf/model/cartpole.yaml ({cartpole.model.kind.upper()}({cartpole.model.K}) "
+          f"{list(cartpole.model.hidden)}) fitted on 5 random Cartpole traces (5000 transitions, "
+          f"{fit['fit_epochs']} epochs, valid nll {fit['valid_nll']:.2f}), {time.process_time() - c0:.1f} s cpu")
+    SACGuide.sb3(replace(cartpole.guide, buffer_size=1000), system.env, seed=0)  # one-off imports (torch._dynamo)
 
     print(f"{'schedule':50s} {'env-steps/s':>11s} {'grad-steps/s':>12s} {'grad/step':>9s} "
           f"{'s/episode':>9s} {'(wall)':>7s} {'h/seed':>7s}")
-    picked = {k: v for k, v in schedules().items() if not args.only or any(o in k for o in args.only)}
-    for name, kw in picked.items():
-        cfg = SACConfig(**kw)
+    picked = {k: v for k, v in schedules(cartpole).items() if not args.only or any(o in k for o in args.only)}
+    for name, cfg in picked.items():
         whole = name.startswith("default (")
         if whole:  # two whole episodes, the second continuing the first's SAC when it does
             guide, sizes = SACGuide(cfg, system, seed=0), [cfg.steps_per_episode] * 2
         else:  # steady state: a continued SAC's second short episode, past the warm-up
-            short = SACConfig(**{**kw, "from_scratch": False})
+            short = replace(cfg, from_scratch=False)
             warm = cfg.learning_starts + 2 * cfg.train_freq * cfg.n_envs  # and two training calls
             guide, sizes = SACGuide(short, system, seed=0), [warm, args.measure]
         rows = []
         for episode, size in enumerate(sizes):
             guide.cfg.steps_per_episode = size
-            reseed(episode)
+            seed_everything(episode)
             c0, w0 = time.process_time(), time.perf_counter()
             st = guide.learn(model, traces)
             rows.append((time.process_time() - c0, time.perf_counter() - w0, st))
@@ -342,14 +282,14 @@ def bench_guide(args) -> None:
     # the guide at decision time: heating reads dist(obs) once per rollout step (n rows),
     # bootstrap reads value once per decision
     n, L = 500, 20
-    obs = torch.as_tensor(s[:n])
+    obs = torch.as_tensor(traces[0].obs[:n])
     seen = set()
-    for name, kw in picked.items():
-        arch = tuple(kw["net_arch"])
+    for sched in picked.values():
+        arch = tuple(sched.net_arch)
         if arch in seen:
             continue
         seen.add(arch)
-        guide = SACGuide(SACConfig(**{**kw, "steps_per_episode": 200}), system, seed=0)
+        guide = SACGuide(replace(sched, steps_per_episode=200), system, seed=0)
         guide.learn(model, traces)
         c0 = time.process_time()
         for _ in range(50):

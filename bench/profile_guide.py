@@ -9,8 +9,8 @@ envs, 1 gradient step of batch 256 per VecEnv step, MLP(128,128)) and conf/guide
 measurement first fills the buffer (``learning_starts``), then times a ``learn`` call in
 which every VecEnv step is followed by training.
 
-All times are CPU time of this (single) thread, ``time.thread_time``: the machine is shared
-and loaded, and wall time there mostly measures the other jobs.
+All times are CPU time of this (single) thread, ``time.thread_time``: on a machine shared with
+other jobs wall time measures them too.
 
 1. Breakdown: CPU ms per gradient step by component, from timers wrapped around SB3's
    pieces (self time: a component's time excludes the components timed inside it).
@@ -27,36 +27,29 @@ from __future__ import annotations
 import argparse
 import copy
 import cProfile
+import dataclasses
 import platform
 import pstats
 import statistics
-import sys
 import time
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 import torch
-from omegaconf import OmegaConf
+from common import Lines, machine, random_traces
 from stable_baselines3 import DQN
 
-BENCH = Path(__file__).resolve().parent
-ROOT = BENCH.parent
-sys.path.insert(0, str(ROOT))  # this checkout's gne, not whichever one the venv installed
-
-from bench_model_error import default_settings, new_model  # noqa: E402
-
-from gne.config import EnvConfig  # noqa: E402
-from gne.explorers import Pi0  # noqa: E402
-from gne.guides.sb3_fast import LeanDQN  # noqa: E402
-from gne.models.model_env import ModelVecEnv  # noqa: E402
-from gne.systems import make_system  # noqa: E402
-from gne.traces import rollout, transitions  # noqa: E402
+from gne.bricks import MODELS
+from gne.config import compose
+from gne.guides.sb3_fast import LeanDQN
+from gne.models.model_env import ModelVecEnv
+from gne.systems import make_system
 
 DQN_KEYS = ("learning_rate", "buffer_size", "learning_starts", "batch_size", "tau", "gamma",
             "train_freq", "gradient_steps", "target_update_interval", "exploration_fraction",
             "exploration_final_eps")
-SCHEDULES = {"default": "conf/guide/dqn.yaml", "paper": "conf/guide/dqn_paper.yaml"}
+SCHEDULES = {"default": "guide=dqn", "paper": "guide=dqn_paper"}
 # model steps of the single learn in sections 2 and 4 (after the buffer is filled): ~1000
 # gradient steps for the default, ~2500 for the paper's schedule
 TIMED_STEPS = {"default": 16_000, "paper": 1_000}
@@ -65,19 +58,18 @@ AGENTS = {"SB3 DQN": (DQN, {}), "LeanDQN, SB3 Adam": (LeanDQN, {"fused_adam": Fa
 
 
 def load_schedule(name: str) -> dict:
-    raw = OmegaConf.to_container(OmegaConf.load(ROOT / SCHEDULES[name]))
-    return {k: v for k, v in raw.items() if k != "defaults"}
+    """The knobs of a DQN guide schedule as ``python -m gne.run env=acrobot <schedule>`` has them."""
+    return dataclasses.asdict(compose("env=acrobot", SCHEDULES[name]).guide)
 
 
 class Setup:
     def __init__(self):
-        env = EnvConfig(**OmegaConf.to_container(OmegaConf.load(ROOT / "conf/env/acrobot.yaml")))
-        self.system = make_system(env, 200)
-        self.traces = [rollout(Pi0(self.system.env.action_space).on_system(s), self.system, 200, seed=s)
-                       for s in range(5)]
+        cfg = compose("env=acrobot")
+        self.system = make_system(cfg.env, 200)
+        self.traces = random_traces(self.system, 200, 5)
         torch.manual_seed(0)
-        self.model, fit = new_model(default_settings(), self.system)
-        fit(*transitions(self.traces))
+        self.model = MODELS.make(cfg.model, self.system)  # conf/model/acrobot.yaml
+        self.model.fit(self.traces)
         self.starts = np.concatenate([tr.obs for tr in self.traces])
 
     def env(self, sched: dict, seed: int = 0) -> ModelVecEnv:
@@ -274,16 +266,11 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     t_start, c_start = time.perf_counter(), time.process_time()
-    lines: list[str] = []
-
-    def say(line: str = "") -> None:
-        print(line, flush=True)
-        lines.append(line)
-
+    say = Lines()
     setup = Setup()
     scheds = {name: load_schedule(name) for name in SCHEDULES}
-    say(f"torch {torch.__version__}, threads=1, {platform.processor() or platform.machine()}; "
-        f"machine shared and loaded (2 cores, several agents): compare within a column or by ratio")
+    say(f"torch {torch.__version__}, threads=1, {platform.processor() or platform.machine()}, {machine()}: "
+        f"compare within a column or by ratio")
     for name, s in scheds.items():
         say(f"  {name}: n_envs {s['n_envs']}, train_freq {s['train_freq']}, gradient_steps "
             f"{s['gradient_steps']}, batch {s['batch_size']}, net {s['net_arch']}, buffer {s['buffer_size']}")
@@ -389,8 +376,7 @@ def main() -> None:
                     f"same actions in the buffer: {same_buf}")
     say()
     say(f"total {time.perf_counter() - t_start:.0f} s wall, {time.process_time() - c_start:.0f} s CPU")
-    if args.out:
-        Path(args.out).write_text("\n".join(lines) + "\n")
+    say.write(args.out)
 
 
 if __name__ == "__main__":
