@@ -70,6 +70,14 @@ report: venv
 	$(PY) -m gne.report $(if $(URI),--uri $(URI)) $(if $(EXPERIMENT),--experiment $(EXPERIMENT)) \
 		$(if $(FILTER),--filter "$$FILTER") --out experiments/results/report \
 		--curves experiments/results/report.png
+
+# The MLflow UI on the default store, the run archive restored into it first (a fresh clone
+# opens on the runs behind the tables): 127.0.0.1 only, no authentication; Ctrl-C stops it.
+#   make ui UI_PORT=5001 URI=sqlite:////abs/m.db
+UI_PORT ?= 5000
+.PHONY: ui
+ui: venv
+	$(PY) -m gne.report.ui --port $(UI_PORT) $(if $(URI),--uri $(URI))
 # --- end report targets ---
 
 # --- tracking server targets ---

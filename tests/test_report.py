@@ -26,7 +26,7 @@ from gne.report.spec import Experiment, Ref, Row, available, load_experiment
 from gne.report.store import search
 from gne.report.table import TableRow, dataframe, markdown
 from gne.report.write import FIGURES, figure, outputs_prefix, store_label
-from gne.store import prepare_store
+from gne.store import prepare_store, project_root
 
 Z90 = 1.6448536269514722
 EXP = "rep"
@@ -518,6 +518,13 @@ def test_an_archived_table_outlives_its_store(store, tmp_path, capsys):
     (first,) = make(exp, store, EXP, out=str(tmp_path / "a"), archive=runs)  # seed 1 runs
     # seed 0 saved by make after the table; seed 1 by the run itself (tracking.archive)
     assert first.pooled.seeds == [0, 1] and "archived 1 run(s)" in capsys.readouterr().out
+    # seed 1 went to the system's experiment, named as the UI shows it, no project path stored
+    made = MlflowClient(tracking_uri=store).get_run(first.run_ids[1])
+    assert MlflowClient(tracking_uri=store).get_experiment(made.info.experiment_id).name == f"{EXP}/acrobot"
+    assert made.data.tags["gne.overrides"] == "budget=smoke"
+    assert made.data.tags["gne.label"] == "RSActor(n=16,L=4) [budget=smoke]"
+    assert made.data.tags["gne.sweep"].startswith("multirun/report/")
+    assert not [v for v in {**made.data.tags, **made.data.params}.values() if str(project_root()) in v]
     folders = sorted(p.parent for p in runs.glob("*/run.json"))
     assert len(folders) == 2
     for folder in folders:  # N=3: first τ=1, middle τ=1, last τ=3; no checkpoint
@@ -551,3 +558,65 @@ def test_an_archived_table_outlives_its_store(store, tmp_path, capsys):
     # a record it cannot read is named and skipped, not fatal
     (folders[0] / "run.json").write_text("{not json")
     assert len(run_archive.archived(runs)) == 1 and "skipping" in capsys.readouterr().err
+
+
+def test_run_names_and_overrides_as_the_ui_shows_them():
+    """gne.label: the name as the tables print it plus what tells its config apart;
+    gne.overrides: every override off the system's defaults; paths made relative."""
+    from gne.store.archive import command_overrides, config_overrides, display_tags, portable, system_experiment
+
+    cmd = ("python -m gne.run env=acrobot guide=dqn_weak explorer=epsgreedy threads=1 "
+           "tracking.uri=sqlite:///x.db explorer=random seed=3")
+    assert command_overrides(cmd)[0] == "env=acrobot" and command_overrides("python -m pytest") is None
+    # the system, seed, tracking, threads and a group at its default option are not the config
+    assert config_overrides(command_overrides(cmd), "acrobot") == ["guide=dqn_weak", "explorer=epsgreedy"]
+    assert config_overrides(["guide=acrobot", "guide=cartpole", "+hydra.x=1"], "acrobot") == ["guide=cartpole"]
+    multi = display_tags("DQN(n=100,L=10)-EpsGreedyExplore", {"runner.kind": "iterated"},
+                         ["env=acrobot", "guide=dqn_weak", "explorer=epsgreedy", "seed=3"], "acrobot", 3)
+    assert multi == {"gne.label": "DQN(n=100,L=10)-EpsGreedyExplore(ε per rollout) [guide=dqn_weak]",
+                     "gne.overrides": "guide=dqn_weak explorer=epsgreedy",
+                     "mlflow.runName": "DQN(n=100,L=10)-EpsGreedyExplore(ε per rollout) [guide=dqn_weak]-seed3"}
+    mf = display_tags("DQN", {"runner.kind": "model_free"}, ["runner=model_free", "budget.N=249"], "acrobot", 0)
+    assert mf["gne.label"] == "model-free DQN [budget.N=249]"
+    rs = display_tags("RSActor(n=100,L=10)", {}, ["env=acrobot", "seed=0"], "acrobot", 0)
+    assert rs["gne.overrides"] == "(defaults)" and rs["gne.label"] == "RSActor(n=100,L=10)"
+    assert "gne.overrides" not in display_tags("MBPO(DQN)", {}, None, "acrobot", 0)  # not run by Hydra
+    root = project_root()
+    assert portable(f"sqlite:///{root}/mlflow.db") == "sqlite:///mlflow.db"
+    assert portable(f"a={root}/experiments/runs b=/elsewhere/x") == "a=experiments/runs b=/elsewhere/x"
+    assert portable(str(root)) == "." and system_experiment("gne/acrobot", "acrobot") == "gne/acrobot"
+
+
+def test_an_archived_run_of_one_experiment_restores_into_its_systems(new_store, tmp_path):
+    """A committed record made before the per-system layout (experiment gne, absolute paths,
+    no gne.label) restores into gne/acrobot, translated, and Table 1 reuses it there."""
+    import shutil
+
+    from gne.store import archive as run_archive
+
+    folder = project_root() / "experiments" / "runs" / "e7b52d0e26d41f37"  # Table 1's model-free DQN
+    rec = json.loads((folder / "run.json").read_text())
+    assert rec["experiment"] == "gne" and "gne.label" not in rec["tags"]
+    runs = tmp_path / "runs"
+    shutil.copytree(folder, runs / folder.name)
+    uri = new_store()
+    assert run_archive.restore(uri, runs) == 1 and run_archive.restore(uri, runs) == 0
+    client = MlflowClient(tracking_uri=uri)
+    exp = client.get_experiment_by_name("gne/acrobot")
+    assert client.get_experiment_by_name("gne") is None and "Group by" in exp.tags["mlflow.note.content"]
+    (run,) = client.search_runs([exp.experiment_id])
+    tags, params = run.data.tags, run.data.params
+    assert tags["gne.label"] == "model-free DQN [guide=dqn_paper budget.N=249]"
+    assert tags["gne.overrides"] == "runner=model_free guide=dqn_paper budget.N=249"
+    assert tags["mlflow.runName"] == "model-free DQN [guide=dqn_paper budget.N=249]-seed0"
+    assert params["tracking.uri"] == "sqlite:///mlflow.db" and params["tracking.archive"] == "experiments/runs"
+    assert tags["gne.sweep"].startswith("multirun/")
+    assert "tracking.uri=sqlite:///mlflow.db" in tags["mlflow.source.name"]
+    kept = {k: v for k, v in {**tags, **params}.items() if k != "gne.restored_from"}  # here: tmp_path
+    assert not [v for v in kept.values() if v.startswith("/") or ":////" in v]
+    assert tags["gne.config_hash"] == rec["tags"]["gne.config_hash"]  # what reuse matches, as it was
+    t1 = load_experiment("table1")
+    (rp,) = plan(t1, uri, "gne", seeds=[0], rows=[r for r in t1.rows if r.label == "model-free DQN"],
+                 check_actor=False)
+    assert describe(rp) == "reuse 1 / run 0" and rp.seeds[0].experiment == "gne/acrobot"
+    assert collect(rp, uri, "gne", planned=1).pooled.mar == pytest.approx(rec["metrics"]["mar"]["value"])

@@ -70,13 +70,14 @@ def collect(rp: RowPlan, uri: str, experiment: str, planned: int, dry_run: bool 
         return TableRow(env=rp.env, agent=rp.row.label, paper=rp.row.paper,
                         rbar=PAPER_RBAR.get(rp.env) if rbar is None else rbar,
                         budget=budget, status=f"unavailable: {rp.unavailable}")
+    names = rp.experiments or [experiment]  # its system's experiment first (gne.report.plan)
     run_ids = []
     for sp in rp.seeds:
-        finished, _ = previous_runs(uri, experiment, sp.chash)
+        finished = next((f for name in names if (f := previous_runs(uri, name, sp.chash)[0]) is not None), None)
         if finished is not None:
             run_ids.append(finished.info.run_id)
     # The runs of one row differ only in their seed, so they share one gne.group: one row.
-    found = group_runs(runs_by_id(uri, [experiment], run_ids), uri, group=())
+    found = group_runs(runs_by_id(uri, names, run_ids), uri, group=())
     tr = found[0] if found else TableRow(env=rp.env, agent=rp.row.label)
     tr.agent, tr.variant, tr.paper = rp.row.label, "", rp.row.paper
     tr.rbar = rbar if rbar is not None else tr.rbar  # the config's, which the runs' params echo

@@ -38,10 +38,12 @@ def hydra_value(value: object) -> str:
 
 
 def command(rp: RowPlan, uri: str, experiment: str, jobs: int, sweep_dir: Path,
-            threads: Optional[int] = None, archive: Optional[Path] = None) -> list[str]:
-    """The Hydra multirun that runs this row's missing seeds (each saving itself to the run
-    ``archive`` as it finishes, when there is one)."""
-    seeds = [s.seed for s in rp.to_run]
+            threads: Optional[int] = None, archive: Optional[Path] = None,
+            seeds: Optional[Sequence[int]] = None) -> list[str]:
+    """The Hydra multirun that runs this row's missing ``seeds`` (default all) in
+    ``experiment`` (each saving itself to the run ``archive`` as it finishes, when there
+    is one)."""
+    seeds = [s.seed for s in rp.to_run] if seeds is None else list(seeds)
     n_jobs = max(1, min(jobs, len(seeds)))
     threads = threads or max(1, cores() // n_jobs)
     return [sys.executable, "-m", "gne.run", "-m", *rp.overrides,
@@ -93,5 +95,10 @@ def run_missing(plans: Sequence[RowPlan], name: str, uri: str, experiment: str, 
     for i, rp in enumerate(plans):
         if rp.unavailable or rp.gpu_skipped or not rp.to_run or not rp.selected:
             continue
-        sweep = project_root() / "multirun" / "report" / stamp / f"{name}-{i:02d}"
-        execute(rp, command(rp, uri, experiment, jobs, sweep, threads, archive))
+        # new runs go to the row's system experiment; a run to resume stays where it is
+        where: dict[str, list[int]] = {}
+        for sp in rp.to_run:
+            where.setdefault(sp.experiment or experiment, []).append(sp.seed)
+        for k, (target, seeds) in enumerate(sorted(where.items())):
+            sweep = project_root() / "multirun" / "report" / stamp / (f"{name}-{i:02d}" + (f"-{k}" if k else ""))
+            execute(rp, command(rp, uri, target, jobs, sweep, threads, archive, seeds))

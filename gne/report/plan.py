@@ -13,6 +13,7 @@ from typing import Any, Optional, Sequence
 from gne.config import Config, config_hash, register, validate
 from gne.report.spec import Experiment, Row, seeds_of
 from gne.store import find_runs, live_owner, previous_runs, project_root, resolve_uri
+from gne.store.archive import lookup_experiments, system_experiment
 
 RUN_ACTIONS = ("new", "resume", "rerun")  # what gne.run will do with a seed that is not reused
 
@@ -23,6 +24,7 @@ class SeedPlan:
     chash: str
     action: str  # reuse | new | resume | rerun | running (another process writes it now)
     run_id: Optional[str] = None  # the FINISHED run reused
+    experiment: str = ""  # the MLflow experiment its run is in, or goes to
 
 
 @dataclass
@@ -35,6 +37,7 @@ class RowPlan:
     gpu_skipped: bool = False
     failed: Optional[str] = None  # set by the execute step
     selected: bool = True  # False: `--rows` left it out, reported but not run
+    experiments: list[str] = field(default_factory=list)  # where its runs are looked up, new ones first
 
     @property
     def reuse(self) -> list[SeedPlan]:
@@ -92,15 +95,20 @@ def probe(cfg: Config) -> None:
     make_actor(cfg, system)
 
 
-def classify(uri: str, experiment: str, chash: str) -> tuple[str, Optional[str]]:
+def classify(uri: str, experiments: Sequence[str], chash: str) -> tuple[str, Optional[str], str]:
     """What gne.run will do with this config + seed: reuse / resume / rerun / new, or
-    running: a live process writes it now (not run: gne.run would refuse a second writer)."""
-    finished, resumable = previous_runs(uri, experiment, chash)
-    if finished is not None:
-        return "reuse", finished.info.run_id
-    if resumable is not None:
-        return ("running" if live_owner(resumable) else "resume"), resumable.info.run_id
-    return ("rerun", None) if find_runs(uri, experiment, chash) else ("new", None)
+    running: a live process writes it now (not run: gne.run would refuse a second writer);
+    and the experiment of ``experiments`` (the first one new runs go to) that its run is in.
+    A FINISHED run in any of them is reused, else one to resume where it is."""
+    found = [(name, *previous_runs(uri, name, chash)) for name in experiments]
+    for name, finished, _ in found:
+        if finished is not None:
+            return "reuse", finished.info.run_id, name
+    for name, _, resumable in found:
+        if resumable is not None:
+            return ("running" if live_owner(resumable) else "resume"), resumable.info.run_id, name
+    stale = any(find_runs(uri, name, chash) for name in experiments)
+    return ("rerun" if stale else "new"), None, experiments[0]
 
 
 def row_overrides(row: Row, exp: Experiment, quick: bool, extra: Sequence[str]) -> list[str]:
@@ -111,12 +119,15 @@ def plan(exp: Experiment, uri: Optional[str], experiment: str,
          seeds: Optional[Sequence[int]] = None, quick: bool = False, extra: Sequence[str] = (),
          gpu: bool = False, rows: Optional[Sequence[Row]] = None,
          config_dir: Optional[Path] = None, check_actor: bool = True) -> list[RowPlan]:
-    """For each row and seed: compose, hash, look the hash up in the store."""
+    """For each row and seed: compose, hash, look the hash up in the store: in the row's
+    system experiment ``<experiment>/<system>``, where its new runs go, then in
+    ``experiment`` itself (:func:`gne.store.archive.lookup_experiments`)."""
     uri = resolve_uri(uri)
     plans = []
     with Composer(config_dir) as composer:
         for row in (exp.rows if rows is None else rows):
-            rp = RowPlan(row, row_overrides(row, exp, quick, extra))
+            rp = RowPlan(row, row_overrides(row, exp, quick, extra),
+                         experiments=[system_experiment(experiment, row.env), experiment])
             plans.append(rp)
             if row.unavailable:
                 rp.unavailable = row.unavailable
@@ -125,6 +136,7 @@ def plan(exp: Experiment, uri: Optional[str], experiment: str,
                 row_seeds = seeds_of(row, exp, seeds)
                 cfgs = [composer.config([*rp.overrides, f"seed={s}"]) for s in row_seeds]
                 rp.config = cfgs[0]
+                rp.experiments = lookup_experiments(experiment, cfgs[0].env.name)
                 if check_actor:
                     probe(cfgs[0])
             except Exception as err:  # noqa: BLE001  (anything: the row is reported, not fatal)
@@ -132,8 +144,8 @@ def plan(exp: Experiment, uri: Optional[str], experiment: str,
                 continue
             for s, cfg in zip(row_seeds, cfgs, strict=True):
                 chash = config_hash(cfg)
-                action, run_id = classify(uri, experiment, chash)
-                rp.seeds.append(SeedPlan(s, chash, action, run_id))
+                action, run_id, where = classify(uri, rp.experiments, chash)
+                rp.seeds.append(SeedPlan(s, chash, action, run_id, where))
             rp.gpu_skipped = row.gpu and not gpu and bool(rp.to_run)
     return plans
 

@@ -29,16 +29,25 @@ def _tracking(uri: str) -> Iterator[None]:
         mlflow.set_tracking_uri(previous)
 
 
+def with_systems(client: MlflowClient, experiments: Sequence[str]) -> list[str]:
+    """The store's experiments among ``experiments`` and their per-system ones
+    (``<name>/<system>``, :func:`gne.store.archive.system_experiment`), in store order."""
+    wanted = set(experiments)
+    return [e.name for e in client.search_experiments()
+            if e.name in wanted or e.name.rpartition("/")[0] in wanted]
+
+
 def search(uri: Optional[str], experiments: Sequence[str], filter_string: str = "",
            include_unfinished: bool = False) -> pd.DataFrame:
-    """Runs of these experiments matching an MLflow filter, deduplicated per config hash.
+    """Runs of these experiments (each with its per-system ones ``<name>/<system>``)
+    matching an MLflow filter, deduplicated per config hash.
 
     Only FINISHED runs unless ``include_unfinished``. When one config + seed has several
     runs (``tracking.rerun=true``), the newest FINISHED one stands for it (else the newest).
     """
     uri = resolve_uri(uri)
     client = MlflowClient(tracking_uri=uri)
-    names = [e for e in experiments if client.get_experiment_by_name(e) is not None]
+    names = with_systems(client, experiments)
     if not names:
         return pd.DataFrame(columns=["run_id", "status", "start_time", HASH])
     with _tracking(uri):

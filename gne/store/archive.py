@@ -16,6 +16,15 @@ Restoring goes through MLflow's own client (create_run, log_batch, log_artifact,
 set_terminated), so reuse, the report and the UI see a restored run as any other, tagged
 ``gne.restored_from`` (its folder) and ``gne.archived_run_id`` (its id in the store it left).
 
+**How a run shows in the MLflow UI** (the functions below, shared with the recorder): each
+system's runs of experiment ``E`` go to the MLflow experiment ``E/<system>``
+(:func:`system_experiment`; runs that ``gne.run`` wrote to ``E`` itself are still found
+there), so one chart holds one system's curves; tag ``gne.label`` names a run as the
+tables print it plus the overrides that tell its config apart (:func:`label`),
+``gne.overrides`` lists every override that differs from the system's defaults; paths under
+the project root are stored relative to it (:func:`portable`). Records archived before
+these tags existed are translated as they are restored; the files stay as they are.
+
     python -m gne.store.archive save [--filter "tags.`gne.env` = 'acrobot'"]   # runs made by gne.run
     python -m gne.store.archive restore
 """
@@ -24,8 +33,10 @@ from __future__ import annotations
 import argparse
 import contextlib
 import fcntl
+import functools
 import json
 import os
+import shlex
 import shutil
 import sys
 import tempfile
@@ -33,11 +44,12 @@ from pathlib import Path
 from typing import Any, Iterator, Optional, Sequence
 
 import mlflow
+import yaml
 from mlflow.entities import Metric, Param, Run
 from mlflow.tracking import MlflowClient
 
 from gne.errors import describe
-from gne.store.location import prepare_store, project_root, resolve_uri
+from gne.store.location import prepare_store, project_root, resolve_uri, safe_uri
 from gne.store.owners import HEARTBEAT_TAG, JOB_TAG, OWNER_TAG, TOKEN_TAG
 from gne.store.runs import previous_runs
 
@@ -47,6 +59,17 @@ HASH_TAG = "gne.config_hash"
 RESTORED_TAG, ARCHIVED_ID_TAG = "gne.restored_from", "gne.archived_run_id"
 # a process's claim on a run, meaningless once the run is FINISHED (and wrong in another store)
 NOT_KEPT = (OWNER_TAG, TOKEN_TAG, HEARTBEAT_TAG, JOB_TAG)
+LABEL_TAG, OVERRIDES_TAG, RUN_NAME_TAG = "gne.label", "gne.overrides", "mlflow.runName"
+DEFAULTS = "(defaults)"  # gne.overrides of a run of the system's default config
+# overrides that say where and how a run ran, not what it is (the config hash skips them too)
+NOT_CONFIG = ("seed", "threads", "progress", "device", "env")
+NOT_CONFIG_PREFIXES = ("tracking.", "hydra.", "hydra/")
+# what an agent's name already states (RSActor, MBPO, EpsGreedyExplore(ε=...), model-free,
+# (n=..,L=..)): left out of its label, kept in gne.overrides
+IN_NAME = ("explorer", "actor", "runner", "budget.n", "budget.L", "explorer.epsilon")
+# the experiment gne.run writes to by default, before runs were kept per system
+BASE_EXPERIMENT = "gne"
+NOTE_TAG = "mlflow.note.content"  # the experiment's description on its page in the UI
 
 
 def default_dir() -> Path:
@@ -77,6 +100,215 @@ def _write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+# -- how a run shows in the MLflow UI --------------------------------------------------------
+def system_experiment(experiment: str, env: str) -> str:
+    """The MLflow experiment that holds ``env``'s runs of ``experiment``.
+
+    Args:
+        experiment: the experiment a run is made for (``tracking.experiment``, e.g. ``gne``).
+        env: the system's name (``env.name``).
+
+    Returns:
+        ``<experiment>/<env>`` (``experiment`` itself when it already is one).
+    """
+    return experiment if experiment.endswith(f"/{env}") else f"{experiment}/{env}"
+
+
+def lookup_experiments(experiment: str, env: str) -> list[str]:
+    """Where ``env``'s runs of ``experiment`` are found, first the one new runs go to.
+
+    Args:
+        experiment: the experiment a run is made for.
+        env: the system's name.
+
+    Returns:
+        ``[<experiment>/<env>, <experiment>]``: the second holds what ``gne.run`` wrote there
+        by itself (its ``tracking.experiment``) and stores made before the per-system layout.
+    """
+    return list(dict.fromkeys([system_experiment(experiment, env), experiment]))
+
+
+def describe_experiment(client: MlflowClient, exp_id: str, env: str) -> None:
+    """Give a per-system experiment the description its UI page shows, once (a description
+    someone wrote stays)."""
+    exp = client.get_experiment(exp_id)
+    if exp.tags.get(NOTE_TAG):
+        return
+    client.set_experiment_tag(exp_id, NOTE_TAG, (
+        f"The {env} runs: one run per (config, seed); the paper's MAR and MRCP are the metrics "
+        "`mar` and `mrcp`. To compare agents: Group by → Tags → gne.label (one curve per "
+        "config, averaged over its seeds), then the Chart view's `mean_reward` (per episode τ). "
+        "`gne.overrides` is what to add to `python -m gne.run env=" + env + "` to rerun a "
+        "config; `gne.config_hash` is what reuse matches."))
+
+
+def portable(text: str, root: Optional[Path] = None) -> str:
+    """``text`` with the project root's absolute path taken out: a path under it becomes
+    relative (``sqlite:////abs/root/mlflow.db`` → ``sqlite:///mlflow.db``), so what a run
+    stores names no machine's folders.
+
+    Args:
+        text: a param or tag value (a URI, a path, a command line).
+        root: the project root to take out (default: this checkout's).
+
+    Returns:
+        The text with ``<root>/`` removed and ``<root>`` alone as ``.``.
+    """
+    base = str(root or project_root()).rstrip("/")
+    if not base or not text:
+        return text
+    if text == base:
+        return "."
+    return text.replace(base + "/", "")
+
+
+def portable_values(values: dict[str, str], roots: Sequence[Path] = ()) -> dict[str, str]:
+    """Every value made :func:`portable` (this checkout's root and ``roots``), a URI's
+    password masked; a local clone's ``mlflow.source.git.repoURL`` (a path) left out."""
+    out = {}
+    for key, value in values.items():
+        text = str(value)
+        if key == "mlflow.source.git.repoURL" and "://" not in text and not text.startswith("git@"):
+            continue
+        for root in (*roots, project_root()):
+            text = portable(text, root)
+        out[key] = safe_uri(text) if key == "tracking.uri" else text
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def default_choices() -> dict[str, str]:
+    """The option each config group composes by default (``conf/config.yaml``), ``${env}``
+    where it follows the system."""
+    conf = Path(__file__).resolve().parents[2] / "conf" / "config.yaml"
+    try:
+        defaults = yaml.safe_load(conf.read_text()).get("defaults", [])
+    except (OSError, AttributeError, yaml.YAMLError):
+        return {}
+    return {str(k): str(v) for item in defaults if isinstance(item, dict) for k, v in item.items()}
+
+
+def command_overrides(command: str) -> Optional[list[str]]:
+    """The overrides of a ``python -m gne.run ...`` command line (tag ``mlflow.source.name``),
+    None when it is another command."""
+    try:
+        words = shlex.split(command)
+    except ValueError:
+        return None
+    if "gne.run" not in words:
+        return None
+    return [w for w in words[words.index("gne.run") + 1:] if "=" in w and not w.startswith("-")]
+
+
+def config_overrides(overrides: Sequence[str], env: str) -> list[str]:
+    """The overrides that make a run's config differ from ``env``'s default one: the
+    system, seed, tracking, threads, device and Hydra's own left out, and every group
+    option that is its default (``explorer=random``, ``guide=<env>``, ...).
+
+    Args:
+        overrides: the run's Hydra overrides (``key=value``, ``+key=value``).
+        env: the system's name.
+
+    Returns:
+        The rest, ``key=value`` each, in the order given.
+    """
+    defaults = default_choices()
+    out = []
+    for item in overrides:
+        key, _, value = item.partition("=")
+        key = key.lstrip("+~")
+        if key in NOT_CONFIG or key.startswith(NOT_CONFIG_PREFIXES):
+            continue
+        default = defaults.get(key)
+        if default is not None and value == default.replace("${env}", env):
+            continue
+        out.append(f"{key}={value}")
+    return out
+
+
+def table_name(agent: str, params: dict[str, str]) -> str:
+    """The agent's name as the tables print it: ``model-free DQN`` for the model-free
+    runner, ``EpsGreedyExplore(ε per rollout)`` where no fixed ε is set (the paper writes
+    it without parameters), else ``gne.agent`` as it is."""
+    name = agent
+    if params.get("runner.kind") == "model_free":
+        name = f"model-free {name}"
+    if name.endswith("EpsGreedyExplore"):
+        name += "(ε per rollout)"
+    return name
+
+
+def label(agent: str, params: dict[str, str], overrides: Optional[Sequence[str]]) -> str:
+    """Tag ``gne.label``: :func:`table_name`, then in brackets the overrides that tell
+    configs of that name apart (what the name does not already state: :data:`IN_NAME`).
+
+    Args:
+        agent: the run's ``gne.agent``.
+        params: its params (the flattened config, as strings).
+        overrides: its :func:`config_overrides`, None where unknown.
+
+    Returns:
+        E.g. ``MBPO(DQN)`` or ``MBPO(DQN) [guide=dqn_weak]``.
+    """
+    rest = [o for o in overrides or () if o.partition("=")[0] not in IN_NAME]
+    name = table_name(agent, params)
+    return f"{name} [{' '.join(rest)}]" if rest else name
+
+
+def display_tags(agent: str, params: dict[str, str], overrides: Optional[Sequence[str]],
+                 env: str, seed: object) -> dict[str, str]:
+    """The tags by which the UI shows a run: ``gne.label``, ``gne.overrides`` (when the
+    overrides are known) and its run name ``<label>-seed<seed>``.
+
+    Args:
+        agent: the run's ``gne.agent``.
+        params: its params as strings.
+        overrides: the Hydra overrides it was run with (the whole list), None where unknown.
+        env: its system.
+        seed: its seed.
+
+    Returns:
+        The three tags (two without the overrides).
+    """
+    differ = None if overrides is None else config_overrides(overrides, env)
+    name = label(agent, params, differ)
+    tags = {LABEL_TAG: name, RUN_NAME_TAG: f"{name}-seed{seed}"}
+    if differ is not None:
+        tags[OVERRIDES_TAG] = " ".join(differ) or DEFAULTS
+    return tags
+
+
+def _old_root(rec: dict[str, Any], root: Path) -> Optional[Path]:
+    """The project root a record was made under, read off its ``tracking.archive`` (the
+    archive's absolute path then) or its sqlite ``tracking.uri``; None if neither tells."""
+    params = rec.get("params", {})
+    try:
+        inside = root.resolve().relative_to(project_root().resolve()).as_posix()
+    except ValueError:
+        inside = "experiments/runs"
+    where = str(params.get("tracking.archive", ""))
+    if where.startswith("/") and where.rstrip("/").endswith("/" + inside):
+        return Path(where.rstrip("/")[: -len(inside) - 1] or "/")
+    uri = str(params.get("tracking.uri", ""))
+    if uri.startswith("sqlite:////") and uri.endswith("/mlflow.db"):
+        return Path(uri[len("sqlite:///"):]).parent
+    return None
+
+
+def translated(rec: dict[str, Any], root: Path) -> dict[str, Any]:
+    """An archived record as a run made now would store it: paths relative to the project
+    root, and ``gne.label`` / ``gne.overrides`` / the run name where it has none."""
+    old = _old_root(rec, root)
+    roots = [old] if old is not None else []
+    params = portable_values(rec.get("params", {}), roots)
+    tags = portable_values(rec.get("tags", {}), roots)
+    if LABEL_TAG not in tags and "gne.agent" in tags:
+        shown = display_tags(tags["gne.agent"], params, command_overrides(tags.get("mlflow.source.name", "")),
+                             tags.get("gne.env", ""), tags.get("gne.seed", params.get("seed", "")))
+        tags.update(shown)
+    return {**rec, "params": params, "tags": tags}
+
+
 # -- saving ----------------------------------------------------------------------------------
 def record(client: MlflowClient, run: Run) -> dict[str, Any]:
     """What ``run.json`` holds of a run: everything the report and reuse read."""
@@ -93,8 +325,8 @@ def record(client: MlflowClient, run: Run) -> dict[str, Any]:
         "status": info.status,
         "start_time": info.start_time,
         "end_time": info.end_time,
-        "params": dict(sorted(data.params.items())),
-        "tags": {k: v for k, v in sorted(data.tags.items()) if k not in NOT_KEPT},
+        "params": portable_values(dict(sorted(data.params.items()))),
+        "tags": portable_values({k: v for k, v in sorted(data.tags.items()) if k not in NOT_KEPT}),
         "metrics": metrics,
     }
 
@@ -176,13 +408,14 @@ def archived(root: Optional[Path] = None) -> list[dict[str, Any]]:
 
 
 def restore_run(client: MlflowClient, exp_id: str, rec: dict[str, Any]) -> str:
-    """Create one archived run in experiment ``exp_id``, FINISHED as it was; returns its new
-    run id."""
+    """Create one archived run in experiment ``exp_id``, FINISHED as it was (its paths and
+    UI tags as :func:`translated` makes them); returns its new run id."""
     folder: Path = rec["folder"]
     try:
         where = str(folder.relative_to(project_root()))
     except ValueError:
         where = str(folder)
+    rec = translated(rec, folder.parent)
     tags = {**rec["tags"], RESTORED_TAG: where, ARCHIVED_ID_TAG: rec["run_id"]}
     run = client.create_run(exp_id, start_time=rec["start_time"], tags=tags)
     rid = run.info.run_id
@@ -202,27 +435,43 @@ def restore_run(client: MlflowClient, exp_id: str, rec: dict[str, Any]) -> str:
     return rid
 
 
+def target_experiment(rec: dict[str, Any]) -> str:
+    """The experiment an archived run is restored into: its system's
+    (:func:`system_experiment`) of the experiment it was made for."""
+    env = rec["tags"].get("gne.env")
+    return system_experiment(rec["experiment"], env) if env else rec["experiment"]
+
+
 def restore(uri: Optional[str], root: Optional[Path] = None) -> int:
     """Import every archived run whose config hash has no FINISHED run in the store (the
-    store's own runs win); returns how many were imported."""
+    store's own runs win, in its system's experiment or the one it was made for); returns
+    how many were imported. The experiments are made in name order (``gne/acrobot`` before
+    ``gne/cartpole``), so a fresh store numbers them alike everywhere."""
     root = root or default_dir()
     if not root.is_dir():
         return 0
     uri = resolve_uri(uri)
     client = MlflowClient(tracking_uri=uri)
-    experiments: dict[str, str] = {}  # name -> id, each checked and made once
     n = 0
     with _locked(root):
+        todo = []
         for rec in archived(root):
-            chash, name = rec["tags"].get(HASH_TAG), rec["experiment"]
+            chash = rec["tags"].get(HASH_TAG)
             if not chash:
                 continue
-            finished, _ = previous_runs(uri, name, chash)  # (None, None) where no such experiment
-            if finished is not None:
+            target = target_experiment(rec)
+            # (None, None) where no such experiment
+            if any(previous_runs(uri, name, chash)[0] is not None
+                   for name in dict.fromkeys([target, rec["experiment"]])):
                 continue
-            if name not in experiments:
-                experiments[name] = prepare_store(uri, name)
-            restore_run(client, experiments[name], rec)
+            todo.append((target, rec))
+        experiments: dict[str, str] = {}  # name -> id, each checked and made once
+        for target in sorted({t for t, _ in todo}):
+            experiments[target] = prepare_store(uri, target)
+        for target, rec in todo:
+            if env := rec["tags"].get("gne.env"):
+                describe_experiment(client, experiments[target], env)
+            restore_run(client, experiments[target], rec)
             n += 1
     return n
 
@@ -232,7 +481,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("action", choices=("save", "restore"))
     p.add_argument("--uri", default=None, help="MLflow tracking URI (default: sqlite mlflow.db at the project root)")
-    p.add_argument("--experiment", default="gne", help="save: the MLflow experiment (default gne)")
+    p.add_argument("--experiment", default=BASE_EXPERIMENT,
+                   help="save: the experiment, with its per-system ones E/<system> (default gne)")
     p.add_argument("--filter", default="", help="save: an MLflow filter on the runs (default: all FINISHED)")
     p.add_argument("--dir", type=Path, default=None, help="the archive (default experiments/runs)")
     a = p.parse_args(argv)
@@ -242,8 +492,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"restored {restore(uri, root)} run(s) from {root} into {uri}")
         return 0
     mlflow.set_tracking_uri(uri)
-    found = mlflow.search_runs(experiment_names=[a.experiment], filter_string=a.filter,
-                               output_format="list")
+    names = [e.name for e in MlflowClient(tracking_uri=uri).search_experiments()
+             if e.name == a.experiment or e.name.startswith(a.experiment + "/")]
+    found = mlflow.search_runs(experiment_names=names, filter_string=a.filter,
+                               output_format="list") if names else []
     done = save(uri, [r.info.run_id for r in found if r.info.status == "FINISHED"], root)
     print(f"saved {len(done)} run(s) to {root}")
     return 0

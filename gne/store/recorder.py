@@ -26,7 +26,7 @@ from gne import provenance
 from gne.config import Config, config_hash, flatten, group_hash
 from gne.errors import OwnerLost, describe
 from gne.store import owners
-from gne.store.archive import save_run
+from gne.store.archive import display_tags, portable_values, save_run
 from gne.store.lifecycle import ERROR_TAG, RunLifecycle
 from gne.store.location import prepare_store, project_root, resolve_uri
 from gne.store.owners import HEARTBEAT_TAG, JOB_TAG, OWNER_TAG, TOKEN_TAG, Owner, live_owner, slurm_job
@@ -111,21 +111,25 @@ class Recorder(Resumable, RunLifecycle):
         if resume is not None:
             return self._take_over(resume)
         cfg = self.cfg
+        # the config as strings, paths relative to the project root (no machine's folders)
+        flat = portable_values({k: str(v) for k, v in flatten(cfg).items()})
         tags = {
             "gne.env": cfg.env.name, "gne.agent": self.agent, "gne.seed": str(cfg.seed),
             "gne.config_hash": self.chash, "gne.group": group_hash(cfg), "gne.value": cfg.value.kind,
             "gne.sweep": self.sweep,
-            "mlflow.runName": f"{self.agent}-seed{cfg.seed}",
+            # how the UI names it: gne.label, gne.overrides, the run name
+            **display_tags(self.agent, flat, provenance.job_overrides(), cfg.env.name, cfg.seed),
             **(tags or {}),
         }
         root = str(project_root())
         tags.update(provenance.tags(root))
+        tags = portable_values(tags)
         tags.update(self._claim_tags())
         run = self.client.create_run(self.experiment_id, tags=tags)
         if not cfg.tracking.rerun:
             self._yield_to_earlier(run)
         self._hold(run.info.run_id)
-        params = [mlflow.entities.Param(k, str(v)[:6000]) for k, v in flatten(cfg).items()]
+        params = [mlflow.entities.Param(k, v[:6000]) for k, v in flat.items()]
         self.client.log_batch(self.rid, params=params)  # split into MLflow's 100-a-request by the client
         self.client.log_text(self.rid, self.resolved_yaml, "config.yaml")
         if tags.get("mlflow.source.git.dirty") == "true":
@@ -154,7 +158,7 @@ class Recorder(Resumable, RunLifecycle):
         tags = self._claim_tags()
         old = run.data.tags
         tags.update({"gne.resumed": "true", "gne.resumes": str(int(old.get("gne.resumes", "0")) + 1),
-                     "gne.resumed.by": provenance.command()[:5000]})
+                     "gne.resumed.by": portable_values({"by": provenance.command()})["by"][:5000]})
         commit = provenance.git_info(str(project_root())).get("mlflow.source.git.commit")
         if commit and commit != old.get("mlflow.source.git.commit"):
             tags["gne.resumed.commit"] = commit
