@@ -1,9 +1,11 @@
 import os
+import shutil
 from pathlib import Path
 
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from mlflow.tracking import MlflowClient
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,6 +26,27 @@ def make_cfg():
     return _make
 
 
+@pytest.fixture(scope="session")
+def _empty_store(tmp_path_factory):
+    """An sqlite store with MLflow's schema made once: its migrations take seconds, a copy
+    of the file none (artifacts go beside wherever the copy lies: gne.store.location)."""
+    path = tmp_path_factory.mktemp("template") / "mlflow.db"
+    MlflowClient(tracking_uri=f"sqlite:///{path}").search_experiments()
+    return path
+
+
 @pytest.fixture
-def store(tmp_path):
-    return f"sqlite:///{tmp_path / 'mlflow.db'}"
+def new_store(tmp_path, _empty_store):
+    """Fresh, empty sqlite stores in this test's folder: ``new_store("ref.db")`` is a URI."""
+
+    def _new(name: str = "mlflow.db") -> str:
+        shutil.copy(_empty_store, tmp_path / name)
+        return f"sqlite:///{tmp_path / name}"
+
+    return _new
+
+
+@pytest.fixture
+def store(new_store):
+    """A fresh, empty sqlite store (``tmp_path / 'mlflow.db'``): its URI."""
+    return new_store()

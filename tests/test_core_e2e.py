@@ -1,28 +1,18 @@
 """A tiny end-to-end run into a real temporary MLflow store: record, reuse, the CLI.
 
 Resume and determinism are checked for every brick in tests/test_contracts.py."""
-import subprocess
-import sys
-
 import numpy as np
 import pytest
-from mlflow.tracking import MlflowClient
 
 from gne.run import run
 from gne.store import mean_rewards
 from gne.traces import Trace
-from tests.conftest import ROOT
-
-
-def runs_of(uri):
-    client = MlflowClient(tracking_uri=uri)
-    exp = client.get_experiment_by_name("gne")
-    return client, client.search_runs([exp.experiment_id])
+from tests.helpers import gne, store_runs
 
 
 def test_smoke_run_records_every_episode(make_cfg, store):
     mar = run(make_cfg("budget=smoke", f"tracking.uri={store}"))
-    client, runs = runs_of(store)
+    client, runs = store_runs(store)
     assert len(runs) == 1
     r = runs[0]
     assert r.info.status == "FINISHED"
@@ -36,17 +26,14 @@ def test_smoke_run_records_every_episode(make_cfg, store):
     assert arts == {f"traces/episode_{t:03d}.npz" for t in range(4)}
     # same config and seed: the finished run is reused, not rerun
     assert run(make_cfg("budget=smoke", f"tracking.uri={store}")) == pytest.approx(mar)
-    assert len(runs_of(store)[1]) == 1
+    assert len(store_runs(store)[1]) == 1
 
 
-def test_cli_multirun_seed_range(tmp_path):
-    uri = f"sqlite:///{tmp_path / 'm.db'}"
-    out = subprocess.run(
-        [sys.executable, "-m", "gne.run", "env=acrobot", "budget=smoke", "budget.N=1",
-         f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path / 'sweep'}", "-m", "seed=0-2"],
-        cwd=ROOT, capture_output=True, text=True, timeout=300)
+def test_cli_multirun_seed_range(store, tmp_path):
+    out = gne("env=acrobot", "budget=smoke", "budget.N=1", f"tracking.uri={store}",
+              f"hydra.sweep.dir={tmp_path / 'sweep'}", "-m", "seed=0-2")
     assert out.returncode == 0, out.stderr[-2000:]
-    client, runs = runs_of(uri)
+    client, runs = store_runs(store)
     assert sorted(r.data.tags["gne.seed"] for r in runs) == ["0", "1", "2"]
     assert all(len(mean_rewards(client, r.info.run_id)) == 2 for r in runs)
 
@@ -57,7 +44,7 @@ GE = ("budget=smoke", "explorer=heating", "value=bootstrap", "guide.steps_per_ep
 
 def test_guide_and_explore_records_the_winning_temperature(make_cfg, store, tmp_path):
     run(make_cfg(*GE, f"tracking.uri={store}"))
-    client, (r,) = runs_of(store)
+    client, (r,) = store_runs(store)
     assert r.data.tags["gne.agent"] == "DQN(n=16,L=4)-Guide&Explore"
     assert r.data.tags["gne.value"] == "bootstrap" and r.data.params["guide.gamma"] == "0.95"
     assert len(client.get_metric_history(r.info.run_id, "winner_param_median")) == 3
@@ -75,7 +62,7 @@ def test_guide_and_explore_records_the_winning_temperature(make_cfg, store, tmp_
 def test_model_free_dqn_logs_every_real_episode(make_cfg, store):
     run(make_cfg("budget=smoke", "runner=model_free", "guide=dqn_paper", "guide.learning_starts=50",
                  f"tracking.uri={store}"))
-    client, (r,) = runs_of(store)
+    client, (r,) = store_runs(store)
     assert r.data.tags["gne.agent"] == "DQN" and r.info.status == "FINISHED"
     assert len(mean_rewards(client, r.info.run_id)) == 3 + 1
     arts = {a.path for a in client.list_artifacts(r.info.run_id, "traces")}

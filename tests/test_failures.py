@@ -4,11 +4,9 @@ Each test builds what it needs directly (a Config of the base schemas, a Recorde
 Hydra app), so it does not depend on the composition of the project's whole config.
 """
 import os
-import shutil
 import signal
 import socket
 import subprocess
-import sys
 import textwrap
 import time
 from pathlib import Path
@@ -17,30 +15,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import torch
-from mlflow.tracking import MlflowClient
 
 from gne.errors import OwnerError, OwnerLost, ResumeError, RewardError, StoreError
 from gne.guards import check_reward
 from gne.store import Owner, Recorder, live_owner, location, mean_rewards
 from gne.traces import Trace
+from tests.helpers import PY, ROOT, free_port, gne, store_runs
 
-ROOT = Path(__file__).resolve().parents[1]
-PY = sys.executable
 AGENT = "RSActor(n=16,L=4)"
-
-
-@pytest.fixture(scope="session")
-def _empty_store(tmp_path_factory):
-    """An sqlite store with MLflow's schema made once (its migrations take seconds)."""
-    path = tmp_path_factory.mktemp("template") / "mlflow.db"
-    MlflowClient(tracking_uri=f"sqlite:///{path}").search_experiments()
-    return path
-
-
-@pytest.fixture
-def store(tmp_path, _empty_store):
-    shutil.copy(_empty_store, tmp_path / "mlflow.db")
-    return f"sqlite:///{tmp_path / 'mlflow.db'}"
 
 
 def make_config(uri: str, seed: int = 0, **tracking_kw):
@@ -66,9 +48,7 @@ def record(rec: Recorder, episodes: int) -> None:
 
 
 def the_run(uri: str):
-    client = MlflowClient(tracking_uri=uri)
-    exp = client.get_experiment_by_name("gne")
-    runs = client.search_runs([exp.experiment_id])
+    client, runs = store_runs(uri)
     assert len(runs) == 1, [r.info.run_id for r in runs]
     return client, runs[0]
 
@@ -117,7 +97,7 @@ def test_a_non_finite_loss_ends_the_run_failed_naming_episode_and_loss(store):
     assert run.data.tags["gne.error"] == "NonFiniteLoss: episode 2: guide loss is nan (non-finite); the run stops"
 
 
-def test_running_ends_killed_on_keyboard_interrupt_and_finished_on_clean_exit(store, tmp_path, _empty_store):
+def test_running_ends_killed_on_keyboard_interrupt_and_finished_on_clean_exit(store, new_store):
     rec = Recorder(make_config(store), AGENT, "seed: 0\n")
     with pytest.raises(KeyboardInterrupt):
         with rec.running():
@@ -127,8 +107,7 @@ def test_running_ends_killed_on_keyboard_interrupt_and_finished_on_clean_exit(st
     assert run.info.status == "KILLED" and "gne.error" not in run.data.tags
     assert run.data.tags["gne.killed"] == "KeyboardInterrupt: operator"
 
-    shutil.copy(_empty_store, tmp_path / "other.db")
-    other = f"sqlite:///{tmp_path / 'other.db'}"
+    other = new_store("other.db")
     rec = Recorder(make_config(other), AGENT, "seed: 0\n")
     with rec.running():
         rec.start()
@@ -136,6 +115,7 @@ def test_running_ends_killed_on_keyboard_interrupt_and_finished_on_clean_exit(st
     assert the_run(other)[1].info.status == "FINISHED"
 
 
+@pytest.mark.slow
 def test_sigterm_marks_the_run_killed(store):
     """A real process killed with SIGTERM (``kill``, a scheduler): its run ends KILLED."""
     proc = child(f"""
@@ -176,6 +156,7 @@ def test_provenance_and_owner_tags(store):
 
 
 # -- one writer per run -------------------------------------------------------------------------
+@pytest.mark.slow
 def test_a_live_owner_is_refused_and_a_dead_one_taken_over(store):
     owner = child(f"""
         import time
@@ -278,12 +259,6 @@ def test_a_run_left_running_by_this_reused_worker_can_be_resumed(store):
 
 
 # -- bad stores fail fast -----------------------------------------------------------------------
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.mark.parametrize("uri,words", [
     ("sqlite:////proc/x.db", "cannot write the sqlite store /proc/x.db"),
     ("http://127.0.0.1:{port}", "no MLflow server answers"),
@@ -292,7 +267,7 @@ def _free_port() -> int:
 def test_an_unwritable_or_unreachable_store_fails_within_seconds(uri, words):
     if uri.startswith("postgresql"):
         pytest.importorskip("psycopg2", reason="psycopg2 (pip install -e '.[cluster]')")
-    uri = uri.format(port=_free_port())
+    uri = uri.format(port=free_port())
     t0 = time.perf_counter()
     with pytest.raises(StoreError, match=words) as err:
         Recorder(make_config(uri), AGENT, "seed: 0\n")
@@ -383,12 +358,12 @@ def test_the_reward_guard():
 APP = ROOT / "tests" / "sweep_app" / "app.py"
 
 
-def app(tmp_path, *args, env=None, timeout=240):
-    base = [f"out={tmp_path / 'out'}", f"tracking.uri=sqlite:///{tmp_path / 'm.db'}"]
-    return subprocess.run([PY, str(APP), *args, *base], capture_output=True, text=True,
-                          timeout=timeout, env=dict(os.environ, **(env or {})))
+def app(tmp_path, *args, env=None):
+    return gne(*args, f"out={tmp_path / 'out'}", f"tracking.uri=sqlite:///{tmp_path / 'm.db'}",
+               script=APP, env=env, timeout=240)
 
 
+@pytest.mark.slow
 def test_a_failed_job_does_not_stop_the_sweep_and_is_reported(tmp_path):
     out = app(tmp_path, "-m", "seed=0,1,2", "mode=a,b", "hydra/launcher=joblib",
               "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={tmp_path / 'sweep'}",
@@ -410,6 +385,7 @@ def test_a_failed_job_does_not_stop_the_sweep_and_is_reported(tmp_path):
     assert "jobs failed" not in ok.stderr
 
 
+@pytest.mark.slow
 def test_config_errors_are_one_line(tmp_path):
     out = app(tmp_path, "mode=c")
     assert out.returncode == 2

@@ -1,15 +1,12 @@
 """Beyond one machine, end to end with real processes: sweeps through ``python -m gne.run``
 into a real PostgreSQL-backed MLflow server and into sqlite, killed and failed jobs, two
 writers on one run, the submitit launchers. Everything binds to 127.0.0.1; every loop is
-bounded; every server started here is stopped here.
+bounded; every server started here is stopped here. All of it is ``make test-slow``.
 """
 import os
 import shlex
 import shutil
 import signal
-import socket
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -18,32 +15,11 @@ import pytest
 from mlflow.tracking import MlflowClient
 
 from gne.store import mean_rewards
+from tests.helpers import ROOT, free_port, gne, store_runs
 
-ROOT = Path(__file__).resolve().parents[1]
-PY = sys.executable
+pytestmark = pytest.mark.slow
 SMOKE = ("budget=smoke",)
 N = 3  # budget=smoke
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def gne(*args, env=None, timeout=300, popen=False):
-    cmd = [PY, "-m", "gne.run", *args]
-    env = dict(os.environ, MUJOCO_GL="disable", **(env or {}))
-    if popen:
-        return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
-    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
-
-
-def runs(uri, experiment="gne"):
-    client = MlflowClient(tracking_uri=uri)
-    exp = client.get_experiment_by_name(experiment)
-    return client, ([] if exp is None else client.search_runs([exp.experiment_id], max_results=1000))
 
 
 def by_seed(rs):
@@ -100,7 +76,7 @@ def test_sigterm_stops_an_in_process_sweep(tmp_path):
         deadline, started = time.monotonic() + 240, None
         while started is None and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.5)
-            client, rs = runs(uri)
+            client, rs = store_runs(uri)
             started = next((r for r in rs if r.info.status == "RUNNING"
                             and points(client, r.info.run_id) >= 2), None)
         assert started is not None, "seed 0 never got going"
@@ -109,7 +85,7 @@ def test_sigterm_stops_an_in_process_sweep(tmp_path):
     finally:
         proc.kill()
     assert proc.returncode != 0
-    client, rs = runs(uri)
+    client, rs = store_runs(uri)
     assert [(r.data.tags["gne.seed"], r.info.status) for r in rs] == [("0", "KILLED")]
 
 
@@ -128,7 +104,7 @@ def test_server_sweep_survives_a_killed_job_and_resumes_it(server, tmp_path):
         deadline = time.monotonic() + 240
         while victim is None and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.5)
-            for r in runs(server.uri, "scale")[1]:
+            for r in store_runs(server.uri, "scale")[1]:
                 if (r.data.tags.get("gne.seed") == "1" and r.info.status == "RUNNING"
                         and points(client, r.info.run_id) >= 2):
                     victim = r
@@ -141,13 +117,13 @@ def test_server_sweep_survives_a_killed_job_and_resumes_it(server, tmp_path):
         proc.kill()
     assert proc.returncode == 1, err[-3000:]
     assert "1 of 4 jobs failed" in err and "JobKilled" in err, err[-3000:]
-    client, rs = runs(server.uri, "scale")
+    client, rs = store_runs(server.uri, "scale")
     assert client.get_run(victim.info.run_id).info.status == "KILLED"
     assert sorted(r.info.status for r in rs) == ["FINISHED"] * 3 + ["KILLED"]
 
     again = gne(*sweep)
     assert again.returncode == 0, again.stderr[-3000:]
-    client, rs = runs(server.uri, "scale")
+    client, rs = store_runs(server.uri, "scale")
     seeds = by_seed(rs)
     assert sorted(seeds) == [0, 1, 2, 3] and all(len(v) == 1 for v in seeds.values())
     assert seeds[1][0].info.run_id == victim.info.run_id
@@ -177,7 +153,7 @@ def test_twenty_jobs_one_failure_then_only_what_is_missing(tmp_path):
     assert out.returncode == 1, out.stderr[-3000:]
     err = out.stderr
     assert "1 of 20 jobs failed" in err and "RuntimeError: injected fault" in err, err[-3000:]
-    client, rs = runs(uri)
+    client, rs = store_runs(uri)
     seeds = by_seed(rs)
     assert len(rs) == 20 and sorted(seeds) == list(range(20))
     failed = seeds[7][0]
@@ -190,10 +166,9 @@ def test_twenty_jobs_one_failure_then_only_what_is_missing(tmp_path):
 
     cmds = [ln.strip() for ln in err.splitlines() if ln.strip().startswith("python -m gne.run")]
     assert len(cmds) == 1 and cmds[0].endswith("seed=7"), cmds
-    rerun = subprocess.run([PY, *shlex.split(cmds[0])[1:]], cwd=ROOT, capture_output=True,
-                           text=True, timeout=300, env=dict(os.environ, MUJOCO_GL="disable"))
+    rerun = gne(*shlex.split(cmds[0])[3:])  # the printed `python -m gne.run ...`, as it is
     assert rerun.returncode == 0, rerun.stderr[-3000:]
-    client, rs = runs(uri)
+    client, rs = store_runs(uri)
     assert len(rs) == 20 and all(r.info.status == "FINISHED" for r in rs)
     for r in rs:
         if r.info.run_id != failed.info.run_id:
@@ -204,7 +179,7 @@ def test_twenty_jobs_one_failure_then_only_what_is_missing(tmp_path):
 
     whole = gne(*sweep, timeout=600)
     assert whole.returncode == 0, whole.stderr[-3000:]
-    client, rs = runs(uri)
+    client, rs = store_runs(uri)
     assert {r.info.run_id: r.info.end_time for r in rs} == {
         **ends, failed.info.run_id: resumed.info.end_time}
 
@@ -223,7 +198,7 @@ def test_two_processes_on_one_config_make_one_run(tmp_path):
         a.kill()
         b.kill()
     codes = sorted([a.returncode, b.returncode])
-    client, rs = runs(uri)
+    client, rs = store_runs(uri)
     assert len(rs) == 1, [r.info.run_id for r in rs]
     run = rs[0]
     assert run.info.status == "FINISHED" and points(client, run.info.run_id) == n + 1
@@ -247,7 +222,7 @@ def test_submitit_local_sweep(tmp_path):
               "threads=${hydra:launcher.cpus_per_task}",
               f"hydra.sweep.dir={tmp_path / 'sweep'}", "-m", "seed=0-3")
     assert out.returncode == 0, out.stderr[-3000:]
-    client, rs = runs(uri)
+    client, rs = store_runs(uri)
     assert sorted(int(r.data.tags["gne.seed"]) for r in rs) == [0, 1, 2, 3]
     for r in rs:
         assert r.info.status == "FINISHED" and r.data.params["threads"] == "1"
@@ -277,7 +252,7 @@ def test_slurm_preset_submits_what_it_says(tmp_path):
     for line in ("--array=0-3%4", "--cpus-per-task=1", "--partition=cpu", "--signal=USR2@120",
                  "--time=240", "--mem=4GB"):
         assert f"#SBATCH {line}" in script, script
-    assert runs(uri)[1] == []  # no job ran
+    assert store_runs(uri)[1] == []  # no job ran
 
 
 # -- bad input on the command line --------------------------------------------------------------
@@ -289,7 +264,7 @@ def test_bad_input_is_one_line_and_fast(tmp_path):
     assert "heating" in out.stderr and len(out.stderr.strip().splitlines()) == 1
     out = gne("budget.n=0", f"tracking.uri={uri}")
     assert out.returncode == 2 and out.stderr.strip() == "error: budget.n must be >= 1, got 0"
-    assert runs(uri)[1] == []  # nothing recorded
+    assert store_runs(uri)[1] == []  # nothing recorded
 
     # a single run, and a sweep (stopped before any job starts)
     for bad, words, multirun in (
