@@ -4,7 +4,7 @@ PIP     := .venv/bin/pip
 TORCH   := torch==2.13.0
 export MUJOCO_GL := disable
 
-.PHONY: run test lint bench clean-store venv
+.PHONY: run test test-slow ci lint bench clean-store venv
 
 venv: .venv/.installed
 
@@ -16,12 +16,24 @@ venv: .venv/.installed
 	$(PIP) install -q -e '.[test,lint,cluster]'
 	touch $@
 
-# A short Acrobot experiment (RSActor, a few minutes) into the default store ./mlflow.db
+# A short Acrobot experiment (RSActor, 20 episodes) into the default store ./mlflow.db.
+# One torch thread: two on a 2-core machine run ~10x slower as soon as anything else runs.
+# On an idle machine with many cores more threads help: make run THREADS=8
 run: venv
-	$(PY) -m gne.run env=acrobot budget.N=20 threads=2
+	$(PY) -m gne.run env=acrobot budget.N=20 threads=$(or $(THREADS),1)
 
+# the suite without the long end-to-end tests (every brick's contract and the real MLflow
+# store are in it: a few minutes on 2 cores); test-slow: the rest (real servers, sweeps of
+# many jobs, killed processes); ci: all of it from a fresh clone (.ci/run)
 test: venv
-	$(PY) -m pytest
+	$(PY) -m pytest -m "not slow" $(PYTEST_ARGS)
+
+# pytest's exit 5 (nothing collected, e.g. a -k that selects no slow test) is no failure
+test-slow: venv
+	$(PY) -m pytest -m slow $(PYTEST_ARGS) || [ $$? -eq 5 ]
+
+ci:
+	.ci/run
 
 # ruff over the tree, mypy over gne/ (settings in pyproject.toml); both run, either fails it
 lint: venv
@@ -39,7 +51,8 @@ clean-store:
 # (FINISHED runs with the same config hash are reused), then write
 # experiments/results/<name>[.quick].md / .csv / .png. See docs/report.md.
 #   make table1 SEEDS=0,1,2 QUICK=1 JOBS=2      GPU=1: also the rows marked as GPU work
-#   THREADS=1 (torch threads per run; default cores // JOBS, too many on a shared machine)
+#   THREADS=4 (torch threads per run; default 1: more pay only on an idle machine with
+#              cores to spare, JOBS x THREADS <= cores)
 #   make table6 DRY=1                            print the plan and the table; run and write nothing
 #   URI=sqlite:////abs/m.db EXPERIMENT=name SET="budget=smoke" (extra overrides) OUT=prefix
 #   ROWS="RSActor(n=100,L=10);MBPO" (only the rows whose label contains one of these, ;-separated)

@@ -18,7 +18,7 @@ from gne.report import __main__ as report_cli
 from gne.report import make as make_cli
 from gne.report.aggregate import fmt_pm, pool
 from gne.report.collect import collect, selected_param_series, status
-from gne.report.execute import command, cores, hydra_value
+from gne.report.execute import command, hydra_value
 from gne.report.group import group_runs
 from gne.report.make import make, selected_rows
 from gne.report.plan import Composer, RowPlan, SeedPlan, describe, plan
@@ -289,12 +289,13 @@ def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path
     big.row = dataclasses.replace(big.row, note="heavy: needs cores")
     assert status(big, 0, 4, False) == "not run (heavy: needs cores)"
 
-    # what would be launched for the missing seeds: one multirun, workers x threads <= cores
+    # what would be launched for the missing seeds: one multirun, one torch thread per worker
+    # unless --threads says more
     cmd = command(rs, store, EXP, jobs=2, sweep_dir=tmp_path / "sweep")
     assert cmd[1:5] == ["-m", "gne.run", "-m", "env=acrobot"]
     assert "hydra/launcher=joblib" in cmd and "hydra.launcher.n_jobs=2" in cmd
-    assert f"threads={max(1, cores() // 2)}" in cmd and cmd[-1] == "seed=1,2,3"
-    assert "threads=1" in command(rs, store, EXP, jobs=2, sweep_dir=tmp_path / "sweep", threads=1)
+    assert "threads=1" in cmd and cmd[-1] == "seed=1,2,3"
+    assert "threads=4" in command(rs, store, EXP, jobs=2, sweep_dir=tmp_path / "sweep", threads=4)
     assert not any(a.startswith("tracking.archive=") for a in cmd)
     assert f"tracking.archive={tmp_path / 'runs'}" in command(rs, store, EXP, 2, tmp_path, archive=tmp_path / "runs")
     assert f"tracking.uri={store}" in cmd and f"tracking.experiment={EXP}" in cmd

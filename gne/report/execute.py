@@ -1,14 +1,14 @@
 """Running what a plan is missing: one Hydra multirun of ``gne.run`` per row, its output
 streamed through; a row that fails is remembered (``RowPlan.failed``) and the others go on.
 
-Every job gets ``threads = cores // workers`` torch threads, so workers × threads ≤ cores,
-unless ``--threads`` says how many (on a machine shared with other jobs, cores // workers
-oversubscribes it: one thread per job is then the faster choice).
+Every job gets one torch thread unless ``--threads`` says how many: on a machine shared
+with other jobs more threads than free cores thrash (two threads on 2 busy cores run ~10×
+slower than one); on an idle many-core machine ``--threads`` with workers × threads ≤ cores
+uses the spare cores.
 """
 from __future__ import annotations
 
 import collections
-import os
 import re
 import subprocess
 import sys
@@ -18,13 +18,6 @@ from typing import Optional, Sequence
 
 from gne.report.plan import RowPlan, reason, seedlist
 from gne.store import project_root
-
-
-def cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
 
 
 def hydra_value(value: object) -> str:
@@ -45,7 +38,7 @@ def command(rp: RowPlan, uri: str, experiment: str, jobs: int, sweep_dir: Path,
     is one)."""
     seeds = [s.seed for s in rp.to_run] if seeds is None else list(seeds)
     n_jobs = max(1, min(jobs, len(seeds)))
-    threads = threads or max(1, cores() // n_jobs)
+    threads = threads or 1
     return [sys.executable, "-m", "gne.run", "-m", *rp.overrides,
             f"tracking.uri={hydra_value(uri)}", f"tracking.experiment={hydra_value(experiment)}",
             f"threads={threads}",

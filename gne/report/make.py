@@ -5,7 +5,7 @@ For every row and seed the config is composed (Hydra compose API) and hashed exa
 ``gne.run`` does; a FINISHED run with that hash in the store is reused, an unfinished one
 with a checkpoint is resumed and anything else is (re)run — through one Hydra multirun per
 row (``python -m gne.run <overrides> -m seed=...``, joblib launcher, ``--jobs`` workers ×
-``threads`` torch threads ≤ cores). A row whose config does not compose yet, or whose actor
+``--threads`` torch threads each, default 1). A row whose config does not compose yet, or whose actor
 cannot be built, is reported "unavailable: <reason>"; a row that fails prints its error; the
 table renders in every case.
 
@@ -153,9 +153,9 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
     p.add_argument("--quick", action="store_true", help="the reduced budget (experiments/common.py QUICK)")
     p.add_argument("--set", dest="extra", action="append", default=[], metavar="OVERRIDE",
                    help="extra Hydra override for every row (repeatable; the table is labelled custom)")
-    p.add_argument("--jobs", type=int, default=1, help="parallel runs (joblib workers); threads = cores // jobs")
+    p.add_argument("--jobs", type=int, default=1, help="parallel runs (joblib workers)")
     p.add_argument("--threads", type=int, default=None,
-                   help="torch threads per run (default cores // jobs; 1 on a machine other jobs share)")
+                   help="torch threads per run (default 1; more on an idle machine: jobs x threads <= cores)")
     p.add_argument("--gpu", action="store_true", help="also run the rows marked as GPU work")
     p.add_argument("--uri", default=None, help="MLflow tracking URI (default: sqlite mlflow.db at the project root)")
     p.add_argument("--experiment", default="gne", help="MLflow experiment (default: gne, as gne.run)")
