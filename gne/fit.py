@@ -89,7 +89,13 @@ ConfigStore.instance().store(name="base_fit", node=FitConfig)
 
 
 def validate(cfg: DictConfig) -> FitConfig:
-    """Type- and range-check a composed fit config (the bricks' own checks included)."""
+    """Type- and range-check a composed fit config.
+
+    Args:
+        cfg: the config Hydra composed from ``conf/fit.yaml``.
+    Returns:
+        the typed config, the bricks' own checks and the value's adjustment of the guide done.
+    """
     missing = sorted(OmegaConf.missing_keys(cfg))
     if missing:
         raise ConfigError(f"missing config value(s): {', '.join(missing)}")
@@ -129,7 +135,13 @@ def _split(logs: Logs, holdout: int) -> tuple[list, list]:
 
 
 def fit(c: FitConfig) -> FitResult:
-    """Validate the logs, fit, train, record; see the module docstring."""
+    """One round: validate the logs, fit, train, record (see the module docstring).
+
+    Args:
+        c: the validated config.
+    Returns:
+        the run id, the actor's URI, the logs, the report and the fitted bricks.
+    """
     torch.set_num_threads(c.threads)
     system = spec_system(c.system)
     logged = c.system.reward == LOGGED
@@ -205,8 +217,15 @@ def fit(c: FitConfig) -> FitResult:
 
 
 def continue_from(c: FitConfig, ref: str, uri: str, model: Any, actor: Any, episodes: int) -> None:
-    """Restore the model and the guide of the previous round's actor ``ref``; refuse one of
-    another system, of other bricks, or fitted on as many episodes or more."""
+    """Restore the model and the guide of the previous round's actor.
+
+    Args:
+        c: this round's config.
+        ref: ``runs:/<id>/actor`` of the round before.
+        uri: the tracking URI.
+        model, actor: this round's bricks, restored in place.
+        episodes: the episodes this round fits on; the previous actor must have seen fewer.
+    """
     blob = load_logged_actor(ref, uri)
     prev = blob["config"]
     for key in ("model", "guide", "explorer", "planner", "value", "actor"):
@@ -225,7 +244,14 @@ def continue_from(c: FitConfig, ref: str, uri: str, model: Any, actor: Any, epis
 
 
 def describe(c: FitConfig, report: dict[str, float]) -> str:
-    """The registered version's description: the data and the model's held-out errors."""
+    """The registered version's description.
+
+    Args:
+        c: the config.
+        report: the fit's report.
+    Returns:
+        the agent, the data and the model's held-out errors, in one line.
+    """
     errs = "; ".join(f"{key} {v:.4g}" for key, v in report.items() if "rmse/" in key)
     return (f"{agent_name(c)} fitted on {int(report['episodes'])} logged episodes "  # type: ignore[arg-type]
             f"({int(report['transitions'])} transitions) of {c.system.name}; held-out errors: "

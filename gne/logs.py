@@ -53,7 +53,13 @@ class Logs:
 
 
 def log_files(pattern: str) -> list[str]:
-    """The files a path or glob names (sorted); refuses none found or an unknown suffix."""
+    """The files of ``logs=``.
+
+    Args:
+        pattern: a file or a glob (``**`` recursive).
+    Returns:
+        the files, sorted; LogError when none matches or one is not .parquet / .csv.
+    """
     files = sorted(glob.glob(os.path.expanduser(pattern), recursive=True)) or (
         [pattern] if Path(pattern).is_file() else [])
     if not files:
@@ -65,6 +71,13 @@ def log_files(pattern: str) -> list[str]:
 
 
 def content_hash(files: list[str]) -> str:
+    """The logs' identity in the run (tag ``gne.logs_sha256``).
+
+    Args:
+        files: the log files.
+    Returns:
+        the hex SHA-256 of their names and bytes, in sorted order.
+    """
     h = hashlib.sha256()
     for f in sorted(files):
         h.update(Path(f).name.encode() + b"\0")
@@ -179,9 +192,17 @@ def _episode(path: str, df: pd.DataFrame, rows: np.ndarray, ep: str, cfg: System
 
 
 def read_logs(pattern: str, cfg: SystemConfig, reward_fn: Optional[Callable] = None) -> Logs:
-    """Read and validate every log ``pattern`` names for system ``cfg``; ``reward_fn`` (the
-    system's reward, None when it is ``logged``) recomputes each reward and, where the log
-    has a reward column, must agree with it. Raises :class:`LogError` on the first problem."""
+    """Read and validate every log of a system.
+
+    Args:
+        pattern: a file or a glob.
+        cfg: the system file: the columns, the action space, the bounds.
+        reward_fn: the system's reward (None when it is ``logged``): it gives each trace's
+            rewards and, where the log has a reward column, must agree with it.
+    Returns:
+        the validated :class:`Logs`; :class:`LogError` names the file, row and column of
+        the first problem.
+    """
     if cfg.reward != LOGGED and reward_fn is None:
         raise ValueError(f"system {cfg.name!r} has a reward function: pass it as reward_fn")
     files = log_files(pattern)
@@ -206,7 +227,14 @@ def read_logs(pattern: str, cfg: SystemConfig, reward_fn: Optional[Callable] = N
 
 
 def write_log(path: str, trace: Trace, cfg: SystemConfig, episode: str = "0") -> None:
-    """A trace as a log file (the inverse of :func:`read_logs`; Parquet or CSV by suffix)."""
+    """A trace as a log file, the inverse of :func:`read_logs`.
+
+    Args:
+        path: the file (``.parquet`` or ``.csv``).
+        trace: the episode.
+        cfg: the system file (column names).
+        episode: the episode id written in every row.
+    """
     T = trace.T
     data: dict[str, object] = {cfg.episode_column: [episode] * (T + 1), cfg.t_column: np.arange(T + 1)}
     for j, n in enumerate(cfg.obs_names):

@@ -16,7 +16,15 @@ HELDOUT = "heldout"  # a fit run's artifact folder: held-out episodes beside the
 
 @torch.inference_mode()
 def open_loop(model: Any, obs0: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """The model's trajectory from starts obs0 [B, d] under actions [B, H, ...] -> [B, H+1, d]."""
+    """The model rolled open loop.
+
+    Args:
+        model: has ``step(obs, act)``.
+        obs0: the starts [B, d].
+        actions: the actions [B, H, ...].
+    Returns:
+        the trajectories [B, H+1, d], the starts first.
+    """
     obs = torch.as_tensor(obs0, dtype=torch.float32)
     out = [obs]
     acts = torch.as_tensor(actions)
@@ -27,8 +35,15 @@ def open_loop(model: Any, obs0: np.ndarray, actions: np.ndarray) -> np.ndarray:
 
 
 def horizon_predictions(model: Any, trace: Any, H: int) -> np.ndarray:
-    """The H-step open-loop prediction of s_{t+H} from every start s_t of one trace
-    [T − H + 1, d] (row i predicts ``trace.obs[i + H]``; empty when T < H)."""
+    """The H-step open-loop prediction from every start of one trace.
+
+    Args:
+        model: has ``step(obs, act)``.
+        trace: the logged episode.
+        H: the horizon.
+    Returns:
+        [T − H + 1, d]: row i predicts ``trace.obs[i + H]`` (empty when T < H).
+    """
     starts = trace.T - H + 1
     if starts < 1:
         return np.zeros((0, trace.obs.shape[1]), np.float32)
@@ -37,8 +52,16 @@ def horizon_predictions(model: Any, trace: Any, H: int) -> np.ndarray:
 
 
 def horizon_errors(model: Any, traces: Sequence[Any], H: int) -> np.ndarray:
-    """RMSE per observable [d] of the H-step open-loop prediction over every start of every
-    trace long enough (NaN where no trace has H transitions)."""
+    """The H-step open-loop RMSE.
+
+    Args:
+        model: has ``step(obs, act)``.
+        traces: the held-out episodes.
+        H: the horizon.
+    Returns:
+        the RMSE per observable [d] over every start of every trace long enough (NaN when
+        none has H transitions).
+    """
     sq, count = None, 0
     for tr in traces:
         starts = tr.T - H + 1
@@ -54,7 +77,16 @@ def horizon_errors(model: Any, traces: Sequence[Any], H: int) -> np.ndarray:
 
 
 def model_errors(model: Any, traces: Sequence[Any], H: int, names: Sequence[str]) -> dict[str, float]:
-    """``one_step_rmse/<name>`` and ``step<H>_rmse/<name>`` for every observable."""
+    """The one-step and H-step errors as run metrics.
+
+    Args:
+        model: has ``step(obs, act)``.
+        traces: the held-out episodes.
+        H: the horizon.
+        names: the observables.
+    Returns:
+        ``one_step_rmse/<name>`` and ``step<H>_rmse/<name>`` for every observable.
+    """
     one, many = horizon_errors(model, traces, 1), horizon_errors(model, traces, H)
     out = {f"one_step_rmse/{n}": float(v) for n, v in zip(names, one, strict=True)}
     out.update({f"step{H}_rmse/{n}": float(v) for n, v in zip(names, many, strict=True)})

@@ -28,7 +28,13 @@ from gne.store import resolve_uri  # noqa: E402
 
 
 def run_id_of(ref: str) -> str:
-    """``runs:/<id>[/...]`` or a bare run id -> the id."""
+    """The run id of a reference.
+
+    Args:
+        ref: ``runs:/<id>[/...]`` or a bare run id.
+    Returns:
+        the id; ValueError for anything else.
+    """
     m = re.fullmatch(r"(?:runs:/)?([0-9a-f]{32})(?:/.*)?", ref.strip())
     if m is None:
         raise ValueError(f"{ref!r} is not runs:/<run_id> nor a run id")
@@ -36,7 +42,15 @@ def run_id_of(ref: str) -> str:
 
 
 def plot_episode(data: dict[str, np.ndarray], title: str, path: Path) -> Path:
-    """Logged vs predicted trajectories of one held-out episode, one panel per observable."""
+    """Logged vs predicted trajectories of one held-out episode, one panel per observable.
+
+    Args:
+        data: the episode's ``heldout/`` file (names, obs, H, one_step, h_step).
+        title: the figure's title.
+        path: the PNG to write.
+    Returns:
+        ``path``.
+    """
     names, obs, H = [str(n) for n in data["names"]], data["obs"], int(data["H"])
     one, many = data["one_step"], data["h_step"]
     cols = 2
@@ -63,7 +77,14 @@ def plot_episode(data: dict[str, np.ndarray], title: str, path: Path) -> Path:
 
 
 def error_table(metrics: dict[str, float], names: Sequence[str]) -> str:
-    """Markdown: one row per observable, its held-out one-step and H-step RMSE."""
+    """The held-out errors as a markdown table.
+
+    Args:
+        metrics: the run's metrics.
+        names: the observables.
+    Returns:
+        one row per observable: its one-step and H-step RMSE.
+    """
     horizons = sorted({k.split("_rmse/")[0] for k in metrics if "_rmse/" in k and not k.startswith("one_")})
     head = ["observable", "one-step RMSE", *(f"{h[4:]}-step RMSE" for h in horizons)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -75,7 +96,15 @@ def error_table(metrics: dict[str, float], names: Sequence[str]) -> str:
 
 
 def model_report(ref: str, out: Path, uri: Optional[str] = None) -> Path:
-    """Write ``<out>.md`` and one ``<out>.<episode>.png`` per held-out episode; returns the md."""
+    """Write the model report of a fit run.
+
+    Args:
+        ref: ``runs:/<id>[/actor]`` of a ``gne.fit`` run, or its id.
+        out: the output prefix: ``<out>.md`` and one ``<out>.<episode>.png`` per held-out episode.
+        uri: the tracking URI (None: the project's store).
+    Returns:
+        the markdown file.
+    """
     client = MlflowClient(tracking_uri=resolve_uri(uri))
     rid = run_id_of(ref)
     run = client.get_run(rid)

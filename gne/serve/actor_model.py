@@ -98,14 +98,26 @@ class ActorModel(PythonModel):
 
 
 def read_blob(path: Path) -> dict[str, Any]:
-    """``actor.pt``: {"config": DeployConfig, "state": model / actor / reward states}."""
+    """Read an actor's file.
+
+    Args:
+        path: ``actor.pt`` of a logged actor.
+    Returns:
+        {"config": its DeployConfig, "state": the model / actor / reward states}.
+    """
     return torch.load(path, map_location="cpu", weights_only=False)
 
 
 def load_logged_actor(ref: str, tracking_uri: Optional[str] = None) -> dict[str, Any]:
-    """The configs and states of a logged actor (``runs:/<id>/actor``), without building it.
+    """The configs and states of a logged actor, without building it.
 
-    Raises ConfigError when ``ref`` cannot be read or holds no gne actor."""
+    Args:
+        ref: ``runs:/<id>/actor`` (any MLflow model URI).
+        tracking_uri: the store (None: MLflow's current one).
+    Returns:
+        what :func:`read_blob` returns; ConfigError when ``ref`` cannot be read or holds no
+        gne actor.
+    """
     before = mlflow.get_tracking_uri()
     if tracking_uri:  # download_artifacts resolves a runs:/ model through the global URI only
         mlflow.set_tracking_uri(tracking_uri)
@@ -124,7 +136,14 @@ def load_logged_actor(ref: str, tracking_uri: Optional[str] = None) -> dict[str,
 
 
 def decisions_frame(rows: list[dict[str, Any]], cfg: DeployConfig) -> pd.DataFrame:
-    """The decisions as the signature's columns (the plant logs them beside each step)."""
+    """The decisions as the signature's columns (the plant logs them beside each step).
+
+    Args:
+        rows: one :meth:`Decider.decide` result per observation.
+        cfg: the deployed actor's config (column names).
+    Returns:
+        one row per decision.
+    """
     a = cfg.system.actions
     out: dict[str, Any] = {}
     if a.n is not None:
@@ -142,6 +161,14 @@ def decisions_frame(rows: list[dict[str, Any]], cfg: DeployConfig) -> pd.DataFra
 
 
 def signature(cfg: DeployConfig) -> ModelSignature:
+    """The model's signature.
+
+    Args:
+        cfg: the deployed actor's config.
+    Returns:
+        inputs: one double per observable; outputs: the decision columns; params:
+        ``deadline_ms``, ``seed``.
+    """
     a = cfg.system.actions
     act = ([ColSpec("long", a.names[0])] if a.n is not None else [ColSpec("double", n) for n in a.names])
     outputs = Schema([*act, ColSpec("double", "winner_param"), ColSpec("double", "predicted_return"),
@@ -166,10 +193,16 @@ def _requirements() -> list[str]:
 
 def log_actor(cfg: DeployConfig, state: dict[str, Any], registered_model_name: Optional[str] = None,
               description: Optional[str] = None) -> str:
-    """Log the actor into the active MLflow run as ``actor/``; returns its ``runs:/`` URI.
+    """Log the actor into the active MLflow run as ``actor/``.
 
-    ``registered_model_name`` also registers it in the model registry, ``description``
-    (the run's MAR, the fit's errors) written on the new version."""
+    Args:
+        cfg: the bricks' configs.
+        state: the model / actor (/ reward) states.
+        registered_model_name: also register it in the model registry under this name.
+        description: written on the new registered version (the run's MAR, the fit's errors).
+    Returns:
+        its ``runs:/<run_id>/actor`` URI.
+    """
     run = mlflow.active_run()
     if run is None:
         raise RuntimeError("log_actor needs an active MLflow run")
@@ -193,8 +226,15 @@ def log_actor(cfg: DeployConfig, state: dict[str, Any], registered_model_name: O
 
 def log_run_actor(cfg: Any, model: Any, actor: Any, registered_model_name: Optional[str] = None,
                   description: Optional[str] = None) -> str:
-    """Log the actor of a loop run (``cfg``: its :class:`gne.config.Config`; ``model`` and
-    ``actor`` as the run left them) into the active MLflow run, as :func:`log_actor`."""
+    """Log the actor of a loop run into the active MLflow run, as :func:`log_actor`.
+
+    Args:
+        cfg: the run's :class:`gne.config.Config`.
+        model, actor: as the run left them.
+        registered_model_name, description: as for :func:`log_actor`.
+    Returns:
+        its ``runs:/<run_id>/actor`` URI.
+    """
     deploy = DeployConfig(system=system_of_env(cfg.env, cfg.budget.T), budget=cfg.budget, model=cfg.model,
                           guide=cfg.guide, explorer=cfg.explorer, planner=cfg.planner, value=cfg.value,
                           actor=cfg.actor, seed=cfg.seed, meta={"agent": actor.name})

@@ -53,9 +53,15 @@ class DeployConfig:
 
 
 def system_of_env(env: EnvConfig, T: int) -> SystemConfig:
-    """The system file of a benchmark system (a gymnasium env): its spaces, reward and r̄,
-    observables named ``obs_0``.. (a gymnasium observation has no names), so the actor of a
-    loop run deploys as a fit's does."""
+    """The system file of a benchmark system, so that a loop run's actor deploys as a fit's.
+
+    Args:
+        env: the benchmark system (a gymnasium env and its reward).
+        T: the live-test length.
+    Returns:
+        its spaces, reward and r̄, the observables named ``obs_0``, ``obs_1``, ... (a
+        gymnasium observation has no names).
+    """
     import gymnasium as gym
 
     from gne.systems import make_system
@@ -88,8 +94,17 @@ class Shot(NamedTuple):
 @torch.inference_mode()
 def deadline_trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolicies, n: int,
                      L: int, score: Score, deadline: Optional[float] = None) -> Shot:
-    """Random shooting from ``s`` [d_s] as ``trajopt``; ``deadline`` (a ``time.perf_counter``
-    value) ends the rollouts after the step that crosses it."""
+    """Random shooting from ``s`` as ``trajopt``, with a deadline.
+
+    Args:
+        s: the observation [d_s].
+        step, reward, policies, score: the model, the reward, the explorer and the score.
+        n, L: the budget.
+        deadline: a ``time.perf_counter`` value: the rollouts end after the step that
+            crosses it (None: all L steps).
+    Returns:
+        the best rollout's first action, index, score and predicted s_2, and the steps done.
+    """
     obs = s.reshape(1, -1).expand(n, -1)
     rewards = torch.empty(n, L, device=obs.device)
     first: Optional[torch.Tensor] = None
@@ -143,7 +158,15 @@ class Decider:
         seed_everything(seed)
 
     def decide(self, s: np.ndarray, deadline: Optional[float] = None) -> dict[str, Any]:
-        """One decision from observation ``s`` [d_s]: the action and what it predicts."""
+        """One decision.
+
+        Args:
+            s: the observation [d_s].
+            deadline: as for :func:`deadline_trajopt`.
+        Returns:
+            the action, ``winner_param``, ``predicted_return``, ``predicted_next`` [d_s],
+            ``planned_steps``, ``deadline_hit`` and ``decision_ms``.
+        """
         t0 = time.perf_counter()
         obs = torch.as_tensor(np.asarray(s, dtype=np.float32), device=self.device)
         b, sysm = self.cfg.budget, self.system

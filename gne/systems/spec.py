@@ -135,7 +135,15 @@ class QuadraticReward:
 
     def fit(self, obs: np.ndarray, act: np.ndarray, nxt: np.ndarray, r: np.ndarray,
             ridge: float = 1e-6) -> float:
-        """Fit to logged transitions; returns the fit's RMS error."""
+        """Fit to logged transitions.
+
+        Args:
+            obs, act, nxt: s_t [N, d_s], a_t [N] or [N, d_a], s_{t+1} [N, d_s].
+            r: the logged rewards r_t [N].
+            ridge: the ridge term, relative to N.
+        Returns:
+            the fit's RMS error on those transitions.
+        """
         self.mean, self.std = torch.zeros(0), torch.zeros(0)
         z = self._z(torch.as_tensor(obs), torch.as_tensor(act), torch.as_tensor(nxt))
         self.mean, self.std = z.mean(0), z.std(0).clamp_min(1e-6)
@@ -157,7 +165,13 @@ class QuadraticReward:
 
 
 def system_config(node: Any) -> SystemConfig:
-    """A checked :class:`SystemConfig` from a composed node, a dict or a YAML file path."""
+    """A checked :class:`SystemConfig`.
+
+    Args:
+        node: a :class:`SystemConfig` (as Hydra composed it), a dict, or a YAML file's path.
+    Returns:
+        the config, its ranges checked; a bad file raises ConfigError naming the key.
+    """
     if isinstance(node, SystemConfig):
         cfg = node
     else:
@@ -179,7 +193,13 @@ def system_config(node: Any) -> SystemConfig:
 
 
 def spaces(cfg: SystemConfig) -> tuple[gym.spaces.Box, gym.Space]:
-    """The observation box (±inf where no bound is given) and the action space."""
+    """The system's spaces.
+
+    Args:
+        cfg: the system file.
+    Returns:
+        (the observation Box, ±inf where no bound is given; the action space, Discrete or Box).
+    """
     low = np.array([-np.inf if o.low is None else o.low for o in cfg.observations], dtype=np.float32)
     high = np.array([np.inf if o.high is None else o.high for o in cfg.observations], dtype=np.float32)
     obs = gym.spaces.Box(low, high, dtype=np.float32)
@@ -190,8 +210,14 @@ def spaces(cfg: SystemConfig) -> tuple[gym.spaces.Box, gym.Space]:
 
 
 def spec_system(cfg: SystemConfig) -> System:
-    """The :class:`System` of a system file (it cannot be stepped). With ``reward: logged``
-    the reward is a :class:`QuadraticReward` to be fitted to the logs (``gne.fit`` does)."""
+    """The :class:`System` of a system file: its ``env`` holds the spaces and cannot be stepped.
+
+    Args:
+        cfg: the system file (any form :func:`system_config` takes).
+    Returns:
+        the system; with ``reward: logged`` its reward is a :class:`QuadraticReward` still to
+        be fitted to the logs (``gne.fit`` does).
+    """
     cfg = system_config(cfg)
     obs_space, act_space = spaces(cfg)
     if cfg.reward == LOGGED:
