@@ -3,8 +3,8 @@
     nice -n 5 .venv/bin/python bench/bench_model_error.py [--seeds 0 1 2] [--all | --only ROW ...]
     nice -n 5 .venv/bin/python bench/bench_model_error.py --loop 25     # RSActor in the loop
 
-(about 10 CPU minutes for the grid on this machine, 25 with --all; results in
-docs/model_error.md). Every row sees the same data, whatever rows are chosen.
+(about 10 CPU minutes for the grid, 25 with --all; results in docs/model_error.md). Every
+row sees the same data, whatever rows are chosen.
 
 Why do the first ~15 episodes learn slower than the paper's? The planner scores rollouts
 by the model's rewards, so what matters is how good p̂ is after 1, 2, 5, 10, 20 episodes.
@@ -13,18 +13,20 @@ Data (per data seed): the real system is gymnasium ``Acrobot-v1`` through ``gne.
 with the reward ``gne.systems.acrobot:reward``, episodes of T = 200. The training set is
 loop-like: episode 0 is the random policy, episodes 1.. come from a decent policy, random
 shooting (n=100, L=10, as RSActor) planned on the *true* dynamics (gymnasium's Acrobot
-equations, batched here in numpy and checked against gymnasium at start-up). Held out: 3
-more planner episodes and 2 random episodes (other seeds).
+equations batched, ``gne.systems.acrobot:dynamics``, checked against gymnasium in
+tests/test_oracle.py). Held out: 3 more planner episodes and 2 random episodes (other seeds).
 
-Fit: ``gne.models.mdn.Model`` (today's API: ``Model(cfg, obs_dim, act_dim, n_actions)``,
-``fit(s, a, s2)``) on ``gne.traces.transitions(traces[:k], first, last)``. With warm start
-the same model is refitted along the ladder of sizes (1, 2, 5, 10, 20 episodes), as the loop
-refits it after every episode (the row ``old fit, refit every episode`` checks that the
-ladder is a fair stand-in for a refit after each of the 20 episodes).
+Fit: ``gne.models.mdn.MDNModel(cfg, system).fit_transitions(s, a, s2)`` on
+``gne.traces.transitions(traces[:k], first, last)``, ``cfg`` a grid row's change of the old
+fit (or of conf/model/acrobot.yaml, as ``gne.config.compose("env=acrobot")`` has it). With
+warm start the same model is refitted along the ladder of sizes (1, 2, 5, 10, 20 episodes),
+as the loop refits it after every episode (the row ``old fit, refit every episode`` checks
+that the ladder is a fair stand-in for a refit after each of the 20 episodes).
 
 ``--loop N`` runs instead ITERATEDMBRL itself (``gne.loop.iterated_mbrl``) with RSActor
-(n=100, L=10, random shooting on the learned model) for N episodes and the fits of
-LOOP_SETTINGS, per seed, and prints MRCP(1.8) and the mean MR curve.
+(n=100, L=10, random shooting on the learned model: ``gne.actors.make_actor`` of the Acrobot
+config) for N episodes and the fits of LOOP_SETTINGS, per seed, and prints MRCP(1.8) and the
+mean MR curve.
 
 Metrics, on the held-out planner episodes (mean over data seeds):
   1s-state   RMSE of s_{t+1} over the 6 observation dims, one step
@@ -43,25 +45,22 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import math
-import platform
 import sys
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
-from omegaconf import OmegaConf
+from common import Lines, machine
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))  # this checkout's gne, not whichever one the venv installed
-
-from gne import metrics  # noqa: E402
-from gne.config import EnvConfig  # noqa: E402
-from gne.models import mdn  # noqa: E402
-from gne.systems import acrobot, make_system  # noqa: E402
-from gne.traces import Trace, transitions  # noqa: E402
+from gne import metrics
+from gne.actors import make_actor
+from gne.config import Config, EnvConfig, compose
+from gne.models import mdn
+from gne.systems import acrobot, make_system
+from gne.traces import Trace, transitions
 
 T = 200
 SIZES = (1, 2, 5, 10, 20)
@@ -74,20 +73,17 @@ N_PLAN, L_PLAN = 100, 10  # RSActor's budget, for the oracle planner and the reg
 OLD_FIT = {"epoch_steps": None, "patience": 10, "lr_drops": 0, "fused_adam": False}
 
 
-def preset() -> mdn.MDNConfig:
-    """conf/model/acrobot.yaml as the loop reads it."""
-    yaml = OmegaConf.to_container(OmegaConf.load(ROOT / "conf/model/acrobot.yaml"))
-    return mdn.MDNConfig(**{k: v for k, v in yaml.items() if k != "defaults"})
+@functools.cache
+def acrobot_run() -> Config:
+    """The config ``python -m gne.run env=acrobot`` runs: the system, conf/model/acrobot.yaml
+    and RSActor (n=100, L=10)."""
+    cfg = compose("env=acrobot")
+    assert (cfg.budget.n, cfg.budget.L) == (N_PLAN, L_PLAN), "RSActor's budget is the paper's"
+    return cfg
 
 
 def old_fit() -> mdn.MDNConfig:
-    return dataclasses.replace(preset(), **OLD_FIT)
-
-
-def new_model(cfg: mdn.MDNConfig, system):
-    """(model, fit(s, a, s2) -> FitReport)."""
-    model = mdn.Model(cfg, system)
-    return model, model.fit_transitions
+    return dataclasses.replace(acrobot_run().model, **OLD_FIT)
 
 
 # one factor at a time around the old fit, then combinations; "_every": refit after every
@@ -264,13 +260,13 @@ def run_setting(system, data: Data, cfg: mdn.MDNConfig, sizes, every: bool, seed
     """Fit along the size ladder (warm start carries the net from one size to the next);
     returns {k: metrics + fit seconds/epochs}."""
     torch.manual_seed(10_000 + seed)
-    model, fit = new_model(cfg, system)
+    model = mdn.MDNModel(cfg, system)
     res, cum = {}, 0.0
     ladder = range(1, max(sizes) + 1) if every else sizes
     for k in ladder:
         s, a, s2 = transitions(data.train[:k], cfg.first, cfg.last)
         c0 = time.process_time()
-        rep = fit(s, a, s2)
+        rep = model.fit_transitions(s, a, s2)
         cpu = time.process_time() - c0  # one thread: the fit's CPU cost, robust to load
         cum += cpu
         if k in sizes:
@@ -281,47 +277,22 @@ def run_setting(system, data: Data, cfg: mdn.MDNConfig, sizes, every: bool, seed
 
 
 # -- --loop: the fits inside ITERATEDMBRL with RSActor ----------------------------------------
-class _LoopModel:
-    """The model as gne.loop sees it (fit(s, a, s2), step); counts the fits' CPU."""
+class _TimedFits:
+    """The model as gne.loop sees it (LEARNS, fit(traces), step), counting its fits' CPU."""
 
     LEARNS = True
 
-    def __init__(self, model, fit, first=None, last=None):
-        self.model, self._fit, self.cpu = model, fit, 0.0
-        self.first, self.last = first, last
+    def __init__(self, model: mdn.MDNModel):
+        self.model, self.cpu = model, 0.0
 
     def fit(self, traces):
-        """gne.loop's LEARN(traces): this model's subset of the transitions."""
-        self.fit_transitions(*transitions(traces, self.first, self.last))
-        return {}
-
-    def fit_transitions(self, s, a, s2):
         c0 = time.process_time()
-        rep = self._fit(s, a, s2)
+        stats = self.model.fit(traces)
         self.cpu += time.process_time() - c0
-        return rep
+        return stats
 
     def step(self, obs, act):
         return self.model.step(obs, act)
-
-
-class _RSActor:
-    """RSACTOR(n, L): random shooting on the learned model, as gne's PlanningActor with
-    explorer=random (gne.planning.trajopt + gne.explorers.base.RandomExplorer)."""
-
-    def __init__(self, system, n: int, L: int):
-        from gne.explorers import Pi0
-        self.system, self.n, self.L = system, n, L
-        self.explorer = Pi0(system.env.action_space)
-
-    def update(self, model, traces):
-        from gne.planning import total_reward, trajopt
-        sy, ex, n, L = self.system, self.explorer, self.n, self.L
-
-        def score(rewards, last):
-            return total_reward(rewards)
-
-        return (lambda s: int(trajopt(torch.from_numpy(s), model.step, sy.reward, ex, n, L, score).action)), {}
 
 
 def tau_star(mr, rbar: float):
@@ -334,7 +305,7 @@ def settings(base: mdn.MDNConfig, over: dict) -> tuple[mdn.MDNConfig, dict]:
     """A grid row's config and its "_" options."""
     over = dict(over)
     opts = {k: over.pop(k) for k in list(over) if k.startswith("_")}
-    return dataclasses.replace(preset() if opts.get("_preset") else base, **over), opts
+    return dataclasses.replace(acrobot_run().model if opts.get("_preset") else base, **over), opts
 
 
 def run_loops(env: EnvConfig, base: mdn.MDNConfig, seeds, N: int, say) -> None:
@@ -351,10 +322,9 @@ def run_loops(env: EnvConfig, base: mdn.MDNConfig, seeds, N: int, say) -> None:
         for seed in seeds:
             system = make_system(env, T)
             torch.manual_seed(seed)
-            model, fit = new_model(cfg, system)
-            lm = _LoopModel(model, fit, cfg.first, cfg.last)
+            lm = _TimedFits(mdn.MDNModel(cfg, system))
             t0 = time.process_time()
-            traces = iterated_mbrl(system, lm, _RSActor(system, N_PLAN, L_PLAN), N, T, seed)
+            traces = iterated_mbrl(system, lm, make_actor(acrobot_run(), system), N, T, seed)
             mr = [tr.mean_reward for tr in traces]
             ts = tau_star(mr, 1.8)
             per_seed.append((mr, ts, lm.cpu, time.process_time() - t0))
@@ -389,22 +359,17 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     t_start, c_start = time.perf_counter(), time.process_time()
-    env = EnvConfig(**OmegaConf.to_container(OmegaConf.load(ROOT / "conf/env/acrobot.yaml")))
+    env = acrobot_run().env
     system = make_system(env, T)
     base = old_fit()
+    say = Lines()
     if args.loop:
-        lines_: list[str] = []
-
-        def say_(line: str = "") -> None:
-            print(line, flush=True)
-            lines_.append(line)
-        say_(f"torch threads=1; defaults {dataclasses.asdict(base)}")
-        run_loops(env, base, args.seeds, args.loop, say_)
-        say_()
-        say_(f"total {time.perf_counter() - t_start:.0f} s wall, {time.process_time() - c_start:.0f} s CPU "
-             f"({platform.node()}, shared and loaded: 2 cores, several agents)")
-        if args.out:
-            Path(args.out).write_text("\n".join(lines_) + "\n")
+        say(f"torch threads=1; defaults {dataclasses.asdict(base)}")
+        run_loops(env, base, args.seeds, args.loop, say)
+        say()
+        say(f"total {time.perf_counter() - t_start:.0f} s wall, {time.process_time() - c_start:.0f} s CPU "
+            f"({machine()})")
+        say.write(args.out)
         return
     # --only: a row's exact name selects it; anything else selects the rows that contain it
     rows = [k for k in GRID if any(o == k or (o not in GRID and o in k) for o in args.only)] if args.only \
@@ -416,11 +381,6 @@ def main() -> None:
     for seed in args.seeds:
         datas[seed] = make_data(env, seed, n_train)
     t_data = time.perf_counter() - t_start
-    lines: list[str] = []
-
-    def say(line: str = "") -> None:
-        print(line, flush=True)
-        lines.append(line)
 
     plan_mr = np.mean([tr.mean_reward for d in datas.values() for tr in d.train[1:]])
     rand_mr = np.mean([d.train[0].mean_reward for d in datas.values()])
@@ -464,9 +424,8 @@ def main() -> None:
                 say(f"| {name} | " + " | ".join(f"{results[name][k][metric]:.3f}" for k in SIZES) + " |")
     say()
     say(f"total {time.perf_counter() - t_start:.0f} s wall, {time.process_time() - c_start:.0f} s CPU "
-        f"({platform.node()}, shared and loaded: 2 cores, several agents)")
-    if args.out:
-        Path(args.out).write_text("\n".join(lines) + "\n")
+        f"({machine()})")
+    say.write(args.out)
 
 
 if __name__ == "__main__":
