@@ -327,13 +327,15 @@ def test_campaign_two_rounds_over_http(tmp_path):
     logs.mkdir()
     write_random_logs(logs, 2, T)
     env = {**os.environ, "MUJOCO_GL": "disable"}
+    previous: list[str] = []  # round 2 continues round 1's model and guide, as the loop would
     for rnd in (1, 2):
         fit = subprocess.run([sys.executable, "-m", "gne.fit", f"logs={logs}/*.parquet", f"tracking.uri={uri}",
-                              f"hydra.run.dir={tmp_path}/hydra{rnd}", *SMALL],
+                              f"hydra.run.dir={tmp_path}/hydra{rnd}", *previous, *SMALL],
                              capture_output=True, text=True, env=env, timeout=600)
         assert fit.returncode == 0, fit.stderr[-3000:]
         out = json.loads(fit.stdout[fit.stdout.index("{"):])
         assert out["episodes"] == rnd + 1 and out["actor"].endswith("/actor")
+        previous = [f"previous={out['actor']}"]
         server, url = _serve(out["actor"], uri, tmp_path / f"serve{rnd}.log")
         try:
             played = subprocess.run([sys.executable, __file__, url, str(logs / f"live{rnd + 1}.parquet"),
@@ -352,7 +354,7 @@ def test_campaign_two_rounds_over_http(tmp_path):
         assert len(log) == T + 1 and log["planned_steps"].iloc[:-1].eq(4).all()
         assert log["predicted_return"].iloc[:-1].notna().all()
     final = subprocess.run([sys.executable, "-m", "gne.fit", f"logs={logs}/*.parquet", f"tracking.uri={uri}",
-                            f"hydra.run.dir={tmp_path}/hydra3", "log_actor=false", *SMALL],
+                            f"hydra.run.dir={tmp_path}/hydra3", "log_actor=false", *previous, *SMALL],
                            capture_output=True, text=True, env=env, timeout=600)
     assert final.returncode == 0, final.stderr[-3000:]
     assert json.loads(final.stdout[final.stdout.index("{"):])["episodes"] == 4
