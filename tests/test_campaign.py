@@ -381,7 +381,8 @@ def test_a_loop_runs_actor_served_through_pyfunc_takes_the_loops_actions(tmp_pat
     seed_everything(5)
     expected = [policy(s)[0] for s in states]
     mlflow.set_tracking_uri(f"sqlite:///{tmp_path / 'mlflow.db'}")
-    with mlflow.start_run():
+    exp = mlflow.create_experiment("loop", artifact_location=(tmp_path / "artifacts").as_uri())
+    with mlflow.start_run(experiment_id=exp):
         uri = log_run_actor(c, model, actor)
     served = mlflow.pyfunc.load_model(uri)
     names = [f"obs_{i}" for i in range(6)]
