@@ -10,7 +10,6 @@ import json
 import math
 import os
 import re
-import socket
 import subprocess
 import sys
 import time
@@ -280,15 +279,11 @@ def test_fit_records_a_run_whose_actor_reproduces_the_fitted_policy(tmp_path):
     assert (tmp_path / "twin.live2.2.png").stat().st_size > 10_000
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _serve(actor_uri: str, uri: str, log: Path):
     """``mlflow models serve`` of the actor on 127.0.0.1, in its own process group."""
-    port = _free_port()
+    from tests.helpers import free_port  # here, not above: the plant (this file run as a script) needs no mlflow
+
+    port = free_port()
     env = {**os.environ, "MLFLOW_TRACKING_URI": uri,
            "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
     proc = subprocess.Popen([sys.executable, "-m", "mlflow", "models", "serve", "-m", actor_uri,

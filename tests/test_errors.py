@@ -8,9 +8,7 @@ server and saying the same command resumes the run, exit code 1; and it does res
 """
 import os
 import signal
-import socket
 import subprocess
-import sys
 import textwrap
 import time
 import urllib.request
@@ -19,8 +17,7 @@ from pathlib import Path
 import pytest
 from mlflow.tracking import MlflowClient
 
-ROOT = Path(__file__).resolve().parents[1]
-PY = sys.executable
+from tests.helpers import PY, ROOT, free_port
 
 # MountainCar: a gymnasium system the project has no file for; its reward rises with the
 # car's position, batched over leading dims as README "Config groups" asks
@@ -145,18 +142,12 @@ def test_bad_overrides_are_one_line(mysys, tmp_path, overrides, line):
 
 
 # -- a tracking server lost mid-run ------------------------------------------------------------
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 class Server:
     """A real ``mlflow server`` on loopback (sqlite backend, artifacts through the server)
     that can be stopped and started again on the same port and data."""
 
     def __init__(self, folder: Path):
-        self.folder, self.port = folder, _free_port()
+        self.folder, self.port = folder, free_port()
         self.uri = f"http://127.0.0.1:{self.port}"
         self.proc = None
 
@@ -205,6 +196,7 @@ def _steps(client: MlflowClient, run_id: str) -> list[int]:
     return sorted(m.step for m in client.get_metric_history(run_id, "mean_reward"))
 
 
+@pytest.mark.slow
 def test_a_server_lost_mid_run_ends_in_one_line_and_the_same_command_resumes(mysys, server):
     n = 5
     overrides = (f"tracking.uri={server.uri}", f"budget.N={n}", "tracking.experiment=lost")
@@ -259,7 +251,7 @@ def test_a_store_that_does_not_answer_is_told_apart_from_other_errors(monkeypatc
     from gne.store import forget_current_run
 
     monkeypatch.setenv("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "0")
-    port = _free_port()
+    port = free_port()
     forget_current_run()  # no run started in this process: none to resume
     with pytest.raises(Exception) as err:
         MlflowClient(tracking_uri=uri.format(port=port)).get_experiment_by_name("gne")
