@@ -588,7 +588,7 @@ def test_run_names_and_overrides_as_the_ui_shows_them():
     assert portable(str(root)) == "." and system_experiment("gne/acrobot", "acrobot") == "gne/acrobot"
 
 
-def test_an_archived_run_of_one_experiment_restores_into_its_systems(new_store, tmp_path):
+def test_an_archived_run_of_one_experiment_restores_into_its_systems(new_store, tmp_path, make_cfg):
     """A committed record made before the per-system layout (experiment gne, absolute paths,
     no gne.label) restores into gne/acrobot, translated, and Table 1 reuses it there."""
     import shutil
@@ -616,8 +616,20 @@ def test_an_archived_run_of_one_experiment_restores_into_its_systems(new_store, 
     kept = {k: v for k, v in {**tags, **params}.items() if k != "gne.restored_from"}  # here: tmp_path
     assert not [v for v in kept.values() if v.startswith("/") or ":////" in v]
     assert tags["gne.config_hash"] == rec["tags"]["gne.config_hash"]  # what reuse matches, as it was
+    # what make ui prints: the experiment's runs table, sorted by MAR (which shows its column)
+    from gne.report.ui import experiment_urls
+
+    assert experiment_urls(uri, "http://127.0.0.1:5000") == [
+        ("gne/acrobot", f"http://127.0.0.1:5000/#/experiments/{exp.experiment_id}/runs"
+                        "?orderByKey=metrics.%60mar%60&orderByAsc=false")]
     t1 = load_experiment("table1")
     (rp,) = plan(t1, uri, "gne", seeds=[0], rows=[r for r in t1.rows if r.label == "model-free DQN"],
                  check_actor=False)
     assert describe(rp) == "reuse 1 / run 0" and rp.seeds[0].experiment == "gne/acrobot"
     assert collect(rp, uri, "gne", planned=1).pooled.mar == pytest.approx(rec["metrics"]["mar"]["value"])
+    # gne.run by itself (experiment gne) reuses it too, where it now is
+    from gne.run import run
+
+    mar = run(make_cfg("runner=model_free", "guide=dqn_paper", "budget.N=249", f"tracking.uri={uri}", "seed=0"))
+    assert mar == pytest.approx(rec["metrics"]["mar"]["value"][0])
+    assert len(client.search_runs([exp.experiment_id])) == 1

@@ -26,7 +26,7 @@ from gne import provenance
 from gne.config import Config, config_hash, flatten, group_hash
 from gne.errors import OwnerLost, describe
 from gne.store import owners
-from gne.store.archive import display_tags, portable_values, save_run
+from gne.store.archive import display_tags, lookup_experiments, portable_values, save_run
 from gne.store.lifecycle import ERROR_TAG, RunLifecycle
 from gne.store.location import prepare_store, project_root, resolve_uri
 from gne.store.owners import HEARTBEAT_TAG, JOB_TAG, OWNER_TAG, TOKEN_TAG, Owner, live_owner, slurm_job
@@ -73,7 +73,12 @@ class Recorder(Resumable, RunLifecycle):
         :meth:`owner_of` to tell whether the resumable run is being written right now."""
         if self.cfg.tracking.rerun:
             return None, None
-        return previous_runs(self.uri, self.cfg.tracking.experiment, self.chash)
+        # also in the system's experiment <experiment>/<system>, where `make <artifact>` and
+        # the archive put runs: a FINISHED run in either is reused, else one to resume
+        found = [previous_runs(self.uri, name, self.chash)
+                 for name in lookup_experiments(self.cfg.tracking.experiment, self.cfg.env.name)]
+        finished = next((f for f, _ in found if f is not None), None)
+        return finished, (None if finished is not None else next((r for _, r in found if r is not None), None))
 
     def owner_of(self, run: Run) -> Optional[Owner]:
         """The live owner of ``run`` (a process writing it now), else None."""
