@@ -616,7 +616,7 @@ def test_an_archived_run_of_one_experiment_restores_into_its_systems(new_store, 
     kept = {k: v for k, v in {**tags, **params}.items() if k != "gne.restored_from"}  # here: tmp_path
     assert not [v for v in kept.values() if v.startswith("/") or ":////" in v]
     assert tags["gne.config_hash"] == rec["tags"]["gne.config_hash"]  # what reuse matches, as it was
-    # what make ui prints: the experiment's runs table, sorted by MAR (which shows its column)
+    # what make ui prints: the experiment's runs table, sorted by MAR
     from gne.report.ui import experiment_urls
 
     assert experiment_urls(uri, "http://127.0.0.1:5000") == [

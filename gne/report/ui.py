@@ -23,7 +23,7 @@ from mlflow.tracking import MlflowClient
 from gne.store import archive as run_archive
 from gne.store import resolve_uri, safe_uri
 
-# the runs table sorted by MAR, best first: sorting by a metric also shows its column
+# the runs table sorted by MAR, best first (its column shows after Columns → mar)
 RUNS_VIEW = "runs?orderByKey=" + quote("metrics.`mar`") + "&orderByAsc=false"
 
 
