@@ -27,7 +27,7 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--uri", default=None, help="MLflow tracking URI (default: sqlite mlflow.db at the project root)")
     p.add_argument("--experiment", action="append", default=None,
-                   help="MLflow experiment name (repeatable; default: gne)")
+                   help="MLflow experiment name, with its per-system ones <name>/<system> (repeatable; default: gne)")
     p.add_argument("--filter", default="", help="MLflow search filter, e.g. \"tags.`gne.env` = 'acrobot'\"")
     p.add_argument("--group", default="gne.agent",
                    help="comma-separated tags/params to group by (env and budget are always added)")

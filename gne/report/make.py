@@ -158,7 +158,9 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
                    help="torch threads per run (default 1; more on an idle machine: jobs x threads <= cores)")
     p.add_argument("--gpu", action="store_true", help="also run the rows marked as GPU work")
     p.add_argument("--uri", default=None, help="MLflow tracking URI (default: sqlite mlflow.db at the project root)")
-    p.add_argument("--experiment", default="gne", help="MLflow experiment (default: gne, as gne.run)")
+    p.add_argument("--experiment", default="gne",
+                   help="MLflow experiment (default: gne, as gne.run); its runs are kept per system, "
+                        "in <experiment>/<system>, and found in <experiment> too")
     p.add_argument("--rows", default=None,
                    help="row labels (an exact one: that row alone) or parts of them, separated by ';'")
     p.add_argument("--out", default=None, help="output prefix (default experiments/results/<name>[.quick])")
