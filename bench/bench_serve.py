@@ -6,8 +6,9 @@ in-process call (``mlflow.pyfunc.load_model(uri).predict``), and the deadline at
 Fits an actor with ``gne.fit`` on random Acrobot logs (a small guide schedule: the latency
 depends on the planner's n and L, not on how long the guide trained), serves it on
 127.0.0.1, sends one observation per request, and prints median and p95 of each path in
-the same run: the client's wall time per request over HTTP; the ``predict`` call in
-process; and ``decision_ms``, the planner's own time, from the responses. Then a request
+the same run, alternated request by request: the client's wall time per request over
+HTTP; the ``predict`` call in process; the loop's own policy on the same actor; and
+``decision_ms``, the planner's own time, from the responses. Then a request
 with ``deadline_ms`` at half the full plan's median: its decision time and planned steps.
 """
 from __future__ import annotations
@@ -81,8 +82,11 @@ def main() -> None:
                 model.predict(f)
                 post(url, s)
             # alternated, request by request: both paths see the same machine
-            local, local_plan, http, http_plan = [], [], [], []
+            local, local_plan, http, http_plan, loop = [], [], [], [], []
             for s, f in zip(states, frames, strict=True):
+                t0 = time.perf_counter()
+                res.policy(s)  # the loop's own policy (PlanningActor.policy), same actor
+                loop.append(1e3 * (time.perf_counter() - t0))
                 t0 = time.perf_counter()
                 out = model.predict(f)
                 local.append(1e3 * (time.perf_counter() - t0))
@@ -100,6 +104,7 @@ def main() -> None:
             _stop(server)
     print(f"{machine()}")
     print(f"actor {res.actor.name} on Acrobot, {a.requests} requests, one observation each")
+    print(f"in process, the loop's policy: {stats(loop)}")
     print(f"in process, predict():        {stats(local)}")
     print(f"in process, planner's own:    {stats(local_plan)}")
     print(f"over HTTP, client wall:       {stats(http)}")
