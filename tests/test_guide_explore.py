@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from gne.bricks import Guide
 from gne.explorers import EpsGreedyExplorer, HeatingExplorer, eps_for, heated_probs, temperatures
 from gne.explorers.epsgreedy import PAPER_EPS, EpsGreedyConfig
 from gne.explorers.heating import HeatingConfig, sample_categorical
@@ -14,8 +15,9 @@ from gne.systems import System
 from gne.traces import Trace
 
 
-class FixedQ:
-    """A guide whose Q-values are given: Q(s, ·) = q for every state."""
+class FixedQ(Guide):
+    """A guide whose Q-values are given: Q(s, ·) = q for every state (``log_probs``: the
+    protocol's default, from ``dist``)."""
 
     def __init__(self, q):
         self.q = torch.as_tensor(q, dtype=torch.float32)
