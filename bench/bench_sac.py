@@ -175,7 +175,7 @@ def check_pendulum(args) -> None:
     system = System(env=gym.make("Pendulum-v1", max_episode_steps=201), reward=pendulum_reward,
                     name="pendulum")
     rng = np.random.default_rng(0)
-    traces = [rollout(lambda s: rng.uniform(-2, 2, size=1).astype(np.float32), system, 200, seed=0)]
+    traces = [rollout(lambda s: (rng.uniform(-2, 2, size=1).astype(np.float32), {}), system, 200, seed=0)]
     cfg = replace(compose("env=cartpole", "guide=sac").guide, steps_per_episode=args.pendulum_steps)
     guide = SACGuide(cfg, system, seed=0)
     print(f"\nPendulum-v1, true dynamics as the model, conf/guide/sac.yaml with "

@@ -65,7 +65,7 @@ def reseed(s: int) -> None:
 def toy():
     system = System(env=ToyEnv(), reward=toy_reward, name="toy")
     rng = np.random.default_rng(0)
-    traces = [rollout(lambda s: rng.uniform(LOW, HIGH, size=1).astype(np.float32), system, 40, seed=k)
+    traces = [rollout(lambda s: (rng.uniform(LOW, HIGH, size=1).astype(np.float32), {}), system, 40, seed=k)
               for k in range(3)]
     return system, traces
 
@@ -279,7 +279,7 @@ def test_add_real_transitions_discrete_actions_for_dqn():
     env = EnvConfig(name="acrobot", id="Acrobot-v1", reward="gne.systems.acrobot:reward")
     system = make_system(env, 30)
     rng = np.random.default_rng(0)
-    traces = [rollout(lambda s: int(rng.integers(3)), system, 30, seed=0)]
+    traces = [rollout(lambda s: (int(rng.integers(3)), {}), system, 30, seed=0)]
     sp = system.env
     rb = ReplayBuffer(100, sp.observation_space, sp.action_space, n_envs=1)
     assert add_real_transitions(rb, traces, system.reward) == 30
