@@ -428,3 +428,35 @@ def test_rounds_of_fits_continue_exactly_as_the_loop(tmp_path):
     served = mlflow.pyfunc.load_model(second.actor_uri)
     out = served.predict(pd.DataFrame(states.astype(np.float64), columns=OBS), params={"seed": 9})
     assert out["torque"].tolist() == expected
+
+
+@pytest.mark.slow
+def test_a_box_system_fits_and_serves(tmp_path):
+    """The continuous path: the cart-pole's system file (a box action), dm_control live tests
+    as CSV logs, a SAC guide, the actor through mlflow.pyfunc."""
+    import mlflow
+
+    from gne.config import compose
+    from gne.explorers.random import Pi0
+    from gne.fit import fit
+    from gne.logs import write_log
+    from gne.systems import make_system
+    from gne.traces import rollout
+
+    plant = make_system(compose("env=cartpole").env, 40)
+    for e in range(2):
+        tr = rollout(Pi0(plant.env.action_space).on_system(e), plant, 40, seed=e)
+        write_log(str(tmp_path / f"live{e}.csv"), tr, system_cfg("cartpole"), str(e))
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    res = fit(fit_config("system=cartpole", "guide=sac", "model=cartpole", f"logs={tmp_path}/*.csv",
+                         f"tracking.uri={uri}", "budget.n=16", "budget.L=4", "guide.steps_per_episode=400",
+                         "guide.n_envs=4", "guide.horizon=10", "guide.learning_starts=100",
+                         "guide.buffer_size=5000", "guide.net_arch=[32,32]", "model.patience=5",
+                         "model.lr_drops=0"))
+    assert res.actor.name == "SAC(n=16,L=4)-Guide&Explore" and res.report["one_step_rmse/x"] >= 0
+    mlflow.set_tracking_uri(uri)
+    served = mlflow.pyfunc.load_model(res.actor_uri)
+    names = ["x", "xdot", "cos", "sin", "thetadot"]
+    out = served.predict(pd.DataFrame(res.logs.traces[0].obs[:3].astype(np.float64), columns=names))
+    assert out["force"].between(-1.0, 1.0).all() and (out["planned_steps"] == 4).all()
+    assert (out["winner_param"] > 0).all() and np.isfinite(out["predicted_thetadot"]).all()
