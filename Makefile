@@ -113,3 +113,29 @@ server-stop:
 server-status:
 	$(PY) -m gne.server status --dir $(SERVER_DIR)
 # --- end tracking server targets ---
+
+# --- campaign targets ---
+# The digital twin of a gne.fit run (docs/campaign.md): held-out episodes, logged against
+# predicted, and the error table.   make model-report RUN=runs:/<run_id> [URI=...]
+.PHONY: model-report
+model-report: venv
+	$(PY) -m gne.report.model $(RUN) $(if $(URI),--uri $(URI))
+# --- end campaign targets ---
+
+# --- slurm targets ---
+# A throwaway single-node Slurm cluster on this machine, to try hydra/launcher=slurm
+# (docs/cluster.md): Slurm 22.05, munge and MariaDB (for sacct) from Debian's packages if
+# missing, as root; everything in .slurm/ (git-ignored), each daemon on 127.0.0.1. Refused
+# while any other Slurm runs here. Then:  export SLURM_CONF=$(CURDIR)/.slurm/slurm.conf
+#   make slurm      make slurm-status      make slurm-stop      make slurm SLURM_DIR=/tmp/s
+SLURM_DIR ?= .slurm
+.PHONY: slurm slurm-stop slurm-status
+slurm: venv
+	$(PY) -m tests.slurm start --dir $(SLURM_DIR)
+
+slurm-stop:
+	$(PY) -m tests.slurm stop --dir $(SLURM_DIR)
+
+slurm-status:
+	$(PY) -m tests.slurm status --dir $(SLURM_DIR)
+# --- end slurm targets ---

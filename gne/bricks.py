@@ -259,6 +259,11 @@ class Runner(Protocol):
         """Load the checkpoint of the last logged episode, before ``run`` resumes."""
         ...
 
+    def deployable(self) -> Optional[tuple[Model, "Actor"]]:
+        """(model, actor) as the run leaves them, for the actor logged as an MLflow model
+        (``tracking.log_actor``); None where the run deploys no planner on a model."""
+        return None
+
     def run(self, log: Any, traces: Optional[list] = None) -> list[float]:
         """Every episode through ``log(τ, trace, stats, state)``, the traces of the restored
         episodes given; returns the per-episode mean rewards of the whole run."""

@@ -128,6 +128,11 @@ class TrackingConfig:
     # the run archive (gne.store.archive, e.g. experiments/runs) a FINISHED run saves itself
     # to; `make <artifact>` sets it. None: only the store holds the run
     archive: Optional[str] = None
+    # log the actor of a FINISHED loop run as an MLflow pyfunc model under actor/ (what
+    # `mlflow models serve -m runs:/<id>/actor` serves: docs/campaign.md), and register it
+    # under this name if one is given
+    log_actor: bool = False
+    registered_model_name: Optional[str] = None
 
 
 @dataclass

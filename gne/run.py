@@ -21,9 +21,10 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from gne import metrics
-from gne.bricks import RUNNERS
+from gne.bricks import RUNNERS, Runner
 from gne.cli import cli
 from gne.config import Config, register, validate
+from gne.errors import ConfigError
 from gne.guards import check_reward
 from gne.runners.common import EpisodeLog
 from gne.seeds import expand_seed_ranges
@@ -64,6 +65,8 @@ def run(cfg: DictConfig) -> float:
     system = make_system(c.env, c.budget.T)
     check_reward(c.env.reward, system.reward, system.obs_dim, _action_example(system.env.action_space))
     runner = RUNNERS.get(c.runner)(c, system)  # builds every brick: a misfit fails here
+    if c.tracking.log_actor and runner.deployable() is None:
+        raise ConfigError(f"tracking.log_actor=true: runner={c.runner.kind} deploys no actor on a model")
     rec = Recorder(c, runner.name, OmegaConf.to_yaml(OmegaConf.structured(c)), sweep=_sweep())
     tag = f"[{c.env.name} {runner.name} seed={c.seed}]"
 
@@ -83,15 +86,32 @@ def run(cfg: DictConfig) -> float:
     log.info("%s MLflow run %s in %s", tag, rec.run_id, rec.uri)
     with rec.running():
         mr = runner.run(EpisodeLog(rec, tag, c.budget.N, c.progress), traces)
-        return _finish(c, rec, mr, test=runner.episodes == "test")
+        return _finish(c, rec, mr, test=runner.episodes == "test", runner=runner)
 
 
-def _finish(c: Config, rec: Recorder, mr: list[float], test: bool = False) -> float:
+def _log_actor(c: Config, rec: Recorder, runner: Runner, mar: float) -> None:
+    """The run's actor as an MLflow pyfunc model under ``actor/`` of its own run."""
+    from gne.serve.actor_model import log_run_actor
+
+    deployable = runner.deployable()
+    assert deployable is not None, "checked before the run started"
+    model, actor = deployable
+    mlflow.set_tracking_uri(rec.uri)
+    with mlflow.start_run(run_id=rec.rid):
+        uri = log_run_actor(c, model, actor, c.tracking.registered_model_name,
+                            f"{rec.agent} on {c.env.name}, seed {c.seed}: MAR {mar:.4f} over {c.budget.N} episodes")
+    log.info("[%s %s seed=%d] actor logged: %s", c.env.name, rec.agent, c.seed, uri)
+
+
+def _finish(c: Config, rec: Recorder, mr: list[float], test: bool = False,
+            runner: Optional[Runner] = None) -> float:
     if test:  # independent test episodes: their mean; no learning curve, so no MRCP
         summary = {"mar": metrics.test_mean(mr), "mrcp": float("nan")}
     else:
         summary = {"mar": metrics.mar(mr), "mrcp": metrics.mrcp(mr, c.env.rbar, c.budget.T)}
     rec.summary({k: v for k, v in summary.items() if np.isfinite(v)})
+    if c.tracking.log_actor and runner is not None:
+        _log_actor(c, rec, runner, summary["mar"])
     rec.end("FINISHED")
     log.info("[%s %s seed=%d] done: MAR %.3f MRCP(%g) %s", c.env.name, rec.agent, c.seed,
              summary["mar"], c.env.rbar, summary["mrcp"])

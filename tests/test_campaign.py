@@ -460,3 +460,29 @@ def test_a_box_system_fits_and_serves(tmp_path):
     out = served.predict(pd.DataFrame(res.logs.traces[0].obs[:3].astype(np.float64), columns=names))
     assert out["force"].between(-1.0, 1.0).all() and (out["planned_steps"] == 4).all()
     assert (out["winner_param"] > 0).all() and np.isfinite(out["predicted_thetadot"]).all()
+
+
+def test_a_run_logs_its_actor_when_asked(make_cfg, tmp_path):
+    """``tracking.log_actor=true``: the FINISHED run holds ``actor/``, an MLflow model that
+    answers an observation of the system with an action; a runner with no model refuses it
+    before any work."""
+    import mlflow
+    from mlflow.tracking import MlflowClient
+
+    from gne.errors import ConfigError
+    from gne.run import run
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    run(make_cfg("budget=smoke", "budget.N=1", "progress=false", "tracking.log_actor=true",
+                 f"tracking.uri={uri}"))
+    client = MlflowClient(tracking_uri=uri)
+    (r,) = client.search_runs([e.experiment_id for e in client.search_experiments()])
+    assert r.info.status == "FINISHED"
+    mlflow.set_tracking_uri(uri)
+    served = mlflow.pyfunc.load_model(f"runs:/{r.info.run_id}/actor")
+    names = served.metadata.get_input_schema().input_names()
+    out = served.predict(pd.DataFrame(np.zeros((1, len(names))), columns=names))
+    assert out["action"].tolist()[0] in (0, 1, 2)
+    with pytest.raises(ConfigError, match="tracking.log_actor"):
+        run(make_cfg("budget=smoke", "runner=model_free", "guide=dqn_paper", "tracking.log_actor=true",
+                     f"tracking.uri={uri}"))

@@ -39,6 +39,9 @@ class IteratedRunner(Runner):
         # the actor names the groups it reads (and the part of the budget it spends)
         return {"env": cfg.env, "model": cfg.model, "runner": cfg.runner, **ACTORS.get(cfg.actor).uses(cfg)}
 
+    def deployable(self):
+        return self.model, self.actor
+
     def restore(self, state: dict) -> None:
         self.model.load_state_dict(state["model"])
         self.actor.load_state_dict(state["actor"])
