@@ -225,9 +225,9 @@ def main(argv: Optional[list[str]] = None) -> int:
         browser.call("Page.enable")
         # the README's address: the first experiment's runs table
         browser.open(f"{base}/#/experiments/1/runs")
-        text = browser.wait_text("RSActor(n=100,L=10)")
+        text = browser.wait_text("RSActor(n=100,L=10)", 180)  # a cold UI on a busy machine is slow
         check(results, "No Experiment" not in text and "gne/acrobot" in text,
-              "the README's URL #/experiments/1/runs opens gne/acrobot")
+              f"the README's URL #/experiments/1/runs opens gne/acrobot (page: {text[:300]!r})")
         browser.open(urls["gne/acrobot"])
         text = browser.wait_text("model-free DQN")
         time.sleep(3)  # let the table settle before the picture

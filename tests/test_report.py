@@ -6,6 +6,7 @@ one real smoke run of ``gne.run``; nothing is mocked.
 import json
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -616,6 +617,8 @@ def test_an_archived_run_of_one_experiment_restores_into_its_systems(new_store, 
     kept = {k: v for k, v in {**tags, **params}.items() if k != "gne.restored_from"}  # here: tmp_path
     assert not [v for v in kept.values() if v.startswith("/") or ":////" in v]
     assert tags["gne.config_hash"] == rec["tags"]["gne.config_hash"]  # what reuse matches, as it was
+    yaml_text = Path(client.download_artifacts(run.info.run_id, "config.yaml", str(tmp_path))).read_text()
+    assert "uri: sqlite:///mlflow.db" in yaml_text and "archive: experiments/runs" in yaml_text
     # what make ui prints: the experiment's runs table, sorted by MAR
     from gne.report.ui import experiment_urls
 

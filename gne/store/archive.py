@@ -415,6 +415,7 @@ def restore_run(client: MlflowClient, exp_id: str, rec: dict[str, Any]) -> str:
         where = str(folder.relative_to(project_root()))
     except ValueError:
         where = str(folder)
+    old = _old_root(rec, folder.parent)  # read before the translation takes the paths out
     rec = translated(rec, folder.parent)
     tags = {**rec["tags"], RESTORED_TAG: where, ARCHIVED_ID_TAG: rec["run_id"]}
     run = client.create_run(exp_id, start_time=rec["start_time"], tags=tags)
@@ -424,8 +425,9 @@ def restore_run(client: MlflowClient, exp_id: str, rec: dict[str, Any]) -> str:
         client.log_batch(rid, params=[Param(k, v) for k, v in rec["params"].items()],
                          metrics=[Metric(k, float(v), int(ts), int(s)) for k, h in rec["metrics"].items()
                                   for s, v, ts in zip(h["step"], h["value"], h["timestamp"], strict=True)])
-        if (folder / "config.yaml").is_file():
-            client.log_artifact(rid, str(folder / "config.yaml"))
+        if (folder / "config.yaml").is_file():  # its paths made relative, as the params'
+            text = portable_values({"yaml": (folder / "config.yaml").read_text()}, [old] if old else [])["yaml"]
+            client.log_text(rid, text, "config.yaml")
         if (folder / "traces").is_dir():  # what save copied (its temporary files are run.json's, beside)
             client.log_artifacts(rid, str(folder / "traces"), "traces")
     except BaseException:

@@ -136,7 +136,7 @@ class Recorder(Resumable, RunLifecycle):
         self._hold(run.info.run_id)
         params = [mlflow.entities.Param(k, v[:6000]) for k, v in flat.items()]
         self.client.log_batch(self.rid, params=params)  # split into MLflow's 100-a-request by the client
-        self.client.log_text(self.rid, self.resolved_yaml, "config.yaml")
+        self.client.log_text(self.rid, portable_values({"yaml": self.resolved_yaml})["yaml"], "config.yaml")
         if tags.get("mlflow.source.git.dirty") == "true":
             diff = provenance.git_diff(root)
             if diff:
