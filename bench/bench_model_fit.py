@@ -17,12 +17,12 @@ import time
 from dataclasses import replace
 
 import torch
+from common import random_traces
 
 from gne.config import compose
-from gne.explorers import Pi0
-from gne.models import Model
+from gne.models import MDNModel
 from gne.systems import make_system
-from gne.traces import rollout, transitions
+from gne.traces import transitions
 
 
 def main() -> None:
@@ -33,7 +33,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     cfg0 = compose("env=acrobot")
     system = make_system(cfg0.env, 200)
-    traces = [rollout(Pi0(system.env.action_space).on_system(s), system, 200, seed=s) for s in range(101)]
+    traces = random_traces(system, 200, 101)
     print(f"torch threads={args.threads}; random-policy traces of T=200; CPU seconds")
     print(f"{'episodes':>8s} {'samples':>8s} {'data':>7s} {'fit':>7s} {'batch':>6s} {'cold s':>7s} "
           f"{'epochs':>6s} {'warm s':>7s} {'epochs':>6s}")
@@ -46,7 +46,7 @@ def main() -> None:
                 over = {} if subset == "capped" else {"first": None, "last": None}
                 cfg = replace(fit, **over)
                 torch.manual_seed(0)
-                model = Model(cfg, system)
+                model = MDNModel(cfg, system)
                 data = transitions(traces[:episodes], cfg.first, cfg.last)
                 c0 = time.process_time()
                 cold = model.fit_transitions(*data)
@@ -56,6 +56,7 @@ def main() -> None:
                 n = cold.n_train + cold.n_valid
                 print(f"{episodes:8d} {n:8d} {subset:>7s} {name:>7s} {model.batch_size(n):6d} "
                       f"{c1 - c0:7.2f} {cold.epochs:6d} {c2 - c1:7.2f} {warm.epochs:6d}", flush=True)
+
 
 if __name__ == "__main__":
     main()
