@@ -181,7 +181,7 @@ def check_pendulum(args) -> None:
     print(f"\nPendulum-v1, true dynamics as the model, conf/guide/sac.yaml with "
           f"steps_per_episode={cfg.steps_per_episode}; random policy: "
           f"{traces[0].mean_reward:.2f} per step")
-    greedy = lambda s: guide.act(torch.as_tensor(s)[None])[0].numpy()  # noqa: E731
+    greedy = lambda s: (guide.act(torch.as_tensor(s)[None])[0].numpy(), {})  # noqa: E731
     for episode in range(args.pendulum_episodes):
         seed_everything(episode)
         c0 = time.process_time()
