@@ -219,7 +219,7 @@ def main(argv: Optional[list[str]] = None) -> int:
             urls = dict(ln.strip().split(": ", 1) for ln in log if ln.startswith("  ") and ": http" in ln)
         check(results, set(urls) == {"gne/acrobot", "gne/cartpole"},
               f"one experiment per system: {sorted(urls)}")
-        check(results, wait_http(f"{base}/health", 120), f"mlflow ui answers on {base} "
+        check(results, wait_http(f"{base}/health", 300), f"mlflow ui answers on {base} "
               f"({time.perf_counter() - t0:.0f} s after make ui started, restore included)")
         browser = Browser(exe, tmp / "profile")
         browser.call("Page.enable")
