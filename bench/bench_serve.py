@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -24,12 +23,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import torch
+from common import machine, random_traces
+
+from gne.config import compose
+from gne.fit import compose as compose_fit
+from gne.logs import write_log
+from gne.serve.local import serve, stop
+from gne.systems import make_system
+from gne.systems.spec import system_config
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from bench.common import machine  # noqa: E402
-from tests.test_campaign import OBS, _serve, _stop, fit_config, write_random_logs  # noqa: E402
+SYSTEM = system_config(str(ROOT / "conf" / "system" / "acrobot.yaml"))  # the benchmark Acrobot's observables
+OBS = list(SYSTEM.obs_names)
 
 GUIDE = ["guide.steps_per_episode=2000", "guide.learning_starts=500", "guide.n_envs=4", "guide.horizon=20",
          "model.patience=5", "model.lr_drops=0"]
@@ -68,15 +73,17 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
-        write_random_logs(t, 3, 200)
+        bench = compose("env=acrobot")
+        for e, tr in enumerate(random_traces(make_system(bench.env, 200), 200, 3)):  # three random live tests
+            write_log(str(t / f"live{e}.parquet"), tr, SYSTEM, episode=str(e))
         uri = f"sqlite:///{t / 'mlflow.db'}"
-        res = fit(fit_config(f"logs={t}/live*.parquet", f"tracking.uri={uri}", f"budget.n={a.n}",
+        res = fit(compose_fit(f"logs={t}/live*.parquet", f"tracking.uri={uri}", f"budget.n={a.n}",
                              f"budget.L={a.L}", *GUIDE))
         states = np.concatenate([tr.obs for tr in res.logs.traces])[:a.requests]
         mlflow.set_tracking_uri(uri)
         model = mlflow.pyfunc.load_model(res.actor_uri)
         frames = [pd.DataFrame(s[None].astype(np.float64), columns=OBS) for s in states]
-        server, url = _serve(res.actor_uri, uri, t / "serve.log")
+        server, url = serve(res.actor_uri, uri, t / "serve.log")
         try:
             for s, f in zip(states[:10], frames[:10], strict=True):  # warm-up
                 model.predict(f)
@@ -101,7 +108,7 @@ def main() -> None:
                 cut.append(answer)
                 cut_ms.append(ms)
         finally:
-            _stop(server)
+            stop(server)
     print(f"{machine()}")
     print(f"actor {res.actor.name} on Acrobot, {a.requests} requests, one observation each")
     print(f"in process, the loop's policy: {stats(loop)}")

@@ -116,6 +116,18 @@ def validate(cfg: DictConfig) -> FitConfig:
     return c
 
 
+def compose(*overrides: str) -> FitConfig:
+    """The validated config that ``python -m gne.fit <overrides>`` would run (for scripts,
+    benchmarks and notebooks), as :func:`gne.config.compose` is for ``gne.run``."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+
+    register()
+    conf = Path(__file__).resolve().parents[1] / "conf"
+    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+        return validate(hydra_compose("fit", overrides=list(overrides)))
+
+
 @dataclass
 class FitResult:
     run_id: str

@@ -280,35 +280,16 @@ def test_fit_records_a_run_whose_actor_reproduces_the_fitted_policy(tmp_path):
 
 
 def _serve(actor_uri: str, uri: str, log: Path):
-    """``mlflow models serve`` of the actor on 127.0.0.1, in its own process group."""
-    from tests.helpers import free_port  # here, not above: the plant (this file run as a script) needs no mlflow
+    """``mlflow models serve`` of the actor on 127.0.0.1 (gne.serve.local)."""
+    from gne.serve.local import serve  # here, not above: the plant (this file run as a script) needs no mlflow
 
-    port = free_port()
-    env = {**os.environ, "MLFLOW_TRACKING_URI": uri,
-           "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
-    proc = subprocess.Popen([sys.executable, "-m", "mlflow", "models", "serve", "-m", actor_uri,
-                             "--env-manager", "local", "-h", "127.0.0.1", "-p", str(port), "-w", "1"],
-                            env=env, stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True)
-    deadline = time.monotonic() + 240
-    while time.monotonic() < deadline:
-        assert proc.poll() is None, log.read_text()[-2000:]
-        try:
-            urllib.request.urlopen(f"http://127.0.0.1:{port}/ping", timeout=2).close()
-            return proc, f"http://127.0.0.1:{port}/invocations"
-        except (urllib.error.URLError, ConnectionError, TimeoutError):
-            time.sleep(1)
-    _stop(proc)
-    raise AssertionError(f"the server did not answer in 240 s: {log.read_text()[-2000:]}")
+    return serve(actor_uri, uri, log)
 
 
 def _stop(proc) -> None:
-    if proc.poll() is None:
-        os.killpg(proc.pid, 15)
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, 9)
-            proc.wait()
+    from gne.serve.local import stop
+
+    stop(proc)
 
 
 @pytest.mark.slow
