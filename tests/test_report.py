@@ -506,6 +506,7 @@ def test_run_minutes_are_its_episodes_not_the_time_it_lay_stopped(store):
     assert run_cost(client, client.get_run(old))[0] == pytest.approx(1.5)
 
 
+@pytest.mark.slow
 def test_an_archived_table_outlives_its_store(store, tmp_path, capsys):
     """make saves the runs its table shows to the archive (records, config, first / middle /
     last traces), a run it makes saves itself as it finishes; a new, empty store gets them
