@@ -566,7 +566,7 @@ def test_an_archived_table_outlives_its_store(store, tmp_path, capsys):
 def test_run_names_and_overrides_as_the_ui_shows_them():
     """gne.label: the name as the tables print it plus what tells its config apart;
     gne.overrides: every override off the system's defaults; paths made relative."""
-    from gne.store.archive import command_overrides, config_overrides, display_tags, portable, system_experiment
+    from gne.store.display import command_overrides, config_overrides, display_tags, portable, system_experiment
 
     cmd = ("python -m gne.run env=acrobot guide=dqn_weak explorer=epsgreedy threads=1 "
            "tracking.uri=sqlite:///x.db explorer=random seed=3")

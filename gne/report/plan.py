@@ -13,7 +13,7 @@ from typing import Any, Optional, Sequence
 from gne.config import Config, config_hash, register, validate
 from gne.report.spec import Experiment, Row, seeds_of
 from gne.store import find_runs, live_owner, previous_runs, project_root, resolve_uri
-from gne.store.archive import lookup_experiments, system_experiment
+from gne.store.display import lookup_experiments, system_experiment
 
 RUN_ACTIONS = ("new", "resume", "rerun")  # what gne.run will do with a seed that is not reused
 
@@ -121,7 +121,7 @@ def plan(exp: Experiment, uri: Optional[str], experiment: str,
          config_dir: Optional[Path] = None, check_actor: bool = True) -> list[RowPlan]:
     """For each row and seed: compose, hash, look the hash up in the store: in the row's
     system experiment ``<experiment>/<system>``, where its new runs go, then in
-    ``experiment`` itself (:func:`gne.store.archive.lookup_experiments`)."""
+    ``experiment`` itself (:func:`gne.store.display.lookup_experiments`)."""
     uri = resolve_uri(uri)
     plans = []
     with Composer(config_dir) as composer:

@@ -31,7 +31,7 @@ def _tracking(uri: str) -> Iterator[None]:
 
 def with_systems(client: MlflowClient, experiments: Sequence[str]) -> list[str]:
     """The store's experiments among ``experiments`` and their per-system ones
-    (``<name>/<system>``, :func:`gne.store.archive.system_experiment`), in store order."""
+    (``<name>/<system>``, :func:`gne.store.display.system_experiment`), in store order."""
     wanted = set(experiments)
     return [e.name for e in client.search_experiments()
             if e.name in wanted or e.name.rpartition("/")[0] in wanted]

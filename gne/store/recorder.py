@@ -26,7 +26,8 @@ from gne import provenance
 from gne.config import Config, config_hash, flatten, group_hash
 from gne.errors import OwnerLost, describe
 from gne.store import owners
-from gne.store.archive import display_tags, lookup_experiments, portable_values, save_run
+from gne.store.archive import save_run
+from gne.store.display import display_tags, lookup_experiments, portable_values
 from gne.store.lifecycle import ERROR_TAG, RunLifecycle
 from gne.store.location import prepare_store, project_root, resolve_uri
 from gne.store.owners import HEARTBEAT_TAG, JOB_TAG, OWNER_TAG, TOKEN_TAG, Owner, live_owner, slurm_job
