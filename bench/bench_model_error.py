@@ -312,7 +312,7 @@ def run_loops(env: EnvConfig, base: mdn.MDNConfig, seeds, N: int, say) -> None:
     from gne.loop import iterated_mbrl
     say(f"## ITERATEDMBRL with RSActor(n={N_PLAN}, L={L_PLAN}), N={N}, T={T}, seeds {list(seeds)}")
     say()
-    say("MRCP(1.8): T·τ* (paper, Section 3.5) and T·(τ*+1) (gne.metrics today); τ* the first "
+    say("MRCP(1.8): T·τ* (paper, Section 3.5) and T·(τ*+1) (gne.metrics); τ* the first "
         "episode whose centred 5-episode mean MR > 1.8")
     say()
     curves = {}
@@ -332,7 +332,7 @@ def run_loops(env: EnvConfig, base: mdn.MDNConfig, seeds, N: int, say) -> None:
         curves[name] = per_seed
         paper = [T * ts if ts is not None else math.inf for _, ts, _, _ in per_seed]
         gne_ = [T * (ts + 1) if ts is not None else math.inf for _, ts, _, _ in per_seed]
-        say(f"**{name}**: MRCP(1.8) paper {np.mean(paper):.0f} (per seed {paper}), gne today "
+        say(f"**{name}**: MRCP(1.8) paper {np.mean(paper):.0f} (per seed {paper}), gne.metrics "
             f"{np.mean(gne_):.0f}; fit CPU per seed {np.mean([c for *_, c, _ in per_seed]):.0f} s "
             f"of {np.mean([t for *_, t in per_seed]):.0f} s")
     say()
