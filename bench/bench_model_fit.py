@@ -6,7 +6,7 @@
 fit (what the loop does, model.warm_start=true), on the paper's first 2000 + last 3000
 transitions. Two fits, measured in the same run: "now" (conf/model/acrobot.yaml: minibatch
 n/30 in [32, 256], patience 30, two lr drops, fused Adam; docs/model_error.md) and "before"
-(batch 256, patience 10, no lr drop, SB3-style Adam: the fit before the epoch_steps, min_batch and lr_drops knobs). Seconds
+(batch 256, patience 10, no lr drop, SB3-style Adam: the fit before epoch_steps and lr_drops). Seconds
 are CPU seconds of this process (load-independent on a shared machine). ``--all`` adds
 the rows on every transition (no cap).
 """
