@@ -11,7 +11,7 @@
 
 PostgreSQL refuses to run as root: as root the cluster is run by the ``postgres`` system
 user (the Debian package creates it) and ``pgdata/`` and ``run/`` belong to it. Both
-servers listen on 127.0.0.1 only. The mlflow server runs in its own process session (setsid), so
+servers listen on 127.0.0.1 only. The mlflow server runs in its own process group (setsid), so
 ``stop`` ends it with all its workers; ``pg_ctl stop -m fast`` ends PostgreSQL.
 """
 from __future__ import annotations

@@ -50,3 +50,28 @@ def new_store(tmp_path, _empty_store):
 def store(new_store):
     """A fresh, empty sqlite store (``tmp_path / 'mlflow.db'``): its URI."""
     return new_store()
+
+
+@pytest.fixture(scope="module")
+def server():
+    """A real PostgreSQL cluster and ``mlflow server`` on free loopback ports (``make server``'s
+    parts), for the tests of many writers; skipped where PostgreSQL cannot be installed."""
+    import tempfile
+
+    from tests.helpers import free_port
+
+    pytest.importorskip("psycopg2", reason="psycopg2 missing: pip install -e '.[cluster]'")
+    from gne.server import LocalServer, ServerError, ensure_postgres
+
+    try:
+        ensure_postgres(install=True)
+    except ServerError as err:
+        pytest.skip(f"PostgreSQL cannot be installed here: {err}")
+    folder = Path(tempfile.mkdtemp(prefix="gne-test-server-"))
+    srv = LocalServer(folder, port=free_port(), pg_port=free_port(), workers=1)
+    try:
+        srv.start()
+        yield srv
+    finally:
+        srv.stop()
+        shutil.rmtree(folder, ignore_errors=True)

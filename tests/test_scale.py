@@ -5,9 +5,7 @@ bounded; every server started here is stopped here. All of it is ``make test-slo
 """
 import os
 import shlex
-import shutil
 import signal
-import tempfile
 import time
 from pathlib import Path
 
@@ -43,25 +41,7 @@ def artifacts(client, run_id, n):
     assert ckpt == {"checkpoint/state.pt"}
 
 
-# -- the tracking server ------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def server():
-    """A real PostgreSQL cluster and ``mlflow server`` on free loopback ports."""
-    pytest.importorskip("psycopg2", reason="psycopg2 missing: pip install -e '.[cluster]'")
-    from gne.server import LocalServer, ServerError, ensure_postgres
-
-    try:
-        ensure_postgres(install=True)
-    except ServerError as err:
-        pytest.skip(f"PostgreSQL cannot be installed here: {err}")
-    folder = Path(tempfile.mkdtemp(prefix="gne-test-server-"))
-    srv = LocalServer(folder, port=free_port(), pg_port=free_port(), workers=1)
-    try:
-        srv.start()
-        yield srv
-    finally:
-        srv.stop()
-        shutil.rmtree(folder, ignore_errors=True)
+# -- the tracking server: the `server` fixture of conftest.py -------------------------------------
 
 
 def test_sigterm_stops_an_in_process_sweep(tmp_path):

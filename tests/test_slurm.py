@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from gne.store import mean_rewards
-from tests.helpers import free_port, gne, store_runs
+from tests.helpers import gne, store_runs
 from tests.slurm import LocalSlurm, SlurmError
 
 pytestmark = pytest.mark.slow
@@ -40,24 +40,6 @@ def slurm():
         shutil.rmtree(folder, ignore_errors=True)
 
 
-@pytest.fixture(scope="module")
-def server():
-    """A real PostgreSQL cluster and ``mlflow server`` on free loopback ports (as test_scale)."""
-    pytest.importorskip("psycopg2", reason="psycopg2 missing: pip install -e '.[cluster]'")
-    from gne.server import LocalServer, ServerError, ensure_postgres
-
-    try:
-        ensure_postgres(install=True)
-    except ServerError as err:
-        pytest.skip(f"PostgreSQL cannot be installed here: {err}")
-    folder = Path(tempfile.mkdtemp(prefix="gne-test-server-"))
-    srv = LocalServer(folder, port=free_port(), pg_port=free_port(), workers=1)
-    try:
-        srv.start()
-        yield srv
-    finally:
-        srv.stop()
-        shutil.rmtree(folder, ignore_errors=True)
 
 
 def sweep_cmd(server, slurm, experiment, sweep_dir, *overrides):
