@@ -31,6 +31,8 @@ import time
 from pathlib import Path
 from typing import Optional
 
+from tests.helpers import free_port
+
 PACKAGES = ("slurm-wlm", "slurmdbd", "munge", "mariadb-server")
 DAEMONS = ("munged", "mariadbd", "slurmdbd", "slurmctld", "slurmd")  # in start order
 PARTITION = "debug"
@@ -38,17 +40,6 @@ PARTITION = "debug"
 
 class SlurmError(RuntimeError):
     pass
-
-
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on.
-
-    Returns:
-        The port number.
-    """
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _have() -> bool:
