@@ -1,7 +1,6 @@
 # Every run composes one option of each group; see README "Config groups".
 defaults:
   - base_config
-  - env: acrobot
   - budget: ${env}
   - model: ${env}
   - guide: ${env}
@@ -10,6 +9,9 @@ defaults:
   - planner: rs
   - value: total
   - runner: iterated
+  # last: Hydra resolves the defaults from the bottom, so a nested default (model=ensemble's
+  # member: ${env}) sees the env's choice only if env comes after the overridden groups
+  - env: acrobot
   - _self_
 
 seed: 0

@@ -134,7 +134,7 @@ class PlanningActor(GuideActor):
         score, reward, obs = self.score, system.reward, self._obs
 
         def policy(s: np.ndarray):
-            plan = planner.plan(obs(s), model.step, reward, score)
+            plan = planner.plan(obs(s), model.step, reward, score, spread=model.disagreement)
             return _to_system(plan.action, system), plan.info
 
         return policy

@@ -40,6 +40,7 @@ from gne.errors import BrickError
 
 Step = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]  # (obs [n, d_s], act [n, ...]) -> next obs [n, d_s]
 Reward = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]  # (obs, act, next obs) -> [n]
+Spread = Callable[[], Optional[torch.Tensor]]  # () -> the last step's disagreement [n] or None
 Info = dict[str, float]  # per decision, kept in the trace (e.g. ``winner``, ``winner_param``)
 
 
@@ -74,6 +75,11 @@ class Model(Protocol):
             [n, d_s] next observations.
         """
         ...
+
+    def disagreement(self) -> Optional[torch.Tensor]:
+        """The members' disagreement of the last :meth:`step`, [n] (an ensemble); None for
+        a model without members."""
+        return None
 
     def state_dict(self) -> dict: ...
 
@@ -171,9 +177,13 @@ class Score(Protocol):
     SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
 
     NEEDS_GUIDE: ClassVar[bool] = False  # True: it reads the guide's value
+    wants_spread: bool = False  # True: it reads the model's disagreement (planners pass it)
 
-    def __call__(self, rewards: torch.Tensor, last_obs: torch.Tensor) -> torch.Tensor:
-        """Args: rewards [n, L], last_obs [n, d_s] (s_{L+1}). Returns: scores [n]."""
+    def __call__(self, rewards: torch.Tensor, last_obs: torch.Tensor,
+                 spread: Optional[torch.Tensor] = None) -> torch.Tensor:
+        """Args: rewards [n, L], last_obs [n, d_s] (s_{L+1}), spread [n, L] the model's
+        per-step disagreement (None: not asked for, or a model without members).
+        Returns: scores [n]."""
         ...
 
 
@@ -194,9 +204,11 @@ class Planner(Protocol):
         ``DQN(n=100,L=10)-Guide&Explore``, ``CEMActor(n=500,L=20,i=5)``."""
         ...
 
-    def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score) -> Plan:
+    def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score,
+             spread: Optional[Spread] = None) -> Plan:
         """Args: s [d_s] the real system's state; ``step`` the model's batched step;
-        ``reward`` the system's batched reward; ``score`` the rollouts' value.
+        ``reward`` the system's batched reward; ``score`` the rollouts' value; ``spread``
+        the model's :meth:`Model.disagreement` (read after each step when the score wants it).
         Returns: the action and per-decision info."""
         ...
 

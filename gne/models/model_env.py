@@ -3,7 +3,8 @@
 Start states are drawn from the states of the real traces; after ``horizon`` model steps an
 env is truncated (``TimeLimit.truncated`` with its ``terminal_observation``, so replay
 buffers bootstrap through the cut) and auto-reset, as SB3's own VecEnvs do. Rewards come from
-the system's batched reward function, never from the model.
+the system's batched reward function, never from the model. Given the model's ``spread``
+(an ensemble's disagreement), every env's info carries its step's ``disagreement``.
 """
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import torch
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
-from gne.bricks import Reward
+from gne.bricks import Reward, Spread
 
 
 class ModelVecEnv(VecEnv):
@@ -25,12 +26,13 @@ class ModelVecEnv(VecEnv):
                  reward: Reward,
                  start_states: np.ndarray, num_envs: int, horizon: int,
                  observation_space: gym.Space, action_space: gym.Space, seed: int = 0,
-                 device: torch.device | str = "cpu"):
+                 device: torch.device | str = "cpu", spread: Optional[Spread] = None):
         self.render_mode = None  # nothing to render; SB3 warns when the attribute is missing
         super().__init__(num_envs, observation_space, action_space)
         if len(start_states) == 0:
             raise ValueError("ModelVecEnv needs at least one start state")
-        self.model_step, self.reward_fn = step, reward
+        self.model_step, self.reward_fn, self.spread = step, reward, spread
+        self.disagreement: Optional[np.ndarray] = None  # [num_envs] of the last step (spread given)
         self.device = torch.device(device)
         self.starts = torch.as_tensor(np.asarray(start_states, dtype=np.float32), device=self.device)
         self.horizon = horizon
@@ -58,6 +60,11 @@ class ModelVecEnv(VecEnv):
         self.t += 1
         done = self.t >= self.horizon
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        d = self.spread() if self.spread is not None else None
+        if d is not None:
+            self.disagreement = d.cpu().numpy()
+            for j, u in enumerate(self.disagreement.tolist()):
+                infos[j]["disagreement"] = u
         nxt_np = nxt.cpu().numpy().copy()
         out = nxt.clone()
         if done.any():

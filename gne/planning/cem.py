@@ -18,6 +18,8 @@ realised return, and it makes CEM never worse than its own first iteration, whic
 With ``warm_start`` the next decision starts from this decision's final mean shifted by one
 step (the new last step at the centre of the range, or uniform), as CEM-MPC does; the
 spread restarts at ``init_std`` every decision so it never collapses across decisions.
+``aggregate=mppi`` plays the MPPI action over every candidate of every iteration, and
+``keep_best`` seeds the first iteration with the last best sequence (gne/planning/mppi.py).
 """
 from __future__ import annotations
 
@@ -30,12 +32,14 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Step
-from gne.config import ConfigError, PlannerConfig, require
+from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread, Step
+from gne.config import ConfigError, require
+from gne.planning.mppi import IdeasConfig, mppi_action, shifted
+from gne.planning.shooting import score_rollouts, wants_spread
 
 
 @dataclass
-class CEMConfig(PlannerConfig):
+class CEMConfig(IdeasConfig):
     kind: str = "cem"
     iterations: int = 5  # the paper's 5 (Appendix C.2)
     elites: float = 0.1  # a fraction of n in (0, 1), or a count >= 1
@@ -46,6 +50,7 @@ class CEMConfig(PlannerConfig):
     min_prob: float = 0.0  # probability floor of every action at every step (discrete)
 
     def check(self) -> None:
+        super().check()
         require(self.iterations >= 1, f"planner.iterations must be >= 1, got {self.iterations}")
         e = self.elites
         require(0 < e < 1 or (e >= 1 and float(e).is_integer()),
@@ -95,6 +100,7 @@ class CEMPlanner(Planner):
             raise ConfigError(f"planner=cem supports Box and Discrete action spaces, got "
                               f"{type(action_space).__name__}")
         self._mean: Optional[torch.Tensor] = None  # last decision's final mean (warm start)
+        self._best: Optional[torch.Tensor] = None  # last decision's best sequence (keep_best)
 
     @classmethod
     def agent_name(cls, cfg: CEMConfig, n: int, L: int, explorer_label: Optional[str],
@@ -140,30 +146,51 @@ class CEMPlanner(Planner):
 
     # -- TRAJOPT ------------------------------------------------------------------------------
     @torch.inference_mode()
-    def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score) -> Plan:
-        n, L = self.n, self.L
-        mean, spread = self._initial()
+    def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score,
+             spread: Optional[Spread] = None) -> Plan:
+        cfg, n, L = self.cfg, self.n, self.L
+        mean, width = self._initial()
         start = s.reshape(1, -1)
         best_score, best_seq, best_it, best_i = -math.inf, None, 0, 0
-        for it in range(self.cfg.iterations):
-            seqs = self._sample(mean, spread)
+        kept = shifted(self._best) if cfg.keep_best else None
+        firsts, values = [], []  # every candidate's a_1 and score (aggregate=mppi)
+        reads = spread is not None and wants_spread(score)
+        for it in range(cfg.iterations):
+            seqs = self._sample(mean, width)
+            if it == 0 and kept is not None:  # iCEM: the last row replays the last best plan
+                seqs[-1, :L - 1] = kept
             obs = start.expand(n, -1)
             rewards = torch.empty(n, L, dtype=s.dtype)
+            spreads: Optional[list[torch.Tensor]] = [] if reads else None
             for t in range(L):  # all n candidates advance together
                 act = seqs[:, t]
                 nxt = step(obs, act)
                 rewards[:, t] = reward(obs, act, nxt)
+                if spreads is not None:
+                    d = spread()  # type: ignore[misc]
+                    if d is not None:
+                        spreads.append(d)
                 obs = nxt
-            scores = score(rewards, obs)
+            scores = score_rollouts(score, rewards, obs, spreads)
+            if cfg.aggregate == "mppi":
+                firsts.append(seqs[:, 0])
+                values.append(scores)
             top = torch.topk(scores, self.k, sorted=True).indices  # top[0]: the argmax
             if float(scores[top[0]]) > best_score:  # strictly better: ties keep the earliest
                 best_score, best_seq = float(scores[top[0]]), seqs[top[0]]
                 best_it, best_i = it, int(top[0])
-            mean, spread = self._refit(mean, spread, seqs[top])
+            mean, width = self._refit(mean, width, seqs[top])
         self._mean = mean
         info = {"winner": float(best_i), "winner_iteration": float(best_it),
                 "best_score": best_score}
         if not self.discrete:
-            info["final_std"] = float((spread / self.half).mean())  # in half-ranges
+            info["final_std"] = float((width / self.half).mean())  # in half-ranges
         assert best_seq is not None, "no CEM candidate scored above -inf (NaN or -inf scores)"
-        return Plan(action=best_seq[0], info=info)
+        if kept is not None:
+            info["winner_kept"] = float(best_it == 0 and best_i == n - 1)  # the replayed plan won
+        self._best = best_seq
+        action = best_seq[0]
+        if cfg.aggregate == "mppi":  # over every candidate of every iteration
+            action, info["mppi_ess"] = mppi_action(torch.cat(firsts), torch.cat(values), cfg.temperature,
+                                                   self.n_actions if self.discrete else None)
+        return Plan(action=action, info=info)

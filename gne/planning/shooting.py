@@ -14,8 +14,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Step
-from gne.config import PlannerConfig
+from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread, Step
+from gne.planning.mppi import IdeasConfig, mppi_action, shifted
 
 # (obs [n, d_s]) -> actions [n] or [n, d_a]; row i is the shooting policy ρ_i
 ShootingPolicies = Callable[[torch.Tensor], torch.Tensor]
@@ -28,47 +28,87 @@ class Shot(NamedTuple):
     best: int  # i*, the index of the best rollout (which temperature / ε won)
     values: torch.Tensor  # [n] score of every rollout
     first: torch.Tensor  # [n, ...] the first action of every rollout
+    seq: Optional[torch.Tensor] = None  # [L, ...] the best rollout's actions (keep_seq)
+
+
+def wants_spread(score: Score) -> bool:
+    """Whether ``score`` reads the model's disagreement (a plain callable, as tests pass, does not)."""
+    return bool(getattr(score, "wants_spread", False))
+
+
+def score_rollouts(score: Score, rewards: torch.Tensor, last_obs: torch.Tensor,
+                   spreads: Optional[list[torch.Tensor]]) -> torch.Tensor:
+    """The scores [n] of rollouts with rewards [n, L]; ``spreads`` the L per-step
+    disagreements [n] when the score wants them (None: it does not)."""
+    if spreads is None:
+        return score(rewards, last_obs)
+    return score(rewards, last_obs, torch.stack(spreads, -1) if spreads else None)
 
 
 @torch.inference_mode()
 def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolicies, n: int,
-            L: int, score: Score) -> Shot:
+            L: int, score: Score, spread: Optional[Spread] = None,
+            warm: Optional[torch.Tensor] = None, keep_seq: bool = False) -> Shot:
     """Random shooting from state ``s`` [d_s]: the first action of the best-scored rollout.
 
     Ties go to the lowest index (torch.argmax); a non-finite best score (a diverged model or
     guide) raises FloatingPointError rather than acting on it.
+
+    Args:
+        spread: the model's disagreement of its last step, read after every step when the
+            score wants it.
+        warm: [L', ...] an open-loop sequence the last row plays for its first L' <= L steps
+            instead of its policy (iCEM's warm start), the policy after.
+        keep_seq: also return the best rollout's actions (``Shot.seq``).
     """
     obs = s.reshape(1, -1).expand(n, -1)
     rewards = torch.empty(n, L, device=obs.device)
     first: Optional[torch.Tensor] = None
+    spreads: Optional[list[torch.Tensor]] = [] if spread is not None and wants_spread(score) else None
+    acts: list[torch.Tensor] = []
     for t in range(L):
         act = policies(obs)
+        if warm is not None and t < len(warm):
+            act = act.clone()
+            act[-1] = warm[t]
         nxt = step(obs, act)
         rewards[:, t] = reward(obs, act, nxt)
+        if spreads is not None:
+            d = spread()  # type: ignore[misc]
+            if d is not None:
+                spreads.append(d)
         if first is None:
             first = act
+        if keep_seq:
+            acts.append(act)
         obs = nxt
-    values = score(rewards, obs)
+    values = score_rollouts(score, rewards, obs, spreads)
     best = int(torch.argmax(values))  # a NaN score wins the argmax: one check catches any
     if not math.isfinite(float(values[best])):
         raise FloatingPointError(f"rollout score {float(values[best])} in TRAJOPT: the model, the "
                                  "guide or the reward produced a non-finite value")
     assert first is not None, "trajopt needs L >= 1"
-    return Shot(first[best], best, values, first)
+    seq = torch.stack([a[best] for a in acts]) if keep_seq else None
+    return Shot(first[best], best, values, first, seq)
 
 
 @dataclass
-class RSConfig(PlannerConfig):
+class RSConfig(IdeasConfig):
     kind: str = "rs"
 
 
 @PLANNERS.register(RSConfig, name="rs")
 class RandomShooting(Planner):
-    """TRAJOPT over the explorer's n shooting policies; records which row won."""
+    """TRAJOPT over the explorer's n shooting policies; records which row won. With
+    ``aggregate=mppi`` it plays the MPPI action, with ``keep_best`` the last row replays the
+    previous decision's best rollout shifted by one (gne/planning/mppi.py)."""
 
     def __init__(self, cfg: RSConfig, n: int, L: int, explorer: Explorer, action_space: gym.Space):
-        self.n, self.L, self.explorer = n, L, explorer
+        cfg.check()
+        self.cfg, self.n, self.L, self.explorer = cfg, n, L, explorer
         self.params: Optional[np.ndarray] = explorer.params
+        self.n_actions = int(action_space.n) if isinstance(action_space, gym.spaces.Discrete) else None
+        self._best: Optional[torch.Tensor] = None  # the last decision's best actions [L, ...]
 
     @classmethod
     def agent_name(cls, cfg: RSConfig, n: int, L: int, explorer_label: Optional[str],
@@ -77,9 +117,19 @@ class RandomShooting(Planner):
             return f"RSActor(n={n},L={L})"
         return f"{guide_name}(n={n},L={L})-{explorer_label}"
 
-    def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score) -> Plan:
-        shot = trajopt(s, step, reward, self.explorer, self.n, self.L, score)
+    def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score,
+             spread: Optional[Spread] = None) -> Plan:
+        cfg = self.cfg
+        warm = shifted(self._best) if cfg.keep_best else None
+        shot = trajopt(s, step, reward, self.explorer, self.n, self.L, score, spread=spread,
+                       warm=warm, keep_seq=cfg.keep_best)
         info: dict[str, float] = {"winner": shot.best}
         if self.params is not None:
             info["winner_param"] = float(self.params[shot.best])
-        return Plan(shot.action, info)
+        if warm is not None:
+            info["winner_kept"] = float(shot.best == self.n - 1)  # the replayed plan won
+        self._best = shot.seq
+        action = shot.action
+        if cfg.aggregate == "mppi":
+            action, info["mppi_ess"] = mppi_action(shot.first, shot.values, cfg.temperature, self.n_actions)
+        return Plan(action, info)

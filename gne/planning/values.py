@@ -1,12 +1,19 @@
-"""The score of a rollout: TOTALREWARD, or BOOTSTRAP with the guide's value (paper Fig. 5)."""
+"""The score of a rollout: TOTALREWARD, or BOOTSTRAP with the guide's value (paper Fig. 5).
+
+Either takes ``kappa`` (κ): the score plus κ·Σ_t u_t, u_t the model's per-step disagreement
+along the rollout (an ensemble's, gne/models/ensemble.py): κ > 0 is optimistic (it seeks what
+the model does not know yet: exploration), κ < 0 pessimistic (it avoids it: robustness).
+κ = 0, the default, is the paper's score; a model without members disagrees nowhere (u = 0).
+"""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Optional
 
 import torch
 
 from gne.bricks import VALUES, Score
-from gne.config import GuideConfig, ValueConfig
+from gne.config import NEUTRAL, GuideConfig, ValueConfig
 
 
 def total_reward(rewards: torch.Tensor) -> torch.Tensor:
@@ -19,9 +26,15 @@ def bootstrap_value(rewards: torch.Tensor, last_value: torch.Tensor, alpha: floa
     return rewards.sum(-1) + alpha * last_value
 
 
+def with_spread(values: torch.Tensor, spread: Optional[torch.Tensor], kappa: float) -> torch.Tensor:
+    """values [n] + κ·Σ_t spread [n, L] (spread None: a model without members, nothing added)."""
+    return values if spread is None or not kappa else values + kappa * spread.sum(-1)
+
+
 @dataclass
 class TotalConfig(ValueConfig):
     kind: str = "total"
+    kappa: float = field(default=0.0, metadata=NEUTRAL)  # κ: weight of the summed disagreement
 
 
 @VALUES.register(TotalConfig, name="total")
@@ -29,16 +42,19 @@ class TotalReward(Score):
     NEEDS_GUIDE = False
 
     def __init__(self, cfg: TotalConfig, guide=None):
-        pass
+        self.kappa = cfg.kappa
+        self.wants_spread = bool(cfg.kappa)
 
-    def __call__(self, rewards: torch.Tensor, last_obs: torch.Tensor) -> torch.Tensor:
-        return total_reward(rewards)
+    def __call__(self, rewards: torch.Tensor, last_obs: torch.Tensor,
+                 spread: Optional[torch.Tensor] = None) -> torch.Tensor:
+        return with_spread(total_reward(rewards), spread, self.kappa)
 
 
 @dataclass
 class BootstrapConfig(ValueConfig):
     kind: str = "bootstrap"
     alpha: float = 1.0  # weight of V(s_L)
+    kappa: float = field(default=0.0, metadata=NEUTRAL)  # κ: weight of the summed disagreement
 
     def adjust(self, guide: GuideConfig) -> None:
         # V is the guide's own value, so its discount is the guide's training discount
@@ -52,7 +68,9 @@ class Bootstrap(Score):
     NEEDS_GUIDE = True
 
     def __init__(self, cfg: BootstrapConfig, guide):
-        self.value, self.alpha = guide.value, cfg.alpha
+        self.value, self.alpha, self.kappa = guide.value, cfg.alpha, cfg.kappa
+        self.wants_spread = bool(cfg.kappa)
 
-    def __call__(self, rewards: torch.Tensor, last_obs: torch.Tensor) -> torch.Tensor:
-        return bootstrap_value(rewards, self.value(last_obs), self.alpha)
+    def __call__(self, rewards: torch.Tensor, last_obs: torch.Tensor,
+                 spread: Optional[torch.Tensor] = None) -> torch.Tensor:
+        return with_spread(bootstrap_value(rewards, self.value(last_obs), self.alpha), spread, self.kappa)
