@@ -65,6 +65,8 @@ def test_propagation_rules():
     p = tsinf.predict(OBS, ACT)
     x, y = tsinf.step(OBS, ACT), tsinf.step(OBS, ACT)
     assert torch.equal(x, y)  # TSinf keeps each row's member
+    tsinf.disagreement()
+    torch.testing.assert_close(tsinf.step(OBS, ACT), x, atol=1e-5, rtol=0)  # also once it is read
     who = (p - x).abs().sum(-1).argmin(0)
     assert torch.bincount(who, minlength=3).tolist() == [14, 13, 13]  # balanced
     torch.manual_seed(1)
@@ -72,6 +74,22 @@ def test_propagation_rules():
     p2 = tsinf.predict(OBS, ACT)
     who2 = (p2 - tsinf.step(OBS, ACT)).abs().sum(-1).argmin(0)
     assert not torch.equal(who, who2)
+
+
+@pytest.mark.parametrize("kind,K", [("dmdn", 1), ("darmdn", 2)])
+def test_routed_rows_are_their_members_predictions(kind, K):
+    model = fitted(kind=kind, K=K, propagation="TS1")
+    who = torch.arange(40) % 3
+    who = who[torch.randperm(40, generator=torch.Generator().manual_seed(0))]
+    full = model.predict(OBS, ACT)
+    got = model.routed(OBS, ACT, model._route(40, who))
+    torch.testing.assert_close(got, full[who, torch.arange(40)], atol=1e-5, rtol=0)
+    # the disagreement is computed when read, from every member at the step's inputs
+    model.step(OBS, ACT)
+    assert model._spread is None
+    torch.testing.assert_close(model.disagreement(), model._spread_of(full))
+    model.step(OBS, ACT)  # read once: the next steps compute it on the way
+    torch.testing.assert_close(model._spread, model._spread_of(full))
 
 
 def test_disagreement_is_the_members_std_in_increment_units():

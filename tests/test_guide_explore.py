@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from gne.bricks import Guide, Model
+from gne.bricks import Guide
 from gne.explorers import EpsGreedyExplorer, HeatingExplorer, eps_for, heated_probs, temperatures
 from gne.explorers.epsgreedy import PAPER_EPS, EpsGreedyConfig
 from gne.explorers.heating import HeatingConfig, sample_categorical
@@ -129,7 +129,7 @@ def toy_reward(obs, act, nxt):
     return -nxt[:, 0].abs()
 
 
-class ToyModel(Model):  # a model brick subclasses its protocol (its optional capabilities)
+class ToyModel:
     step = staticmethod(toy_step)
 
 

@@ -12,7 +12,7 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 
-from gne.bricks import GUIDES, Model
+from gne.bricks import GUIDES
 from gne.config import ConfigError, EnvConfig
 from gne.guides.replay import add_real_transitions, buffer_actions
 from gne.guides.sac import SACConfig, SACGuide
@@ -47,7 +47,7 @@ class ToyEnv(gym.Env):
         return self.x.copy(), 0.0, False, False, {}
 
 
-class ToyModel(Model):
+class ToyModel:
     """p̂ = the toy's exact dynamics (what a perfectly fitted model would be)."""
 
     def step(self, obs, act):

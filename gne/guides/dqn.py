@@ -110,8 +110,7 @@ class DQNGuide(Guide):
         # copies: the agent must not share (and reseed) the real system's action space
         return ModelVecEnv(model.step, self.system.reward, starts, self.cfg.n_envs,
                            self.cfg.horizon, copy.deepcopy(sp.observation_space),
-                           copy.deepcopy(sp.action_space), seed=seed, device=self.device,
-                           spread=model.disagreement)
+                           copy.deepcopy(sp.action_space), seed=seed, device=self.device)
 
     def learn(self, model, traces) -> dict[str, float]:
         """MFRL(ξ_prev, p̂, 𝒯): continue training on the newest model for one episode's steps."""

@@ -2,14 +2,16 @@
 
 Each member is an :class:`~gne.models.mdn.MDNModel` of the ``member`` config, fit on its own
 bootstrap resample of the transitions (drawn with replacement) from its own init seed. For
-planning, the members' weights are stacked ([E, in, out] per layer) and every step runs all
-E members on all n rows in one batched matmul per layer; then ``propagation`` picks the row's
-next state:
+planning, the members' weights are stacked ([E, in, out] per layer), so a step is one
+batched matmul per layer whatever E; ``propagation`` says which member predicts a row:
 
 * ``TS1``: a member drawn per row and per step (PETS' TS1);
 * ``TSinf``: one member per row for a whole rollout (PETS' TS∞): row i keeps its member
   until the next fit (each batch size gets a balanced random assignment);
-* ``mean``: the members' mean.
+* ``mean``: the members' mean (all E members on all n rows).
+
+TS1 and TSinf group the rows by member ([E, ≈ n/E] rows), so they cost about one model's
+forward; the disagreement needs every member on every row and is computed only when read.
 
 The members' disagreement of the last step, per row (:meth:`EnsembleModel.disagreement`), is
 the std over members of their predicted next states (mixture means), in units of the data's
@@ -32,6 +34,8 @@ from gne.models.mdn import DARMDN, DMDN, MDNConfig, MDNModel
 
 PROPAGATIONS = ("TS1", "TSinf", "mean")
 Net = TypeVar("Net", bound=nn.Module)
+# rows sorted by member, their members, their ranks within a member, the largest group
+Route = tuple[torch.Tensor, torch.Tensor, torch.Tensor, int]
 
 
 @dataclass
@@ -133,7 +137,9 @@ class EnsembleModel(Model):
             torch.stack([getattr(m, k) for m in ms]).unsqueeze(1)  # [E, 1, d_s]
             for k in ("s_mean", "s_std", "d_mean", "d_std"))
         self.det = ms[0].det
-        self._assign: dict[int, torch.Tensor] = {}  # TSinf: batch size -> member per row
+        self._assign: dict[int, tuple[torch.Tensor, Route]] = {}  # TSinf: batch size -> rows' members
+        self._reads = False  # whether the disagreement is read (until the next fit or load)
+        self._last: Optional[tuple[torch.Tensor, torch.Tensor]] = None  # the last step's inputs
         self._spread: Optional[torch.Tensor] = None
 
     # -- learning ---------------------------------------------------------------------------
@@ -183,28 +189,78 @@ class EnsembleModel(Model):
         y = self.net.sample(x.reshape(E * n, -1), det=self.det if det is None else det)
         return obs + y.reshape(E, n, -1) * self.d_std + self.d_mean
 
+    def _route(self, n: int, who: torch.Tensor) -> Route:
+        """Rows grouped by member (stable), their rank in the group and the largest group."""
+        order = torch.argsort(who, stable=True)
+        w = who[order]
+        counts = torch.bincount(w, minlength=len(self.members))
+        rank = torch.arange(n, device=who.device) - (torch.cumsum(counts, 0) - counts)[w]
+        return order, w, rank, int(counts.max())
+
+    def routed(self, obs: torch.Tensor, act: torch.Tensor, route: Route) -> torch.Tensor:
+        """Each row through its own member only, in one batched forward: the rows grouped
+        by member into [E, m] (m the largest group, the rest padded), so the cost is about
+        one model's, not E.
+
+        Args:
+            obs: [n, d_s]; act: [n] or [n, d_a]; route: :meth:`_route` of the rows' members.
+        Returns:
+            [n, d_s], row i from its member.
+        """
+        order, w, rank, m = route
+        E, o = len(self.members), obs[order]
+        x = torch.cat([(o - self.s_mean[w, 0]) / self.s_std[w, 0], self._encode_action(act)[order]], -1)
+        grid = x.new_zeros(E, m, x.shape[-1])
+        grid[w, rank] = x
+        y = self.net.sample(grid.reshape(E * m, -1), det=self.det).reshape(E, m, -1)[w, rank]
+        out = torch.empty_like(obs)
+        out[order] = o + y * self.d_std[w, 0] + self.d_mean[w, 0]
+        return out
+
     @torch.inference_mode()
     def step(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
-        """s_{t+1} for a batch by ``propagation``: obs [n, d_s], act [n] or [n, d_a] -> [n, d_s];
-        the members' disagreement is kept for :meth:`disagreement`."""
+        """s_{t+1} for a batch by ``propagation``: obs [n, d_s], act [n] or [n, d_a] -> [n, d_s].
+
+        TS1 and TSinf run each row through its member only (:meth:`routed`); the members'
+        disagreement, which needs all of them, is computed when read (:meth:`disagreement`),
+        and once it has been read every step runs all members and selects the rows' own.
+        """
         E, n = len(self.members), obs.shape[0]
-        preds = self.predict(obs, act)
-        means = preds if self.det else self.predict(obs, act, det=True)
-        d_scale = self.d_std.mean(0)  # [1, d_s]
-        self._spread = (means.std(0, unbiased=False) / d_scale).mean(-1) if E > 1 \
-            else torch.zeros(n, device=obs.device)
+        self._last, self._spread = (obs, act), None
         if self.cfg.propagation == "mean" or E == 1:
+            preds = self.predict(obs, act)
+            if self.det:
+                self._spread = self._spread_of(preds)
             return preds.mean(0)
         if self.cfg.propagation == "TS1":
             who = torch.randint(E, (n,)).to(obs.device)
+            route = None
         else:
-            if n not in self._assign:  # balanced: each member gets n/E rows
-                self._assign[n] = (torch.randperm(n) % E).to(obs.device)
-            who = self._assign[n]
-        return preds[who, torch.arange(n, device=obs.device)]
+            if n not in self._assign:  # balanced: each member gets n/E rows until the next fit
+                who = (torch.randperm(n) % E).to(obs.device)
+                self._assign[n] = (who, self._route(n, who))
+            who, route = self._assign[n]
+        if self._reads:  # the disagreement is read: all members on all rows, then select
+            preds = self.predict(obs, act)
+            if self.det:
+                self._spread = self._spread_of(preds)
+            return preds[who, torch.arange(n, device=obs.device)]
+        return self.routed(obs, act, route if route is not None else self._route(n, who))
 
+    def _spread_of(self, means: torch.Tensor) -> torch.Tensor:
+        """[n]: std over members of means [E, n, d_s], in units of the increment std, averaged
+        over the dimensions (0 for one member)."""
+        if means.shape[0] == 1:
+            return torch.zeros(means.shape[1], device=means.device)
+        return (means.std(0, unbiased=False) / self.d_std.mean(0)).mean(-1)
+
+    @torch.inference_mode()
     def disagreement(self) -> Optional[torch.Tensor]:
-        """The members' disagreement of the last :meth:`step`, [n] (module docstring)."""
+        """The members' disagreement at the last :meth:`step`'s inputs, [n] (module
+        docstring); None before any step."""
+        if self._spread is None and self._last is not None:
+            self._spread = self._spread_of(self.predict(*self._last, det=True))
+            self._reads = True  # read once, read every step: the next steps compute it on the way
         return self._spread
 
     # -- checkpoints ------------------------------------------------------------------------
