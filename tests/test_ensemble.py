@@ -188,6 +188,8 @@ def test_optimistic_planner_seeks_the_rows_where_members_disagree():
                         TotalReward(TotalConfig(kappa=1.0)), spread=spread)
     want = torch.stack(spreads, -1).sum(-1)
     assert len(spreads) == L and plan.info["winner"] == int(torch.argmax(want))
+    assert plan.info["winner_spread"] == pytest.approx(float(want.max()))
+    assert plan.info["mean_spread"] == pytest.approx(float(want.mean()))
     # κ = 0: the spread is never read
     spreads.clear()
     trajopt(s, model.step, lambda o, a, x: o[:, 0], policies, n, L, TotalReward(TotalConfig()), spread=spread)
@@ -212,3 +214,23 @@ def test_the_guides_model_env_reports_the_disagreement():
                         gym.spaces.Discrete(3), seed=0)
     plain.reset()
     assert all("disagreement" not in i for i in plain.step(np.zeros(5, dtype=np.int64))[3])
+
+
+def test_cem_reads_the_spread_for_an_optimistic_score():
+    # a stand-in disagreement |a_t| of the step just taken, zero reward: κ > 0 drives CEM to
+    # the bounds, and the winner's summed spread is the best score
+    from gne.planning.cem import CEMConfig, CEMPlanner
+
+    last = {}
+
+    def step(obs, act):
+        last["a"] = act[:, 0].abs()
+        return obs + 1
+
+    cem = CEMPlanner(CEMConfig(iterations=3), 64, 4, None, gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32))
+    torch.manual_seed(0)
+    plan = cem.plan(torch.zeros(1), step, lambda o, a, x: torch.zeros(o.shape[0]),
+                    TotalReward(TotalConfig(kappa=1.0)), spread=lambda: last["a"])
+    assert abs(float(plan.action[0])) > 0.8
+    assert plan.info["winner_spread"] == pytest.approx(plan.info["best_score"])
+    assert plan.info["mean_spread"] < plan.info["winner_spread"]

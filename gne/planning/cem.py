@@ -35,7 +35,7 @@ from torch.nn import functional as F
 from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread, Step
 from gne.config import ConfigError, require
 from gne.planning.mppi import IdeasConfig, mppi_action, shifted
-from gne.planning.shooting import score_rollouts, wants_spread
+from gne.planning.shooting import score_rollouts, spread_info, wants_spread
 
 
 @dataclass
@@ -152,6 +152,7 @@ class CEMPlanner(Planner):
         mean, width = self._initial()
         start = s.reshape(1, -1)
         best_score, best_seq, best_it, best_i = -math.inf, None, 0, 0
+        summed: Optional[torch.Tensor] = None  # the best iteration's summed disagreements
         kept = shifted(self._best) if cfg.keep_best else None
         firsts, values = [], []  # every candidate's a_1 and score (aggregate=mppi)
         reads = spread is not None and wants_spread(score)
@@ -179,6 +180,7 @@ class CEMPlanner(Planner):
             if float(scores[top[0]]) > best_score:  # strictly better: ties keep the earliest
                 best_score, best_seq = float(scores[top[0]]), seqs[top[0]]
                 best_it, best_i = it, int(top[0])
+                summed = torch.stack(spreads, -1).sum(-1) if spreads else None
             mean, width = self._refit(mean, width, seqs[top])
         self._mean = mean
         info = {"winner": float(best_i), "winner_iteration": float(best_it),
@@ -188,6 +190,7 @@ class CEMPlanner(Planner):
         assert best_seq is not None, "no CEM candidate scored above -inf (NaN or -inf scores)"
         if kept is not None:
             info["winner_kept"] = float(best_it == 0 and best_i == n - 1)  # the replayed plan won
+        spread_info(info, summed, best_i)
         self._best = best_seq
         action = best_seq[0]
         if cfg.aggregate == "mppi":  # over every candidate of every iteration

@@ -29,6 +29,7 @@ class Shot(NamedTuple):
     values: torch.Tensor  # [n] score of every rollout
     first: torch.Tensor  # [n, ...] the first action of every rollout
     seq: Optional[torch.Tensor] = None  # [L, ...] the best rollout's actions (keep_seq)
+    spread: Optional[torch.Tensor] = None  # [n] each rollout's summed disagreement (when read)
 
 
 def wants_spread(score: Score) -> bool:
@@ -43,6 +44,13 @@ def score_rollouts(score: Score, rewards: torch.Tensor, last_obs: torch.Tensor,
     if spreads is None:
         return score(rewards, last_obs)
     return score(rewards, last_obs, torch.stack(spreads, -1) if spreads else None)
+
+
+def spread_info(info: dict[str, float], summed: Optional[torch.Tensor], best: int) -> None:
+    """Record the winner's and the mean rollout's summed disagreement (``winner_spread``,
+    ``mean_spread``) where it was read: how much of what the model does not know a plan seeks."""
+    if summed is not None:
+        info["winner_spread"], info["mean_spread"] = float(summed[best]), float(summed.mean())
 
 
 @torch.inference_mode()
@@ -89,7 +97,8 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
                                  "guide or the reward produced a non-finite value")
     assert first is not None, "trajopt needs L >= 1"
     seq = torch.stack([a[best] for a in acts]) if keep_seq else None
-    return Shot(first[best], best, values, first, seq)
+    summed = torch.stack(spreads, -1).sum(-1) if spreads else None
+    return Shot(first[best], best, values, first, seq, summed)
 
 
 @dataclass
@@ -128,6 +137,7 @@ class RandomShooting(Planner):
             info["winner_param"] = float(self.params[shot.best])
         if warm is not None:
             info["winner_kept"] = float(shot.best == self.n - 1)  # the replayed plan won
+        spread_info(info, shot.spread, shot.best)
         self._best = shot.seq
         action = shot.action
         if cfg.aggregate == "mppi":
