@@ -25,58 +25,17 @@ from torch.nn import functional as F
 
 from gne.bricks import MODELS, Model
 from gne.config import NEUTRAL, ModelConfig, positive, require
-
-LOG_SIGMA_MIN, LOG_SIGMA_MAX = -7.0, 2.0
-# a mixture's (logits [B, K], μ [B, K, D], log σ [B, K, D])
-Mixture = tuple[torch.Tensor, torch.Tensor, torch.Tensor]
-_LOG_2PI = math.log(2 * math.pi)
-
-
-def mixture_nll(logits: torch.Tensor, mu: torch.Tensor, log_sigma: torch.Tensor,
-                y: torch.Tensor) -> torch.Tensor:
-    """Per-sample −log Σ_k π_k Π_j N(y_j; μ_kj, σ_kj), with π = softmax(logits).
-
-    Shapes: logits [B, K], mu / log_sigma [B, K, D], y [B, D] -> [B].
-    """
-    z = (y.unsqueeze(1) - mu) * torch.exp(-log_sigma)
-    log_comp = -0.5 * (z * z + _LOG_2PI) - log_sigma  # [B, K, D]
-    return -torch.logsumexp(F.log_softmax(logits, dim=-1) + log_comp.sum(-1), dim=-1)
-
-
-def mixture_var(logits: torch.Tensor, mu: torch.Tensor, log_sigma: torch.Tensor) -> torch.Tensor:
-    """Per-dimension variance of the mixture, Σ_k π_k (σ_k² + μ_k²) − (Σ_k π_k μ_k)² -> [B, D]."""
-    pi = torch.softmax(logits, -1).unsqueeze(-1)
-    mean = (pi * mu).sum(1)
-    return (pi * (torch.exp(2 * log_sigma) + mu * mu)).sum(1) - mean * mean
-
-
-def beta_weight(var: torch.Tensor, beta: float) -> torch.Tensor:
-    """β-NLL weight sg(σ²)^β (Seitzer et al. 2022): β = 0 is the plain NLL; β > 0 stops the
-    learned variance from excusing badly fitted means (a deterministic system has none)."""
-    return var.detach().clamp_min(1e-12) ** beta if beta else torch.ones_like(var)
-
-
-def _mlp(d_in: int, hidden: list[int], d_out: int) -> nn.Sequential:
-    layers: list[nn.Module] = []
-    for h in hidden:
-        layers += [nn.Linear(d_in, h), nn.Tanh()]
-        d_in = h
-    layers.append(nn.Linear(d_in, d_out))
-    return nn.Sequential(*layers)
-
-
-def _sample_mixture(logits: torch.Tensor, mu: torch.Tensor, log_sigma: torch.Tensor,
-                    det: bool) -> torch.Tensor:
-    """Mixture mean (det) or one draw; logits [B, K], mu / log_sigma [B, K, D] -> [B, D]."""
-    if mu.shape[1] == 1:  # K = 1: the mean is the single component's
-        if det:
-            return mu[:, 0]
-        return mu[:, 0] + torch.exp(log_sigma[:, 0]) * torch.randn_like(mu[:, 0])
-    if det:
-        return torch.einsum("bk,bkd->bd", torch.softmax(logits, -1), mu)
-    k = torch.multinomial(torch.softmax(logits, -1), 1).squeeze(-1)
-    rows = torch.arange(mu.shape[0])
-    return mu[rows, k] + torch.exp(log_sigma[rows, k]) * torch.randn_like(mu[rows, k])
+from gne.models.mixture import (  # noqa: F401
+    _LOG_2PI,
+    LOG_SIGMA_MAX,
+    LOG_SIGMA_MIN,
+    Mixture,
+    _mlp,
+    _sample_mixture,
+    beta_weight,
+    mixture_nll,
+    mixture_var,
+)
 
 
 class DMDN(nn.Module):
@@ -162,6 +121,8 @@ class FitReport:
     train_nll: float
     valid_nll: float
     seconds: float
+    steps: int = 0  # gradient steps taken
+    warm: bool = False  # continued from the previous fit's weights
 
 
 @dataclass
@@ -193,6 +154,19 @@ class MDNConfig(ModelConfig):
     first: Optional[int] = None
     last: Optional[int] = None
     warm_start: bool = True  # start each fit from the previous episode's model
+    # The fit's cost levers (NEUTRAL: at their defaults every fit is the one before them, bit
+    # for bit, and they stay out of the config hash). A warm fit starts near its optimum, so
+    # it needs less of the cold fit's schedule (docs/benchmarks.md, "Model fit levers").
+    # max_steps: stop after this many gradient steps (0 = no cap: max_epochs alone bounds it)
+    max_steps: int = field(default=0, metadata=NEUTRAL)
+    # a validation NLL counts as better when it is below the best by more than this
+    min_delta: float = field(default=1e-4, metadata=NEUTRAL)
+    # a warm fit's lr, patience and lr drops (null: the cold fit's lr, patience, lr_drops)
+    warm_lr: Optional[float] = field(default=None, metadata=NEUTRAL)
+    warm_patience: Optional[int] = field(default=None, metadata=NEUTRAL)
+    warm_lr_drops: Optional[int] = field(default=None, metadata=NEUTRAL)
+    # a warm fit also continues the previous fit's Adam moments (kept in the model's state)
+    warm_optimizer: bool = field(default=False, metadata=NEUTRAL)
 
     def check(self) -> None:
         require(self.kind in ("dmdn", "darmdn"), f"model.kind={self.kind!r} is not one of dmdn, darmdn")
@@ -202,6 +176,13 @@ class MDNConfig(ModelConfig):
         require(self.epoch_steps is None or self.epoch_steps >= 1,
                 f"model.epoch_steps must be >= 1 or null, got {self.epoch_steps}")
         require(self.lr_drops >= 0, f"model.lr_drops must be >= 0, got {self.lr_drops}")
+        require(self.max_steps >= 0, f"model.max_steps must be >= 0 (0 = no cap), got {self.max_steps}")
+        require(self.min_delta >= 0, f"model.min_delta must be >= 0, got {self.min_delta}")
+        require(self.warm_lr is None or self.warm_lr > 0, f"model.warm_lr must be > 0 or null, got {self.warm_lr}")
+        require(self.warm_patience is None or self.warm_patience >= 1,
+                f"model.warm_patience must be >= 1 or null, got {self.warm_patience}")
+        require(self.warm_lr_drops is None or self.warm_lr_drops >= 0,
+                f"model.warm_lr_drops must be >= 0 or null, got {self.warm_lr_drops}")
         require(all(h >= 1 for h in self.hidden), f"model.hidden must be positive layer sizes, got {self.hidden}")
         require(0.0 < self.valid_frac < 1.0, f"model.valid_frac must be in (0, 1), got {self.valid_frac}")
         for key in ("first", "last"):
@@ -245,6 +226,7 @@ class MDNModel(Model):
         self.net: DMDN | DARMDN = self._new_net()
         self.det = cfg.sampling == "det"
         self.fitted = False
+        self._opt_state: Optional[dict] = None  # Adam's state after the last fit (warm_optimizer)
         zeros, ones = torch.zeros(obs_dim, device=device), torch.ones(obs_dim, device=device)
         self.s_mean, self.s_std, self.d_mean, self.d_std = zeros, ones, zeros.clone(), ones.clone()
 
@@ -264,7 +246,8 @@ class MDNModel(Model):
         from gne.traces import transitions
 
         r = self.fit_transitions(*transitions(traces, self.cfg.first, self.cfg.last))
-        return {"fit_seconds": r.seconds, "fit_epochs": r.epochs, "valid_nll": r.valid_nll}
+        return {"fit_seconds": r.seconds, "fit_epochs": r.epochs, "fit_steps": r.steps,
+                "valid_nll": r.valid_nll}
 
     def fit_transitions(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray) -> FitReport:
         """Minimise the NLL of the increments; early-stop on a random validation split."""
@@ -283,16 +266,26 @@ class MDNModel(Model):
         perm = torch.randperm(n).to(dev)  # drawn on the CPU: the same split on any device
         n_valid = max(1, int(round(cfg.valid_frac * n)))
         vi, ti = perm[:n_valid], perm[n_valid:]
-        if not cfg.warm_start or not self.fitted:
+        warm = cfg.warm_start and self.fitted
+        if not warm:
             self.net = self._new_net()
+        lr, patience, lr_drops = cfg.lr, cfg.patience, cfg.lr_drops
+        if warm:
+            lr = cfg.lr if cfg.warm_lr is None else cfg.warm_lr
+            patience = cfg.patience if cfg.warm_patience is None else cfg.warm_patience
+            lr_drops = cfg.lr_drops if cfg.warm_lr_drops is None else cfg.warm_lr_drops
         batch = self.batch_size(n)
-        opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, fused=cfg.fused_adam or None)
+        opt = torch.optim.Adam(self.net.parameters(), lr=lr, fused=cfg.fused_adam or None)
+        if warm and cfg.warm_optimizer and self._opt_state is not None:
+            opt.load_state_dict(self._opt_state)
+            for group in opt.param_groups:  # the moments carry over, the schedule restarts
+                group["lr"] = lr
         best, best_state, bad, epoch, train_loss = float("inf"), None, 0, 0, float("nan")
-        drops = 0
+        drops, steps, cap = 0, 0, cfg.max_steps or math.inf
         for epoch in range(1, cfg.max_epochs + 1):
             self.net.train()
             order = ti[torch.randperm(len(ti)).to(dev)]
-            total = 0.0
+            total, seen = 0.0, 0
             for start in range(0, len(order), batch):
                 idx = order[start:start + batch]
                 loss = self.net.nll(x[idx], y[idx], cfg.beta).mean()
@@ -300,32 +293,58 @@ class MDNModel(Model):
                 loss.backward()
                 opt.step()
                 total += loss.item() * len(idx)
-            train_loss = total / len(order)
+                seen += len(idx)
+                steps += 1
+                if steps >= cap:  # the step cap ends the fit mid-epoch, after validation
+                    break
+            train_loss = total / seen
             if not math.isfinite(train_loss):
                 raise FloatingPointError(f"model NLL became {train_loss} at epoch {epoch}; "
                                          f"lower model.lr (now {cfg.lr})")
             self.net.eval()
             with torch.no_grad():
                 valid = self.net.nll(x[vi], y[vi]).mean().item()
-            if valid < best - 1e-4:
+            if valid < best - cfg.min_delta:
                 best, bad, best_state = valid, 0, copy.deepcopy(self.net.state_dict())
             else:
                 bad += 1
-                if bad >= cfg.patience:
+                if bad >= patience:
                     # plateau: restart from the best weights at a lower learning rate; the
                     # precise fit this buys is what long model rollouts need
-                    if drops >= cfg.lr_drops:
+                    if drops >= lr_drops:
                         break
                     drops, bad = drops + 1, 0
                     assert best_state is not None, "no finite validation NLL to restart from"
                     self.net.load_state_dict(best_state)
                     for group in opt.param_groups:
                         group["lr"] *= cfg.lr_factor
+            if steps >= cap:
+                break
         if best_state is not None:
             self.net.load_state_dict(best_state)
         self.net.eval()
         self.fitted = True
-        return FitReport(len(ti), n_valid, epoch, train_loss, best, time.perf_counter() - t0)
+        if cfg.warm_optimizer:
+            self._opt_state = copy.deepcopy(opt.state_dict())
+        return FitReport(len(ti), n_valid, epoch, train_loss, best, time.perf_counter() - t0, steps, warm)
+
+    @torch.no_grad()
+    def nll(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray) -> float:
+        """Mean plain NLL of transitions under this model, in its normalised increment space
+        (what early stopping reads); for held-out data, e.g. later episodes.
+
+        Args:
+            s, s2: observations [B, d_s] before and after; a: actions [B] or [B, d_a].
+
+        Returns:
+            The mean NLL (nats per transition).
+        """
+        dev = self.device
+        s_t = torch.as_tensor(s, dtype=torch.float32, device=dev)
+        d = torch.as_tensor(s2, dtype=torch.float32, device=dev) - s_t
+        x = self._inputs(s_t, torch.as_tensor(a, device=dev))
+        self.net.eval()
+        return float(self.net.nll(x, (d - self.d_mean) / self.d_std).mean())
 
     def batch_size(self, n: int) -> int:
         """The minibatch of a fit on ``n`` transitions (see ``epoch_steps``)."""
@@ -343,11 +362,17 @@ class MDNModel(Model):
 
     # -- checkpoints ------------------------------------------------------------------------
     def state_dict(self) -> dict:
-        return {"net": self.net.state_dict(), "fitted": self.fitted,
-                "norm": [self.s_mean, self.s_std, self.d_mean, self.d_std]}
+        """The weights, normalisation and (warm_optimizer) Adam's state: what the next warm
+        fit starts from, so a resumed run fits exactly as the uninterrupted one."""
+        state = {"net": self.net.state_dict(), "fitted": self.fitted,
+                 "norm": [self.s_mean, self.s_std, self.d_mean, self.d_std]}
+        if self.cfg.warm_optimizer:
+            state["opt"] = self._opt_state
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         self.net.load_state_dict(state["net"])
         self.fitted = state["fitted"]
+        self._opt_state = state.get("opt")
         self.s_mean, self.s_std, self.d_mean, self.d_std = (t.to(self.device) for t in state["norm"])
         self.net.eval()
