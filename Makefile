@@ -77,6 +77,13 @@ table1 table6 fig6 fig6b fig8 fig8t fig9 fig9_model fig10 frontier: venv
 figures: venv
 	$(PY) -m gne.report.make figures $(REPORT_ARGS)
 
+# every committed table and figure made again, as DRY=1 does, from HEAD's run archive in a
+# fresh temporary store and compared with its committed .md / .csv (gne/report/verify.py;
+# docs/report.md); exit 1 on a difference or on runs missing from the archive
+.PHONY: verify
+verify: venv
+	$(PY) -m gne.report.verify
+
 # any runs of the store as a table + learning curves: make report FILTER="tags.`gne.env` = 'acrobot'"
 export FILTER  # read by the shell as "$$FILTER": its backticks are not command substitution
 report: venv

@@ -59,7 +59,7 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
          jobs: int = 1, gpu: bool = False, dry_run: bool = False, out: Optional[str] = None,
          only: Optional[Sequence[str]] = None, config_dir: Optional[Path] = None,
          check_actor: bool = True, threads: Optional[int] = None,
-         archive: Optional[Path] = None) -> list[TableRow]:
+         archive: Optional[Path] = None, plans_out: Optional[list[RowPlan]] = None) -> list[TableRow]:
     """Plan, run what is missing (unless dry_run), write the artifact (a dry run only to ``out``);
     returns its rows.
 
@@ -67,6 +67,7 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
     With an ``archive`` (:mod:`gne.store.archive`) its runs missing from the store are
     restored before planning, each run made saves itself to it as it finishes
     (``tracking.archive``), and every run the artifact shows is saved to it afterwards.
+    ``plans_out`` (a list) receives the row plans (what ``gne.report.verify`` counts).
     """
     uri = resolve_uri(uri)
     check_kind(exp)
@@ -80,6 +81,8 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
     plans = plan(exp, uri, experiment, seeds, quick, extra, gpu, None, config_dir, check_actor)
     for rp in plans:
         rp.selected = rp.row.label in selected
+    if plans_out is not None:
+        plans_out.extend(plans)
     print_plan(plans, f"{exp.name}: {len(plans)} row(s), seeds {seeds_txt}, {proto}\n"
                       f"store {uri}, experiment {experiment!r} ({time.perf_counter() - t0:.1f}s to plan)")
 

@@ -10,7 +10,9 @@ A run is kept as ``run.json`` (its experiment, times, params, tags without the o
 every metric's whole history: step, value, timestamp), its ``config.yaml``, and the traces of
 its first, middle and last learning episodes (what Fig. 8 reads; about 7 KB each). The other
 traces (≈ 0.75 MB a run at N=100) and the checkpoint stay in the store: an archived run can be
-reported and reused, not resumed, and it is only archived once FINISHED.
+reported and reused, not resumed, and it is only archived once FINISHED. A record is
+restored only while its config.yaml, read by the current code, hashes to its folder's name
+(:mod:`gne.store.rehash`); one that does not is named on stderr and left where it is.
 
 Restoring goes through MLflow's own client (create_run, log_batch, log_artifact,
 set_terminated), so reuse, the report and the UI see a restored run as any other, tagged
@@ -57,11 +59,11 @@ from gne.store.display import (
 )
 from gne.store.location import prepare_store, project_root, resolve_uri
 from gne.store.owners import HEARTBEAT_TAG, JOB_TAG, OWNER_TAG, TOKEN_TAG
+from gne.store.rehash import HASH_TAG, Rehasher, stale
 from gne.store.runs import previous_runs
 
 FORMAT = 1
 RUN_FILE = "run.json"
-HASH_TAG = "gne.config_hash"
 RESTORED_TAG, ARCHIVED_ID_TAG = "gne.restored_from", "gne.archived_run_id"
 # a process's claim on a run, meaningless once the run is FINISHED (and wrong in another store)
 NOT_KEPT = (OWNER_TAG, TOKEN_TAG, HEARTBEAT_TAG, JOB_TAG)
@@ -263,9 +265,11 @@ def target_experiment(rec: dict[str, Any]) -> str:
 
 def restore(uri: Optional[str], root: Optional[Path] = None) -> int:
     """Import every archived run whose config hash has no FINISHED run in the store (the
-    store's own runs win, in its system's experiment or the one it was made for); returns
-    how many were imported. The experiments are made in name order (``gne/acrobot`` before
-    ``gne/cartpole``), so a fresh store numbers them alike everywhere."""
+    store's own runs win, in its system's experiment or the one it was made for) and whose
+    config.yaml still hashes to its folder's name (:func:`gne.store.rehash.stale`; else one
+    line on stderr names the folder); returns how many were imported. The experiments are
+    made in name order (``gne/acrobot`` before ``gne/cartpole``), so a fresh store numbers
+    them alike everywhere."""
     root = root or default_dir()
     if not root.is_dir():
         return 0
@@ -284,6 +288,13 @@ def restore(uri: Optional[str], root: Optional[Path] = None) -> int:
                    for name in dict.fromkeys([target, rec["experiment"]])):
                 continue
             todo.append((target, rec))
+        if todo:
+            with Rehasher() as rehash:
+                why = {id(rec): stale(rehash, rec) for _, rec in todo}
+            for _, rec in todo:
+                if why[id(rec)]:
+                    print(f"archive: skipping {rec['folder']}: {why[id(rec)]}", file=sys.stderr)
+            todo = [(t, rec) for t, rec in todo if not why[id(rec)]]
         experiments: dict[str, str] = {}  # name -> id, each checked and made once
         for target in sorted({t for t, _ in todo}):
             experiments[target] = prepare_store(uri, target)
