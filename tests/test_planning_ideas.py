@@ -78,7 +78,7 @@ def test_rs_keep_best_replays_the_last_best_rollout_shifted():
     first = planner.plan(torch.zeros(1), rec, toy_reward, TOTAL)
     seqs = torch.stack(rec.actions, 1)  # [n, L]
     best = seqs[int(first.info["winner"])]
-    assert "winner_kept" not in first.info  # nothing to keep at the first decision
+    assert first.info["winner_kept"] == 0.0  # nothing to keep at the first decision
     rec.actions.clear()
     second = planner.plan(torch.zeros(1), rec, toy_reward, TOTAL)
     seqs2 = torch.stack(rec.actions, 1)

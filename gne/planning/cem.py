@@ -188,8 +188,8 @@ class CEMPlanner(Planner):
         if not self.discrete:
             info["final_std"] = float((width / self.half).mean())  # in half-ranges
         assert best_seq is not None, "no CEM candidate scored above -inf (NaN or -inf scores)"
-        if kept is not None:
-            info["winner_kept"] = float(best_it == 0 and best_i == n - 1)  # the replayed plan won
+        if cfg.keep_best:  # every decision has the key (a trace's info keys are its first step's)
+            info["winner_kept"] = float(kept is not None and best_it == 0 and best_i == n - 1)
         spread_info(info, summed, best_i)
         self._best = best_seq
         action = best_seq[0]

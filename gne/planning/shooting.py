@@ -135,8 +135,8 @@ class RandomShooting(Planner):
         info: dict[str, float] = {"winner": shot.best}
         if self.params is not None:
             info["winner_param"] = float(self.params[shot.best])
-        if warm is not None:
-            info["winner_kept"] = float(shot.best == self.n - 1)  # the replayed plan won
+        if cfg.keep_best:  # every decision has the key (a trace's info keys are its first step's)
+            info["winner_kept"] = float(warm is not None and shot.best == self.n - 1)  # the replayed plan won
         spread_info(info, shot.spread, shot.best)
         self._best = shot.seq
         action = shot.action
