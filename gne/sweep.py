@@ -108,11 +108,16 @@ def job_end(config: DictConfig, job_return: Any) -> None:
         job_return.return_value = failed
     else:
         record["run_id"] = current_run_id()
+    write(config, record)
+
+
+def write(config: DictConfig, record: dict[str, Any]) -> None:
+    """Write (or replace) the record of job ``record["num"]`` of the sweep of ``config``."""
     folder = _records(config)
     folder.mkdir(parents=True, exist_ok=True)
-    tmp = folder / f".{num}.json.tmp"
+    tmp = folder / f".{record['num']}.json.tmp"
     tmp.write_text(json.dumps(record))
-    os.replace(tmp, folder / f"{num}.json")
+    os.replace(tmp, folder / f"{record['num']}.json")
 
 
 def read(config: DictConfig) -> list[dict]:
@@ -124,6 +129,27 @@ def read(config: DictConfig) -> list[dict]:
         except (OSError, ValueError):
             continue
     return out
+
+
+def stopped(config: DictConfig, num: int, overrides: list[str], exc: BaseException) -> None:
+    """A job's process is stopped (a scheduler's SIGTERM, its run marked KILLED): record it
+    with its run, in case no later incarnation of the job (a requeue) replaces the record."""
+    write(config, {"num": num, "overrides": list(overrides), "status": "FAILED", "killed": True,
+                   "error": describe(exc), "run_id": current_run_id()})
+
+
+def uncompleted(config: DictConfig, num: int, overrides: list[str], why: str) -> FailedJob:
+    """A job that ended without a result (``scancel``, a node lost, SIGKILL): its record
+    says ``why`` (e.g. "Slurm job 7_1 ended CANCELLED by 0, no result"), keeping the run the
+    job itself named when it was stopped; the sweep goes on and lists it at the end."""
+    records = {r["num"]: r for r in read(config)}
+    mine = records.get(num, {})
+    known = mine.get("status") == "FAILED" and mine.get("killed")  # stopped by a signal
+    failed = FailedJob(num, list(overrides), why, mine.get("run_id") if known else None, bool(known))
+    write(config, {"num": num, "overrides": failed.overrides, "status": "FAILED", "error": why,
+                   "run_id": failed.run_id, "killed": failed.killed})
+    log.error("job #%d (%s) failed: %s", num, " ".join(map(_plain, failed.overrides)), why)
+    return failed
 
 
 def _plain(override: str) -> str:

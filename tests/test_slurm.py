@@ -1,7 +1,7 @@
 """``hydra/launcher=slurm`` through a real Slurm 22.05 (tests/slurm.py: one node, this host)
 into a real PostgreSQL-backed MLflow server: a sweep, a job requeued mid-run, a job cancelled
-mid-run and the same command again. Skips where Slurm cannot be installed or started, or
-another Slurm runs on this host. All of it is ``make test-slow``.
+mid-run and the same command again, a job requeued at its time limit, a job that fails.
+Skips where Slurm cannot be installed or started, or another Slurm runs on this host. All of it is ``make test-slow``.
 """
 import shutil
 import subprocess
@@ -18,7 +18,7 @@ from tests.slurm import LocalSlurm, SlurmError
 pytestmark = pytest.mark.slow
 SMOKE = ("budget=smoke",)
 # one core and 1 GB per job (the node has 2 CPUs): the sweep runs 2 jobs at a time
-LAUNCH = ("hydra/launcher=slurm", "hydra.launcher.mem_gb=1", "hydra.launcher.timeout_min=30")
+LAUNCH = ("hydra/launcher=slurm", "hydra.launcher.mem_gb=1")
 
 
 @pytest.fixture(scope="module")
@@ -42,9 +42,9 @@ def slurm():
 
 
 
-def sweep_cmd(server, slurm, experiment, sweep_dir, *overrides):
+def sweep_cmd(server, slurm, experiment, sweep_dir, *overrides, timeout_min=30):
     return [*SMOKE, *overrides, f"tracking.uri={server.uri}", f"tracking.experiment={experiment}", *LAUNCH,
-            f"hydra.sweep.dir={sweep_dir}"]
+            f"hydra.launcher.timeout_min={timeout_min}", f"hydra.sweep.dir={sweep_dir}"]
 
 
 def accounting(slurm, array_id: str) -> dict[str, tuple[str, str]]:
@@ -125,9 +125,18 @@ def test_a_sweep_through_slurm(slurm, server, tmp_path):
     """4 jobs through sbatch: each FINISHED, its run tagged with its own Slurm job id, sacct
     COMPLETED for every array task, the queue empty at the end."""
     sweep = tmp_path / "sweep"
-    out = gne(*sweep_cmd(server, slurm, "slurm", sweep), "-m", "seed=0-3", env=slurm.env, timeout=900)
-    assert out.returncode == 0, out.stderr[-3000:]
-    assert "sweep done: 4 jobs, none failed" in out.stdout, out.stdout[-2000:]
+    proc = gne(*sweep_cmd(server, slurm, "slurm", sweep), "-m", "seed=0-3", env=slurm.env, popen=True)
+    try:
+        running = ""
+        while proc.poll() is None and " R " not in running:
+            time.sleep(2)
+            running = slurm.cmd("squeue")
+        print(f"$ squeue  # while the sweep runs\n{running}")
+        out, err = proc.communicate(timeout=900)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err[-3000:]
+    assert "sweep done: 4 jobs, none failed" in out, out[-2000:]
     (array,) = array_ids(sweep)
     assert queue_empties(slurm) == ""
     show(slurm, array)
@@ -140,13 +149,19 @@ def test_a_sweep_through_slurm(slurm, server, tmp_path):
         assert r.info.status == "FINISHED" and points(client, r.info.run_id) == 4  # N + 1, budget=smoke
     # "<SLURM_JOB_ID>.<SLURM_RESTART_COUNT>": each array task's own job id, none restarted
     assert sorted(r.data.tags["gne.owner.job"] for r in rs) == sorted(f"{raw}.0" for raw in acct)
+    # and "<array>_<task>", the name squeue and scancel know it by, of that very job
+    assert {r.data.tags["gne.owner.job"].split(".")[0]: r.data.tags["gne.owner.job.array"] for r in rs} \
+        == {raw: jid for raw, (jid, _) in acct.items()}
+    for r in sorted(rs, key=lambda r: r.data.tags["gne.seed"]):
+        print(f"seed {r.data.tags['gne.seed']}: run {r.info.run_id} {r.info.status}, gne.owner.job="
+              f"{r.data.tags['gne.owner.job']}, gne.owner.job.array={r.data.tags['gne.owner.job.array']}")
 
 
 def test_a_requeued_job_resumes_its_own_run(slurm, server, tmp_path, store):
-    """``scontrol requeue`` in the third episode: Slurm kills the job (SIGTERM, which submitit
-    ignores, then SIGKILL after KillWait) and starts it again under the same job id; it takes
-    its run over (restart count 1), writes each episode once and ends with the numbers of an
-    uninterrupted run of the same seed."""
+    """``scontrol requeue`` in the third episode: Slurm stops the job (SIGTERM: gne marks the
+    run KILLED and the job ends without a result, so the launcher waits on) and starts it
+    again under the same job id; it resumes its run (restart count 1), writes each episode
+    once and ends with the numbers of an uninterrupted run of the same seed."""
     n, sweep = 6, tmp_path / "sweep"
     cmd = sweep_cmd(server, slurm, "requeue", sweep, f"budget.N={n}")
     proc = gne(*cmd, "-m", "seed=0", env=slurm.env, popen=True)
@@ -161,14 +176,16 @@ def test_a_requeued_job_resumes_its_own_run(slurm, server, tmp_path, store):
     finally:
         proc.kill()
     assert proc.returncode == 0, err[-3000:]
+    assert "sweep done: 1 jobs, none failed" in out, out[-2000:]  # the requeue's record replaced
     assert queue_empties(slurm) == ""
     show(slurm, job)
-    assert slurm.cmd("sacct", "-X", "-n", "-P", "-o", "State", "-j", job).split() == ["COMPLETED"]
+    assert slurm.cmd("sacct", "-X", "-n", "-P", "-D", "-o", "State", "-j", job).split() == ["REQUEUED", "COMPLETED"]
     client, rs = store_runs(server.uri, "requeue")
     assert [r.info.run_id for r in rs] == [victim.info.run_id]  # its own run, no second one
     run = rs[0]
     assert run.info.status == "FINISHED" and run.data.tags["gne.owner.job"] == f"{job}.1"
     assert run.data.tags.get("gne.resumes") == "1", run.data.tags
+    assert run.data.tags.get("gne.killed") == "_Stopped: stopped by signal 15", run.data.tags
     assert points(client, run.info.run_id) == n + 1  # no episode written twice
     print(f"requeued job {job} after {at} points: run {run.info.run_id} "
           f"resumed by {run.data.tags['gne.owner.job']} ({run.data.tags.get('gne.resumed.by')}), "
@@ -180,8 +197,10 @@ def test_a_requeued_job_resumes_its_own_run(slurm, server, tmp_path, store):
 
 
 def test_a_cancelled_job_is_resumed_by_the_same_command(slurm, server, tmp_path):
-    """``scancel`` of one job mid-run: its siblings finish, its run stays resumable; the same
-    sweep command again reuses the finished runs and completes the cancelled one in place."""
+    """``scancel <array>_<task>`` (the run's ``gne.owner.job.array``) mid-run: its run ends
+    KILLED, its sibling finishes, the sweep lists the cancelled job in one line with the
+    command that reruns it (exit 1, no traceback); the same sweep command again reuses the
+    finished run and completes the cancelled one in place."""
     n, sweep = 6, tmp_path / "sweep"
     cmd = [*sweep_cmd(server, slurm, "cancel", sweep, f"budget.N={n}"), "-m", "seed=0,1"]
     proc = gne(*cmd, env=slurm.env, popen=True)
@@ -189,28 +208,30 @@ def test_a_cancelled_job_is_resumed_by_the_same_command(slurm, server, tmp_path)
         victim = wait_for(server.uri, "cancel", lambda c, r: r.data.tags.get("gne.seed") == "1"
                           and r.info.status == "RUNNING" and points(c, r.info.run_id) >= 2, proc)
         assert victim is not None, "seed 1 never got going"
-        # the tag holds SLURM_JOB_ID; the last array task's equals the array's own id, whose
-        # scancel would cancel every task: cancel the task by its "<array>_<task>" name
-        (array,) = array_ids(sweep)
-        task, _ = accounting(slurm, array)[victim.data.tags["gne.owner.job"].split(".")[0]]
+        task = victim.data.tags["gne.owner.job.array"]
         slurm.cmd("scancel", task)
         out, err = proc.communicate(timeout=900)
     finally:
         proc.kill()
-    # submitit's launcher raises for a job without a result: the sweep stops waiting, its
-    # other jobs go on in Slurm
-    assert proc.returncode != 0 and "CANCELLED" in err, err[-3000:]
+    assert proc.returncode == 1, err[-3000:]
+    assert "Traceback" not in err and "UncompletedJobError" not in err, err[-3000:]
+    (array,) = array_ids(sweep)
+    assert task.startswith(f"{array}_")
+    line = next((ln for ln in err.splitlines() if ln.strip().startswith("#1 ")), "")
+    assert f"Slurm job {task} ended CANCELLED" in line and f"[run {victim.info.run_id}, KILLED]" in line, err[-3000:]
+    assert "1 of 2 jobs failed" in err and line.strip() in (sweep / "failed.txt").read_text()
+    rerun = [ln.strip() for ln in err.splitlines() if ln.strip().startswith("python -m gne.run")]
+    assert len(rerun) == 1 and rerun[0].endswith("seed=1"), rerun
     assert queue_empties(slurm) == ""
     show(slurm, array)
     states = {jid: state for jid, state in accounting(slurm, array).values()}
     assert states == {f"{array}_0": "COMPLETED", task: "CANCELLED by 0"}, states
     client, rs = store_runs(server.uri, "cancel")
     status = {r.data.tags["gne.seed"]: r.info.status for r in rs}
-    # SIGTERM is ignored under submitit, the SIGKILL after KillWait leaves no word: the run
-    # stays RUNNING with a dead owner, which the next writer on this host takes over
-    assert status == {"0": "FINISHED", "1": "RUNNING"}, status
+    assert status == {"0": "FINISHED", "1": "KILLED"}, status
     left = points(client, victim.info.run_id)
     assert 2 <= left < n + 1
+    print(f"$ scancel {task}\n{err[err.index('gne: '):].strip()}")
 
     again = gne(*cmd, env=slurm.env, timeout=900)
     assert again.returncode == 0, again.stderr[-3000:]
@@ -220,7 +241,45 @@ def test_a_cancelled_job_is_resumed_by_the_same_command(slurm, server, tmp_path)
     assert run.info.run_id == victim.info.run_id and run.data.tags.get("gne.resumes") == "1"
     assert points(client, run.info.run_id) == n + 1
     assert queue_empties(slurm) == ""
-    print(f"cancelled {task} with {left} of {n + 1} points; the same command: {again.stdout.splitlines()[-1]}")
+    print(f"cancelled {task} with {left} of {n + 1} points; the same command again: "
+          f"{again.stdout.splitlines()[-1]}; run {run.info.run_id} FINISHED, {n + 1} points")
+
+
+def test_a_job_at_its_time_limit_is_requeued_and_resumes(slurm, server, tmp_path):
+    """The time limit's SIGUSR2 (sent here with ``scancel --signal=USR2``, as Slurm does
+    ``signal_delay_s`` before ``timeout_min``): submitit's handler requeues the job
+    (``scontrol requeue``) and exits, gne marks the run KILLED on the way out, the next
+    incarnation resumes it: one run, FINISHED, N+1 points; the sweep exits 0. (Slurm's own
+    timing is not waited for: slurmctld looks every 30 s, so the signal comes up to 30 s
+    early, and at once with ``--time=1``; the sbatch line is test_scale's.)"""
+    n, sweep = 6, tmp_path / "sweep"
+    cmd = sweep_cmd(server, slurm, "timeout", sweep, f"budget.N={n}", timeout_min=5)
+    proc = gne(*cmd, "-m", "seed=0", env=slurm.env, popen=True)
+    try:
+        victim = wait_for(server.uri, "timeout", lambda c, r: r.info.status == "RUNNING"
+                          and points(c, r.info.run_id) >= 2, proc)
+        assert victim is not None, "the job never got going"
+        job = victim.data.tags["gne.owner.job"].split(".")[0]
+        slurm.cmd("scancel", "--signal=USR2", job)
+        out, err = proc.communicate(timeout=900)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err[-3000:]
+    assert "sweep done: 1 jobs, none failed" in out, out[-2000:]
+    assert queue_empties(slurm) == ""
+    show(slurm, job)
+    assert slurm.cmd("sacct", "-X", "-n", "-P", "-D", "-o", "State", "-j", job).split() == ["REQUEUED", "COMPLETED"]
+    logs = "".join(f.read_text() for f in (sweep / ".submitit" / job).glob("*_log.*"))
+    assert "Caught signal SIGUSR2" in logs and "this job is timed-out" in logs, logs[-3000:]
+    client, rs = store_runs(server.uri, "timeout")
+    assert [r.info.run_id for r in rs] == [victim.info.run_id]
+    run = rs[0]
+    assert run.info.status == "FINISHED" and run.data.tags["gne.owner.job"] == f"{job}.1"
+    assert run.data.tags.get("gne.resumes") == "1" and "gne.killed" in run.data.tags, run.data.tags
+    assert points(client, run.info.run_id) == n + 1
+    print(f"time limit's SIGUSR2 to job {job}: requeued by submitit, run {run.info.run_id} resumed by "
+          f"{run.data.tags['gne.owner.job']} (killed on the way: {run.data.tags['gne.killed']}), FINISHED, "
+          f"{n + 1} points")
 
 
 def test_a_failed_job_is_failed_while_its_siblings_finish(slurm, server, tmp_path):

@@ -58,7 +58,7 @@ from gne.store.display import (
     system_experiment,
 )
 from gne.store.location import prepare_store, project_root, resolve_uri
-from gne.store.owners import HEARTBEAT_TAG, JOB_TAG, OWNER_TAG, TOKEN_TAG
+from gne.store.owners import CLAIM_TAGS
 from gne.store.rehash import HASH_TAG, Rehasher, stale
 from gne.store.runs import previous_runs
 
@@ -66,7 +66,7 @@ FORMAT = 1
 RUN_FILE = "run.json"
 RESTORED_TAG, ARCHIVED_ID_TAG = "gne.restored_from", "gne.archived_run_id"
 # a process's claim on a run, meaningless once the run is FINISHED (and wrong in another store)
-NOT_KEPT = (OWNER_TAG, TOKEN_TAG, HEARTBEAT_TAG, JOB_TAG)
+NOT_KEPT = CLAIM_TAGS
 
 
 def default_dir() -> Path:

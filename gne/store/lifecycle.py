@@ -3,6 +3,13 @@
 Inside :meth:`RunLifecycle.running` a SIGTERM raises ``KeyboardInterrupt``; an interrupt or
 ``SystemExit`` ends the run KILLED (resumable by the same command), any other exception
 FAILED with the error recorded in the run, a clean exit FINISHED.
+
+Under submitit (a Slurm job of ``hydra/launcher=slurm``) the SIGTERM is the one ``scancel``,
+``scontrol requeue`` and a preemption send before SIGKILL (``KillWait`` later); submitit's
+own handler ignores it. gne marks the run KILLED and lets the interrupt end the process
+without a result: a requeued job must look unfinished to the launcher, which waits for its
+next incarnation (that one resumes the run); a cancelled job is reported by the launcher
+(:mod:`gne.launcher`).
 """
 from __future__ import annotations
 
@@ -40,10 +47,13 @@ def _job_of_a_worker_sweep() -> bool:
     return multirun and not target.endswith("BasicLauncher")
 
 
+def _under_submitit() -> bool:
+    """This process is a submitit job (Slurm, or submitit's local executor)."""
+    return bool(os.environ.get("SUBMITIT_EXECUTOR"))
+
+
 class _Stopped(KeyboardInterrupt):
     """SIGTERM (``kill``, a scheduler stopping the job), raised in the main thread."""
-
-
 
 
 class RunLifecycle:
@@ -55,6 +65,7 @@ class RunLifecycle:
     owner: Optional[Owner]
     _ended: bool
     _in_running: bool
+    _stopping: bool = False  # the run is ending: a (second) SIGTERM must not cut that short
     _beat_stop: Optional[threading.Event]
     _beat_thread: Optional[threading.Thread]
 
@@ -126,16 +137,18 @@ class RunLifecycle:
 
     @contextlib.contextmanager
     def running(self) -> Iterator["RunLifecycle"]:
-        """The run's work: a heartbeat thread while it runs; SIGTERM raises KeyboardInterrupt
-        (outside submitit, whose own handler requeues the job); on KeyboardInterrupt /
-        SystemExit the run ends KILLED (resumable), on any other exception FAILED with the
-        error recorded (:meth:`fail`); the exception is re-raised. In a multirun job run by
-        a worker (joblib) a SIGTERM is re-raised as :class:`~gne.errors.JobKilled` (an
-        ``Exception``) so the sweep records the job and goes on; where the jobs run in this
-        process (the basic launcher) the signal stops the sweep: no later seed starts.
+        """The run's work: a heartbeat thread while it runs; the first SIGTERM raises
+        KeyboardInterrupt (later ones, and any while the run is ending, are ignored); on
+        KeyboardInterrupt / SystemExit the run ends KILLED (resumable), on any other
+        exception FAILED with the error recorded (:meth:`fail`); the exception is re-raised.
+        In a multirun job run by a worker (joblib) a SIGTERM is re-raised as
+        :class:`~gne.errors.JobKilled` (an ``Exception``) so the sweep records the job and
+        goes on; under submitit it stays a KeyboardInterrupt, so that submitit writes no
+        result (see the module's doc); where the jobs run in this process (the basic
+        launcher) the signal stops the sweep: no later seed starts.
         :class:`~gne.errors.OwnerError` leaves the run alone (another process owns it). A
         clean exit ends a still-open run FINISHED."""
-        self._in_running = True
+        self._in_running, self._stopping = True, False
         restore = self._install_sigterm()
         if self.run_id is not None and self.owner is not None and not self._ended:
             self._start_heartbeat()
@@ -145,15 +158,20 @@ class RunLifecycle:
             self._release()
             raise
         except (KeyboardInterrupt, SystemExit) as exc:
+            # e.g. submitit's SIGUSR2 handler requeues the job and exits: the requeue's
+            # SIGTERM follows at once
+            self._stopping = True
             self.fail(exc, "KILLED")
-            if isinstance(exc, _Stopped) and _job_of_a_worker_sweep():
+            if isinstance(exc, _Stopped) and not _under_submitit() and _job_of_a_worker_sweep():
                 raise JobKilled(f"{exc} (run {self.run_id} marked KILLED; the same command "
                                 "resumes it)") from exc
             raise
         except BaseException as exc:
+            self._stopping = True
             self.fail(exc, "FAILED")
             raise
         else:
+            self._stopping = True
             if self.run_id is not None and not self._ended:
                 self.end("FINISHED")
         finally:
@@ -161,12 +179,15 @@ class RunLifecycle:
             self._in_running = False
             restore()
 
-    @staticmethod
-    def _install_sigterm():
-        if os.environ.get("SUBMITIT_EXECUTOR") or threading.current_thread() is not threading.main_thread():
+    def _install_sigterm(self):
+        if threading.current_thread() is not threading.main_thread():
             return lambda: None
 
         def stop(signum, frame):
+            if self._stopping:
+                log.warning("signal %d ignored: run %s is ending", signum, self.run_id)
+                return
+            self._stopping = True
             raise _Stopped(f"stopped by signal {signum}")
 
         try:

@@ -19,6 +19,12 @@ from mlflow.entities import Run
 
 OWNER_TAG, TOKEN_TAG, HEARTBEAT_TAG = "gne.owner", "gne.owner.token", "gne.owner.heartbeat"
 JOB_TAG = "gne.owner.job"  # "<SLURM_JOB_ID>.<SLURM_RESTART_COUNT>" under Slurm
+# "<SLURM_ARRAY_JOB_ID>_<SLURM_ARRAY_TASK_ID>" in an array job (every job of a submitit
+# sweep): the name squeue shows. `scancel <SLURM_JOB_ID>` of the array's last task is the
+# array's own id and cancels every task; `scancel <array>_<task>` cancels this one.
+ARRAY_TAG = "gne.owner.job.array"
+CLAIM_TAGS = (OWNER_TAG, TOKEN_TAG, HEARTBEAT_TAG, JOB_TAG, ARRAY_TAG)  # a writer's claim
+
 
 def owner_timeout() -> float:
     """Seconds after which a RUNNING run's heartbeat counts as stale, so that another host
@@ -68,6 +74,7 @@ class Owner:
     token: str
     heartbeat: float
     job: str = ""  # the Slurm job and its restart count, "" outside Slurm
+    array: str = ""  # the array task "<array>_<task>" that job is, "" outside arrays
 
     @classmethod
     def of(cls, run: Run) -> Optional["Owner"]:
@@ -75,7 +82,7 @@ class Owner:
         try:
             host, _, pid = tags[OWNER_TAG].rpartition(":")
             return cls(host, int(pid), tags.get(TOKEN_TAG, ""), float(tags[HEARTBEAT_TAG]),
-                       tags.get(JOB_TAG, ""))
+                       tags.get(JOB_TAG, ""), tags.get(ARRAY_TAG, ""))
         except (KeyError, ValueError):
             return None
 
@@ -95,13 +102,29 @@ class Owner:
         return max(0.0, time.time() - self.heartbeat)
 
     def __str__(self) -> str:
-        return f"pid {self.pid} on {self.host} (last heartbeat {self.age():.0f} s ago)"
+        job = self.array or self.job.partition(".")[0]
+        slurm = f", Slurm job {job}" if job else ""
+        return f"pid {self.pid} on {self.host}{slurm} (last heartbeat {self.age():.0f} s ago)"
 
 
 def slurm_job() -> str:
     """``"<SLURM_JOB_ID>.<SLURM_RESTART_COUNT>"`` inside a Slurm job, else ""."""
     job = os.environ.get("SLURM_JOB_ID", "")
     return f"{job}.{os.environ.get('SLURM_RESTART_COUNT', '0')}" if job else ""
+
+
+def slurm_array_task() -> str:
+    """``"<SLURM_ARRAY_JOB_ID>_<SLURM_ARRAY_TASK_ID>"`` inside a task of a Slurm array job
+    (what ``squeue`` and ``scancel`` call it), else ""."""
+    array, task = os.environ.get("SLURM_ARRAY_JOB_ID", ""), os.environ.get("SLURM_ARRAY_TASK_ID", "")
+    return f"{array}_{task}" if array and task and slurm_job() else ""
+
+
+def slurm_tags() -> dict[str, str]:
+    """The owner's Slurm tags (:data:`JOB_TAG`, :data:`ARRAY_TAG`) for this process, those
+    that apply."""
+    tags = {JOB_TAG: slurm_job(), ARRAY_TAG: slurm_array_task()}
+    return {k: v for k, v in tags.items() if v}
 
 
 def _pid_alive(pid: int) -> bool:

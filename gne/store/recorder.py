@@ -30,7 +30,7 @@ from gne.store.archive import save_run
 from gne.store.display import display_tags, lookup_experiments, portable_values
 from gne.store.lifecycle import ERROR_TAG, RunLifecycle
 from gne.store.location import prepare_store, project_root, resolve_uri
-from gne.store.owners import HEARTBEAT_TAG, JOB_TAG, OWNER_TAG, TOKEN_TAG, Owner, live_owner, slurm_job
+from gne.store.owners import HEARTBEAT_TAG, OWNER_TAG, TOKEN_TAG, Owner, live_owner, slurm_job
 from gne.store.resume import Resumable
 from gne.store.runs import find_runs, previous_runs
 from gne.traces import Trace
@@ -88,11 +88,10 @@ class Recorder(Resumable, RunLifecycle):
     # -- writing ------------------------------------------------------------------------------
     def _claim_tags(self) -> dict[str, str]:
         token = uuid.uuid4().hex
-        self.owner = Owner(socket.gethostname(), os.getpid(), token, time.time(), slurm_job())
+        self.owner = Owner(socket.gethostname(), os.getpid(), token, time.time(), slurm_job(),
+                           owners.slurm_array_task())
         tags = {OWNER_TAG: f"{self.owner.host}:{self.owner.pid}", TOKEN_TAG: token,
-                HEARTBEAT_TAG: f"{self.owner.heartbeat:.3f}"}
-        if self.owner.job:
-            tags[JOB_TAG] = self.owner.job
+                HEARTBEAT_TAG: f"{self.owner.heartbeat:.3f}", **owners.slurm_tags()}
         return tags
 
     def _hold(self, run_id: str) -> None:
