@@ -3,7 +3,10 @@
 Recorded as MLflow's own source tags where MLflow has one (``mlflow.source.git.commit``,
 ``mlflow.source.git.branch``, ``mlflow.source.git.dirty``, ``mlflow.source.git.repoURL``,
 ``mlflow.source.name`` = the command that reproduces the run, ``mlflow.source.type``,
-``mlflow.user``) and as ``gne.version.<package>`` / ``gne.host`` otherwise. A dirty tree's
+``mlflow.user``) and as ``gne.version.<package>`` / ``gne.host`` otherwise. ``gne.host.cpu``
+and ``gne.host.cpu_capability`` (torch's kernel ISA: AVX2, AVX512, ...) say on what hardware:
+float kernels differ across CPU models, so a run remade elsewhere may drift from its record
+in the last bits, and an RL run then takes another path. A dirty tree's
 ``git diff HEAD`` is logged as the artifact ``provenance/git_diff.patch``.
 """
 from __future__ import annotations
@@ -92,6 +95,22 @@ def command() -> str:
     return shlex.join(["python", *argv])
 
 
+@functools.lru_cache(maxsize=1)
+def cpu() -> dict[str, str]:
+    """The CPU's model name and torch's CPU kernel capability (what decides float results)."""
+    name = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                name = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        import platform
+        name = platform.processor() or "unknown"
+    import torch  # loaded by every run anyway; here only when tags are written
+    return {"gne.host.cpu": name, "gne.host.cpu_capability": torch.backends.cpu.get_cpu_capability()}
+
+
 def tags(root: str) -> dict[str, str]:
     """Every provenance tag of a run started now by this process."""
     try:
@@ -100,6 +119,7 @@ def tags(root: str) -> dict[str, str]:
         user = "unknown"
     out = {"mlflow.source.type": "LOCAL", "mlflow.source.name": command()[:5000],
            "mlflow.user": user, "gne.host": socket.gethostname()}
+    out.update(cpu())
     out.update(git_info(root))
     out.update(versions())
     return out
