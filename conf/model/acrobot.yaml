@@ -15,3 +15,7 @@ epoch_steps: 30
 patience: 30
 lr_drops: 2
 fused_adam: true
+# Fit-cost levers (gne/models/mdn.py; defaults off, so this fit and its config hash are
+# unchanged): max_steps, min_delta, warm_lr, warm_patience, warm_lr_drops, warm_optimizer.
+# Measured in docs/benchmarks.md ("Where a seed's time goes"): model.max_steps=1500
+# model.warm_patience=10 model.warm_lr_drops=1 fits 3-6x cheaper, at a later MRCP.
