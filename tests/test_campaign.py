@@ -336,9 +336,19 @@ def test_campaign_two_rounds_over_http(tmp_path):
     assert json.loads(final.stdout[final.stdout.index("{"):])["episodes"] == 4
 
 
-def test_a_loop_runs_actor_served_through_pyfunc_takes_the_loops_actions(tmp_path):
+# every planner / value knob away from its default, on an ensemble; π0 rollouts, so that
+# each knob changes these actions (tests/test_serve_knobs.py checks that it does)
+KNOBS = ["explorer=random", "value=total", "planner.aggregate=mppi", "planner.temperature=0.05",
+         "planner.keep_best=true", "value.kappa=0.5", "model=ensemble", "model.members=2",
+         "model.member.patience=5", "model.member.lr_drops=0"]
+
+
+@pytest.mark.parametrize("knobs", [["explorer=heating", "value=bootstrap", *SMALL[-2:]], KNOBS],
+                         ids=["default", "mppi-keep_best-kappa-ensemble"])
+def test_a_loop_runs_actor_served_through_pyfunc_takes_the_loops_actions(tmp_path, knobs):
     """ITERATEDMBRL on the benchmark Acrobot, then its actor logged and loaded back through
-    mlflow.pyfunc: the same seed and states give the in-loop policy's actions."""
+    mlflow.pyfunc: the same seed and states give the in-loop policy's actions, whatever
+    the planner and value knobs."""
     import mlflow
 
     from gne.actors import make_actor
@@ -348,7 +358,7 @@ def test_a_loop_runs_actor_served_through_pyfunc_takes_the_loops_actions(tmp_pat
     from gne.serve.actor_model import log_run_actor
     from gne.systems import make_system
 
-    c = compose("env=acrobot", "budget=smoke", "explorer=heating", "value=bootstrap", *SMALL[2:])
+    c = compose("env=acrobot", "budget=smoke", *SMALL[2:-2], *knobs)
     system = make_system(c.env, c.budget.T)
     model, actor = MODELS.make(c.model, system), make_actor(c, system)
     traces = iterated_mbrl(system, model, actor, 1, c.budget.T, c.seed)

@@ -7,8 +7,11 @@ and a signature: one double column per observable in, per decision out the actio
 chosen rollout's temperature or ε (``winner_param``), its ``predicted_return``, the model's
 ``predicted_<observable>``, ``planned_steps``, ``deadline_hit`` and ``decision_ms``. Params:
 ``deadline_ms`` (the request's time; the planner answers with its best action so far when
-it passes) and ``seed`` (reseed every RNG first, as the loop does per episode: the same
-seed and observations give the loop actor's actions).
+it passes) and ``seed`` (a new episode: a fresh planner, as the loop makes one per episode,
+and every RNG reseeded: the same seed and observations give the loop actor's actions).
+Within an episode the planner carries its state from one request to the next (CEM's warm
+start, ``planner.keep_best``'s last best sequence) as the loop's does from step to step:
+one server serves one plant's episode at a time, its rows and requests in step order.
 
 Bad input raises ``MlflowException`` (INVALID_PARAMETER_VALUE), which MLflow's server
 answers with a 400 and the reason: a missing observable (MLflow's own check), a NaN or inf,
@@ -91,8 +94,8 @@ class ActorModel(PythonModel):
                 raise _bad("deadline_ms needs planner=rs (random shooting stops early); this actor "
                            "plans in full or does not plan")
             deadline = t0 + float(deadline_ms) / 1e3
-        if params.get("seed") is not None:
-            self.decider.seed(int(params["seed"]))
+        if params.get("seed") is not None:  # an episode's first request
+            self.decider.begin(int(params["seed"]))
         rows = [self.decider.decide(s, deadline) for s in obs]
         return decisions_frame(rows, self.cfg)
 

@@ -1,11 +1,15 @@
-"""The deployed actor's decisions: the same bricks as the loop's actor, plus a deadline and
-what each decision predicts (the chosen rollout's temperature or ε, its predicted return,
-the model's predicted next observation).
+"""The deployed actor's decisions: the loop's actor, plus a deadline and what each decision
+predicts (the chosen rollout's temperature or ε, its predicted return, the model's predicted
+next observation).
 
-:func:`deadline_trajopt` is TRAJOPT (``gne.planning.shooting.trajopt``) step for step — the
-same calls in the same order, so the same RNG draws and the same action for the same seed —
-that stops after the rollout step during which the deadline passed and scores the rollouts
-on the steps done (at least one): the best action so far.
+Without a deadline a decision is the loop's own call, ``planner.plan(s, model.step, reward,
+score, spread=model.disagreement)`` on the episode's planner, so every planner and value
+knob (``aggregate``, ``temperature``, ``keep_best``, ``kappa``, CEM's warm start) acts as
+in the loop. With one, :func:`deadline_plan` is ``RandomShooting.plan`` over
+:func:`deadline_trajopt`, which is TRAJOPT (``gne.planning.shooting.trajopt``) step for
+step — the same calls in the same order, so the same RNG draws and the same action for the
+same seed — that stops after the rollout step during which the deadline passed and scores
+the rollouts on the steps done (at least one): the best action so far.
 """
 from __future__ import annotations
 
@@ -18,7 +22,7 @@ import numpy as np
 import torch
 
 from gne.actors import PlanningActor, make_actor
-from gne.bricks import EXPLORERS, MODELS, PLANNERS, Reward, Score, Step
+from gne.bricks import EXPLORERS, MODELS, PLANNERS, Plan, Reward, Score, Spread, Step
 from gne.config import (
     ActorConfig,
     BudgetConfig,
@@ -30,7 +34,14 @@ from gne.config import (
     ValueConfig,
 )
 from gne.loop import seed_everything
-from gne.planning.shooting import RandomShooting, ShootingPolicies
+from gne.planning.mppi import mppi_action, shifted
+from gne.planning.shooting import (
+    RandomShooting,
+    ShootingPolicies,
+    score_rollouts,
+    spread_info,
+    wants_spread,
+)
 from gne.systems import System
 from gne.systems.spec import LOGGED, ActionsConfig, ObservableConfig, SystemConfig, spec_system
 
@@ -84,16 +95,21 @@ def system_of_env(env: EnvConfig, T: int) -> SystemConfig:
 
 
 class Shot(NamedTuple):
-    action: torch.Tensor
+    action: torch.Tensor  # a_1 of the best rollout
     best: int
-    value: float
-    next_obs: torch.Tensor  # the model's s_2 of the chosen rollout
+    value: float  # its score
+    next_obs: torch.Tensor  # the model's s_2 of the best rollout
     steps: int  # rollout steps done (L unless the deadline passed)
+    values: torch.Tensor  # [n] every rollout's score
+    first: torch.Tensor  # [n, ...] every rollout's first action
+    seq: Optional[torch.Tensor] = None  # [steps, ...] the best rollout's actions (keep_seq)
+    spread: Optional[torch.Tensor] = None  # [n] each rollout's summed disagreement (when read)
 
 
 @torch.inference_mode()
 def deadline_trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolicies, n: int,
-                     L: int, score: Score, deadline: Optional[float] = None) -> Shot:
+                     L: int, score: Score, deadline: Optional[float] = None, spread: Optional[Spread] = None,
+                     warm: Optional[torch.Tensor] = None, keep_seq: bool = False) -> Shot:
     """Random shooting from ``s`` as ``trajopt``, with a deadline.
 
     Args:
@@ -102,34 +118,102 @@ def deadline_trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: Shoo
         n, L: the budget.
         deadline: a ``time.perf_counter`` value: the rollouts end after the step that
             crosses it (None: all L steps).
+        spread, warm, keep_seq: as for ``trajopt`` (the disagreement, the last row's
+            open-loop start, the best rollout's actions returned).
     Returns:
-        the best rollout's first action, index, score and predicted s_2, and the steps done.
+        the best rollout's first action, index, score and predicted s_2, the steps done,
+        and what ``trajopt``'s Shot holds (every score and first action, the best sequence,
+        the summed disagreements).
     """
     obs = s.reshape(1, -1).expand(n, -1)
     rewards = torch.empty(n, L, device=obs.device)
     first: Optional[torch.Tensor] = None
     second: Optional[torch.Tensor] = None
+    spreads: Optional[list[torch.Tensor]] = [] if spread is not None and wants_spread(score) else None
+    acts: list[torch.Tensor] = []
     done = 0
     for t in range(L):
         act = policies(obs)
+        if warm is not None and t < len(warm):
+            act = act.clone()
+            act[-1] = warm[t]
         nxt = step(obs, act)
         rewards[:, t] = reward(obs, act, nxt)
+        if spreads is not None:
+            d = spread()  # type: ignore[misc]
+            if d is not None:
+                spreads.append(d)
         if first is None:
             first, second = act, nxt
+        if keep_seq:
+            acts.append(act)
         obs, done = nxt, t + 1
         if deadline is not None and time.perf_counter() >= deadline:
             break
-    values = score(rewards[:, :done], obs)
+    values = score_rollouts(score, rewards[:, :done], obs, spreads)
     best = int(torch.argmax(values))
     if not math.isfinite(float(values[best])):
         raise FloatingPointError(f"rollout score {float(values[best])}: the model, the guide or the "
                                  "reward produced a non-finite value")
     assert first is not None and second is not None, "trajopt needs L >= 1"
-    return Shot(first[best], best, float(values[best]), second[best], done)
+    seq = torch.stack([a[best] for a in acts]) if keep_seq else None
+    summed = torch.stack(spreads, -1).sum(-1) if spreads else None
+    return Shot(first[best], best, float(values[best]), second[best], done, values, first, seq, summed)
+
+
+def deadline_plan(planner: RandomShooting, s: torch.Tensor, step: Step, reward: Reward, score: Score,
+                  spread: Optional[Spread], deadline: Optional[float]) -> tuple[Plan, Shot]:
+    """``RandomShooting.plan`` with a deadline: the same knobs (``aggregate``, ``temperature``,
+    ``keep_best``), the same info and the same state carried to the next decision, so
+    that without a deadline hit it is ``planner.plan`` (tests/test_serve_knobs.py).
+
+    Args:
+        planner: the episode's random-shooting planner (its ``keep_best`` sequence is
+            read and replaced, as its own ``plan`` does).
+        s, step, reward, score, spread: as for ``Planner.plan``.
+        deadline: as for :func:`deadline_trajopt`.
+    Returns:
+        the plan and the shot it came from.
+    """
+    cfg, n = planner.cfg, planner.n
+    warm = shifted(planner._best) if cfg.keep_best else None
+    shot = deadline_trajopt(s, step, reward, planner.explorer, n, planner.L, score, deadline,
+                            spread=spread, warm=warm, keep_seq=cfg.keep_best)
+    info: dict[str, float] = {"winner": shot.best}
+    if planner.params is not None:
+        info["winner_param"] = float(planner.params[shot.best])
+    if cfg.keep_best:
+        info["winner_kept"] = float(warm is not None and shot.best == n - 1)
+    spread_info(info, shot.spread, shot.best)
+    planner._best = shot.seq  # the planner's own state: a later plan() continues from it
+    action = shot.action
+    if cfg.aggregate == "mppi":
+        action, info["mppi_ess"] = mppi_action(shot.first, shot.values, cfg.temperature, planner.n_actions)
+    return Plan(action, info), shot
+
+
+class Recorded(Score):
+    """A score that keeps the scores it last returned (the served ``predicted_return``);
+    it scores as the score it wraps, spread included."""
+
+    def __init__(self, score: Score):
+        self.score, self.last = score, torch.empty(0)
+        self.wants_spread = wants_spread(score)
+
+    def __call__(self, rewards: torch.Tensor, last_obs: torch.Tensor,
+                 spread: Optional[torch.Tensor] = None) -> torch.Tensor:
+        self.last = self.score(rewards, last_obs) if spread is None else self.score(rewards, last_obs, spread)
+        return self.last
 
 
 class Decider:
-    """The actor of a run, rebuilt from its configs and state: ``decide(obs)`` per step."""
+    """The actor of a run, rebuilt from its configs and state: ``decide(obs)`` per step.
+
+    It plans as the loop's :class:`~gne.actors.PlanningActor` does: the same explorer,
+    planner and score objects, the model's disagreement as the spread. The planner is the
+    episode's (the loop makes one per episode): :meth:`begin` starts an episode, fresh
+    planner state (CEM's warm start, ``keep_best``'s last sequence) and every RNG reseeded.
+    """
 
     def __init__(self, cfg: DeployConfig, state: dict[str, Any]):
         self.cfg = cfg
@@ -140,13 +224,17 @@ class Decider:
         self.model.load_state_dict(state["model"])
         self.actor = make_actor(cfg, self.system, cfg.device)  # type: ignore[arg-type]
         self.actor.load_state_dict(state["actor"])
-        b, space = cfg.budget, self.system.env.action_space
         self.plans = isinstance(self.actor, PlanningActor)
-        if self.plans:
-            self.explorer = EXPLORERS.make(cfg.explorer, space, b.n, self.actor.guide)
-            self.planner = PLANNERS.make(cfg.planner, b.n, b.L, self.explorer, space)
-            self.params: Optional[np.ndarray] = getattr(self.explorer, "params", None)
         self.device = torch.device(cfg.device)
+        self.new_planner()
+
+    def new_planner(self) -> None:
+        """The explorer and planner of a new episode, as ``PlanningActor.policy`` makes them."""
+        if self.plans:
+            b, space = self.cfg.budget, self.system.env.action_space
+            self.explorer = EXPLORERS.make(self.cfg.explorer, space, b.n, self.actor.guide)
+            self.planner = PLANNERS.make(self.cfg.planner, b.n, b.L, self.explorer, space)
+            self.params: Optional[np.ndarray] = getattr(self.explorer, "params", None)
 
     @property
     def deadline_capable(self) -> bool:
@@ -156,6 +244,19 @@ class Decider:
     def seed(self, seed: int) -> None:
         """Reseed every RNG, as the loop does at the start of an episode."""
         seed_everything(seed)
+
+    def begin(self, seed: int) -> None:
+        """A new episode: a fresh planner, every RNG reseeded (the loop's per-episode start)."""
+        self.new_planner()
+        self.seed(seed)
+
+    def _predicted(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """The model's next observation for the played action, its draws (an ensemble's
+        member, a stochastic sample) off the RNG stream the next decisions use, so that
+        predicting changes none of them."""
+        devices = [] if self.device.type != "cuda" else [self.device.index or 0]
+        with torch.random.fork_rng(devices=devices), torch.inference_mode():
+            return self.model.step(obs.reshape(1, -1), action.reshape(1, *action.shape))[0]
 
     def decide(self, s: np.ndarray, deadline: Optional[float] = None) -> dict[str, Any]:
         """One decision.
@@ -171,23 +272,29 @@ class Decider:
         obs = torch.as_tensor(np.asarray(s, dtype=np.float32), device=self.device)
         b, sysm = self.cfg.budget, self.system
         param, value, steps = float("nan"), float("nan"), 0
+        nxt: Optional[torch.Tensor] = None
         if not self.plans:  # MBPO(guide): the greedy guide, the model predicts where it leads
             guide = self.actor.guide
             assert guide is not None, "MBPO(guide) needs a guide"
             action = guide.act(obs.reshape(1, -1))[0]
-            nxt = self.model.step(obs.reshape(1, -1), action.reshape(1, *action.shape))[0]
-        elif self.deadline_capable:
-            shot = deadline_trajopt(obs, self.model.step, sysm.reward, self.explorer, b.n, b.L,
-                                    self.actor.score, deadline)  # type: ignore[attr-defined]
-            action, nxt, value, steps = shot.action, shot.next_obs, shot.value, shot.steps
-            if self.params is not None:
-                param = float(self.params[shot.best])
         else:
-            plan = self.planner.plan(obs, self.model.step, sysm.reward, self.actor.score)  # type: ignore[attr-defined]
-            action, steps = plan.action, b.L
+            score = Recorded(self.actor.score)  # type: ignore[attr-defined]
+            if deadline is not None and isinstance(self.planner, RandomShooting):
+                plan, shot = deadline_plan(self.planner, obs, self.model.step, sysm.reward, score,
+                                           self.model.disagreement, deadline)
+                steps = shot.steps
+                if self.planner.cfg.aggregate == "best":
+                    nxt = shot.next_obs  # the played rollout's own s_2
+            else:  # the loop's own call (PlanningActor.policy)
+                plan = self.planner.plan(obs, self.model.step, sysm.reward, score, spread=self.model.disagreement)
+                steps = b.L
+            action = plan.action
             param = float(plan.info.get("winner_param", float("nan")))
-            with torch.inference_mode():
-                nxt = self.model.step(obs.reshape(1, -1), action.reshape(1, *action.shape))[0]
+            # the best rollout's score (CEM: over its iterations; MPPI plays a weighted action)
+            best = plan.info.get("best_score")
+            value = float(score.last[int(plan.info["winner"])] if best is None else best)
+        if nxt is None:
+            nxt = self._predicted(obs, action)
         a = action.cpu().numpy()
         return {"action": int(a) if sysm.discrete else a.astype(np.float32).reshape(-1),
                 "winner_param": param, "predicted_return": value,
@@ -196,4 +303,4 @@ class Decider:
                 "decision_ms": 1e3 * (time.perf_counter() - t0)}
 
 
-__all__ = ["Decider", "DeployConfig", "Shot", "deadline_trajopt", "system_of_env"]
+__all__ = ["Decider", "DeployConfig", "Recorded", "Shot", "deadline_plan", "deadline_trajopt", "system_of_env"]
