@@ -1,6 +1,7 @@
 # python -m gne.fit system=<name> logs=<path or glob>: fit the model and train the guide on
 # logged live tests, record one MLflow run with the actor for the next live test
-# (docs/campaign.md). The brick groups are the loop's.
+# (docs/campaign.md). The brick groups are the loop's. No env group (the system is a file):
+# model=ensemble names its members' model, model@model.member=acrobot (gne.fit says so).
 defaults:
   - base_fit
   - system: acrobot

@@ -116,14 +116,37 @@ def validate(cfg: DictConfig) -> FitConfig:
     return c
 
 
+CONF = Path(__file__).resolve().parents[1] / "conf"
+MEMBER = "model@model.member"  # the override that names an ensemble's members' model
+
+
+def check_overrides(overrides: list[str]) -> None:
+    """Refuse, in one line, what Hydra would refuse with an unresolved ``${env}``: the
+    ensemble's members follow ``env`` (``conf/model/ensemble.yaml``), which gne.run has and
+    gne.fit, whose system is a file, has not; so ``model=ensemble`` here names its members'
+    model.
+
+    Args:
+        overrides: the command line's overrides (``key=value``, ``+key=value``, ...).
+    Raises:
+        ConfigError: ``model=ensemble`` without ``model@model.member=<option>``.
+    """
+    chosen = dict(o.lstrip("+~").split("=", 1) for o in overrides if "=" in o)
+    if chosen.get("model") == "ensemble" and MEMBER not in chosen:
+        options = sorted(p.stem for p in (CONF / "model").glob("*.yaml") if p.stem not in ("ensemble", "oracle"))
+        raise ConfigError(f"model=ensemble in gne.fit needs its members' model (gne.fit has no env group to "
+                          f"take it from): add {MEMBER}=<{'|'.join(options)}>, e.g. {MEMBER}=acrobot")
+
+
 def compose(*overrides: str) -> FitConfig:
     """The validated config that ``python -m gne.fit <overrides>`` would run (for scripts,
     benchmarks and notebooks), as :func:`gne.config.compose` is for ``gne.run``."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
 
+    check_overrides(list(overrides))
     register()
-    conf = Path(__file__).resolve().parents[1] / "conf"
+    conf = CONF
     with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
         return validate(hydra_compose("fit", overrides=list(overrides)))
 
@@ -282,6 +305,14 @@ def _hydra_main(cfg: DictConfig) -> None:
 
 
 def main() -> None:
+    import sys
+
+    from gne.cli import exit_with
+
+    try:
+        check_overrides(sys.argv[1:])
+    except ConfigError as err:
+        exit_with(err)
     cli(_hydra_main)()
 
 

@@ -98,3 +98,40 @@ def test_a_deadline_that_does_not_pass_plans_as_the_loop(knob_run):
     cut = served.predict(frame, params={"seed": 7, "deadline_ms": 1e-6})
     assert cut["deadline_hit"].all() and (cut["planned_steps"] == 1).all()
     assert cut["action"].isin([0, 1, 2]).all() and np.isfinite(cut["predicted_return"]).all()
+
+
+def test_fit_takes_an_ensemble_with_its_members_model_named(tmp_path):
+    """gne.fit has no env group for the ensemble's members to follow: without
+    ``model@model.member=`` it says so in one line; with it, it fits an ensemble of that
+    model and its served actor takes the fitted policy's actions."""
+    import subprocess
+    import sys
+    from dataclasses import asdict
+
+    import mlflow
+
+    from gne.errors import ConfigError
+    from gne.fit import compose, fit
+    from gne.loop import seed_everything
+    from gne.models.ensemble import EnsembleModel
+    from tests.test_campaign import OBS, ROOT, write_random_logs
+
+    with pytest.raises(ConfigError, match=r"add model@model\.member=<acrobot\|cartpole\|darmdn\|dmdn>"):
+        compose("logs=x", "model=ensemble")
+    cli = subprocess.run([sys.executable, "-m", "gne.fit", "logs=x", "model=ensemble"], capture_output=True,
+                         text=True, cwd=ROOT, timeout=120)
+    assert cli.returncode == 2 and cli.stderr.count("\n") == 1 and "model@model.member=acrobot" in cli.stderr
+    write_random_logs(tmp_path, 3, 40)
+    c = compose(f"logs={tmp_path}/*.parquet", f"tracking.uri=sqlite:///{tmp_path / 'mlflow.db'}", "model=ensemble",
+                "model@model.member=acrobot", "model.members=2", "model.member.patience=5",
+                "model.member.lr_drops=0", *SMALL[:6])
+    assert asdict(c.model.member) == asdict(compose("logs=x", "model.patience=5", "model.lr_drops=0").model)
+    res = fit(c)
+    assert isinstance(res.model, EnsembleModel) and len(res.model.members) == 2
+    states = res.logs.traces[2].obs[:5]
+    seed_everything(3)
+    expected = [res.policy(s)[0] for s in states]
+    mlflow.set_tracking_uri(c.tracking.uri)
+    out = mlflow.pyfunc.load_model(res.actor_uri).predict(pd.DataFrame(states.astype(np.float64), columns=OBS),
+                                                          params={"seed": 3})
+    assert out["torque"].tolist() == expected
