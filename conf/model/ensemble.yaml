@@ -1,5 +1,5 @@
 # E bootstrapped members of the system's own model (conf/model/<env>.yaml), stepped in one
-# batched forward (PETS); gne/models/ensemble.py. Another member: model/member@model.member=darmdn
+# batched forward (PETS); gne/models/ensemble.py. Another member: model@model.member=darmdn
 defaults:
   - base_ensemble
   - /model@member: ${env}
