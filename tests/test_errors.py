@@ -99,7 +99,7 @@ def test_the_system_added_by_config_runs(mysys, tmp_path):
         "error: model/mysys: Key 'K' not in 'ModelConfig': without a `defaults:` list the yaml "
         "gets only the keys every model has (kind)",
         "start model/mysys.yaml with `defaults: [base_mdn]` (the model base with 'K'; the model "
-        "bases: base_mdn, base_oracle)"]),
+        "bases: base_ensemble, base_mdn, base_oracle)"]),
     # a guide knob two bases have: both named, the first suggested
     ("guide/mysys.yaml", "steps_per_episode: 500\n", [
         "error: guide/mysys: Key 'steps_per_episode' not in 'GuideConfig': without a `defaults:` "
@@ -110,7 +110,8 @@ def test_the_system_added_by_config_runs(mysys, tmp_path):
     ("model/mysys.yaml", "defaults: [base_mdn]\nkind: dmdn\nhiden: [32]\n", [
         "error: model/mysys: Key 'hiden' not in 'MDNConfig' (did you mean 'hidden'? valid keys: "
         "kind, K, hidden, sampling, lr, beta, batch_size, epoch_steps, min_batch, fused_adam, "
-        "max_epochs, patience, lr_drops, lr_factor, valid_frac, first, last, warm_start)"]),
+        "max_epochs, patience, lr_drops, lr_factor, valid_frac, first, last, warm_start, max_steps, "
+            "min_delta, warm_lr, warm_patience, warm_lr_drops, warm_optimizer)"]),
     ("env/mysys.yaml", "name: mysys\nid: MountainCar-v0\nrewrd: mysys_rewards:reward\n", [
         "error: env/mysys: Key 'rewrd' not in 'EnvConfig' (did you mean 'reward'? valid keys: "
         "name, id, reward, kwargs, ignore_termination, rbar, dynamics)"]),
@@ -127,13 +128,14 @@ def test_a_bad_yaml_names_the_yaml_the_key_and_the_fix(mysys, tmp_path, name, te
 
 @pytest.mark.parametrize("overrides, line", [
     (("model=nosuch",),
-     "error: model=nosuch: no such option (choose from: acrobot, cartpole, darmdn, dmdn, mysys, oracle)"),
+     "error: model=nosuch: no such option (choose from: acrobot, cartpole, darmdn, dmdn, ensemble, mysys, "
+     "oracle)"),
     (("budget.n=0",), "error: budget.n must be >= 1, got 0"),
     (("model.hiden=3",),
      "error: Could not override 'model.hiden': Key 'hiden' not in 'MDNConfig' (did you mean "
      "'hidden'? valid keys: kind, K, hidden, sampling, lr, beta, batch_size, epoch_steps, "
      "min_batch, fused_adam, max_epochs, patience, lr_drops, lr_factor, valid_frac, first, last, "
-     "warm_start)"),
+     "warm_start, max_steps, min_delta, warm_lr, warm_patience, warm_lr_drops, warm_optimizer)"),
 ], ids=["unknown-option", "bad-value", "unknown-override"])
 def test_bad_overrides_are_one_line(mysys, tmp_path, overrides, line):
     out = mysys.run(store(tmp_path), *overrides)
