@@ -56,14 +56,15 @@ DATA = (".md", ".csv", ".series.csv")  # an artifact's data files; its .png is n
 # not compared, and do not fail. The goal (issue #32) is to empty this; an artifact that
 # becomes whole is compared whether listed or not.
 KNOWN_INCOMPLETE: dict[str, str] = {
-    "table1": "only seed 0 of its CPU rows was archived (its store was lost); seeds 1-4 are being remade",
+    "table1": ("only seed 0 of its CPU rows was archived (its store was lost); seeds 1-4 are remade "
+               "row by row (model-free DQN: done)"),
     "table1.quick": "its seed-0 quick runs were made in a store outside the project, before the archive",
     "fig6": "Table 1's Acrobot rows: whole with table1",
     "fig6b": "Table 1's Cartpole rows: whole with table1",
     "fig8t": "Table 1's DQN-G&E row: whole with table1",
-    "fig9": "drawn from the lost store; its CPU cells are being remade",
-    "fig10": "drawn from the lost store at 1 seed; its CPU cells are being remade at 3 seeds",
-    "frontier": "drawn from the lost store; its 10k and 160k rows are being remade (its 40k rows are table1's)",
+    "fig9": "drawn from the lost store; its CPU cells are to be remade",
+    "fig10": "drawn from the lost store at 1 seed; its CPU cells are to be remade at 3 seeds",
+    "frontier": "drawn from the lost store; its 10k and 160k rows are to be remade (its 40k rows are table1's)",
 }
 
 # Committed files that no artifact makes again by design: a record of runs that are lost.
