@@ -3,7 +3,7 @@
 * MPPI aggregation (Williams et al. 2017; TD-MPC2): instead of a_1 of the single best
   rollout, every rollout's first action weighted by w_i ∝ exp((V_i − max_j V_j) / λ): for
   continuous actions the weighted mean, for discrete ones a weighted vote (the action with
-  the largest total weight). λ → 0 is the argmax (today's rule), λ → ∞ the plain mean/vote.
+  the largest total weight). λ → 0 is the argmax (the default rule, aggregate=best), λ → ∞ the plain mean/vote.
 * iCEM's warm start (Pinneri et al. 2020): the previous decision's best sequence, shifted
   by one step, is played by one of the n rows (the last), so a good plan is kept unless a
   better one is found.
