@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
 from mlflow.tracking import MlflowClient
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -63,3 +64,14 @@ def store_runs(uri: str, experiment: str = "gne"):
     client = MlflowClient(tracking_uri=uri)
     exp = client.get_experiment_by_name(experiment)
     return client, ([] if exp is None else client.search_runs([exp.experiment_id], max_results=1000))
+
+
+def linear_system(n, seed=0):
+    """s' = A s + B onehot(a) + small noise: a known system for the model to learn."""
+    rng = np.random.default_rng(seed)
+    A = np.array([[0.9, 0.1], [-0.2, 0.95]], dtype=np.float32)
+    B = np.array([[0.0, 0.5], [-0.5, 0.0], [0.3, 0.3]], dtype=np.float32)
+    s = rng.normal(size=(n, 2)).astype(np.float32)
+    a = rng.integers(3, size=n)
+    s2 = s @ A.T + B[a] + 0.01 * rng.normal(size=(n, 2)).astype(np.float32)
+    return s, a, s2

@@ -4,17 +4,7 @@ import torch
 
 from gne.models import MDNConfig, MDNModel
 from gne.planning import bootstrap_value, total_reward, trajopt
-
-
-def linear_system(n, seed=0):
-    """s' = A s + B onehot(a) + small noise: a known system for the model to learn."""
-    rng = np.random.default_rng(seed)
-    A = np.array([[0.9, 0.1], [-0.2, 0.95]], dtype=np.float32)
-    B = np.array([[0.0, 0.5], [-0.5, 0.0], [0.3, 0.3]], dtype=np.float32)
-    s = rng.normal(size=(n, 2)).astype(np.float32)
-    a = rng.integers(3, size=n)
-    s2 = s @ A.T + B[a] + 0.01 * rng.normal(size=(n, 2)).astype(np.float32)
-    return s, a, s2
+from tests.helpers import linear_system
 
 
 @pytest.mark.parametrize("kind,K", [("dmdn", 1), ("dmdn", 3), ("darmdn", 2)])

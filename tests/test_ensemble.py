@@ -13,7 +13,7 @@ from gne.models.mdn import MDNConfig
 from gne.models.model_env import ModelVecEnv
 from gne.planning.shooting import RandomShooting, RSConfig, trajopt
 from gne.planning.values import Bootstrap, BootstrapConfig, TotalConfig, TotalReward
-from tests.test_core_model import linear_system
+from tests.helpers import linear_system
 
 
 def fitted(E=3, propagation="mean", kind="dmdn", K=1, sampling="det", bootstrap=True, seed=0):

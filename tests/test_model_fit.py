@@ -3,22 +3,12 @@ says, a warm fit resumes exactly from a checkpoint, and at their defaults they l
 config hash alone."""
 import io
 
-import numpy as np
 import pytest
 import torch
 
 from gne.config import ConfigError, compose, config_hash
 from gne.models import MDNConfig, MDNModel
-
-
-def linear_system(n, seed=0):
-    """s' = A s + B onehot(a) + small noise."""
-    rng = np.random.default_rng(seed)
-    A = np.array([[0.9, 0.1], [-0.2, 0.95]], dtype=np.float32)
-    B = np.array([[0.0, 0.5], [-0.5, 0.0], [0.3, 0.3]], dtype=np.float32)
-    s = rng.normal(size=(n, 2)).astype(np.float32)
-    a = rng.integers(3, size=n)
-    return s, a, (s @ A.T + B[a] + 0.01 * rng.normal(size=(n, 2))).astype(np.float32)
+from tests.helpers import linear_system
 
 
 def model(**kw):
