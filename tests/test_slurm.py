@@ -21,11 +21,9 @@ SMOKE = ("budget=smoke",)
 LAUNCH = ("hydra/launcher=slurm", "hydra.launcher.mem_gb=1")
 
 
-@pytest.fixture(scope="module")
-def slurm():
-    """A real single-node Slurm cluster of its own (munged, MariaDB, slurmdbd, slurmctld, slurmd)."""
-    pytest.importorskip("hydra_plugins.hydra_submitit_launcher",
-                        reason="hydra-submitit-launcher missing: pip install -e '.[cluster]'")
+def started_or_skip() -> tuple[Path, LocalSlurm]:
+    """A started LocalSlurm in a fresh folder (pytest's tmp_path is closed to munge), or a skip
+    saying why Slurm cannot run here."""
     folder = Path(tempfile.mkdtemp(prefix="gne-slurm-"))
     cluster = LocalSlurm(folder)
     try:
@@ -33,13 +31,20 @@ def slurm():
     except SlurmError as err:
         shutil.rmtree(folder, ignore_errors=True)
         pytest.skip(f"no Slurm cluster here: {err}")
+    return folder, cluster
+
+
+@pytest.fixture(scope="module")
+def slurm():
+    """A real single-node Slurm cluster of its own (munged, MariaDB, slurmdbd, slurmctld, slurmd)."""
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher",
+                        reason="hydra-submitit-launcher missing: pip install -e '.[cluster]'")
+    folder, cluster = started_or_skip()
     try:
         yield cluster
     finally:
         cluster.stop()
         shutil.rmtree(folder, ignore_errors=True)
-
-
 
 
 def sweep_cmd(server, slurm, experiment, sweep_dir, *overrides, timeout_min=30):
@@ -98,13 +103,7 @@ def test_nothing_of_the_cluster_outlives_it():
     """The stop ends every daemon the cluster started and leaves no Slurm daemon behind; a
     second start while one runs is refused (another cluster is never touched). First in the
     module: the module's cluster is not up yet."""
-    folder = Path(tempfile.mkdtemp(prefix="gne-slurm-"))  # pytest's tmp_path is closed to munge
-    cluster = LocalSlurm(folder)
-    try:
-        cluster.start()
-    except SlurmError as err:
-        shutil.rmtree(folder, ignore_errors=True)
-        pytest.skip(f"no Slurm cluster here: {err}")
+    folder, cluster = started_or_skip()
     try:
         pids = cluster.pids()
         assert set(pids) == {"munged", "mariadbd", "slurmdbd", "slurmctld", "slurmd"}
