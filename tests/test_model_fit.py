@@ -40,6 +40,20 @@ def test_early_stopping_stops_after_patience_and_warm_patience_applies_to_warm_f
     assert drops.epochs == 1 + 3 * 3  # each lr drop buys another `patience` epochs
 
 
+def test_a_fit_on_fewer_transitions_than_warm_from_runs_the_full_schedule():
+    s, a, s2 = linear_system(300)
+    for warm_from, levers in ((300, True), (301, False)):
+        torch.manual_seed(0)
+        m = model(max_epochs=100, patience=4, min_delta=1e9, warm_patience=2, max_steps=2,
+                  warm_from=warm_from)
+        cold, warm = m.fit_transitions(s, a, s2), m.fit_transitions(s, a, s2)
+        if levers:  # the cap ends both fits after 2 steps (one epoch of 270 at batch 256)
+            assert (cold.steps, warm.steps, cold.epochs, warm.epochs) == (2, 2, 1, 1)
+        else:  # no cap, and the warm fit waits the cold patience, not warm_patience
+            assert (cold.epochs, warm.epochs) == (1 + 4, 1 + 4) and warm.warm
+            assert cold.steps == warm.steps == 2 * 5
+
+
 @pytest.mark.parametrize("warm_optimizer", [False, True])
 def test_warm_fit_from_a_checkpoint_is_the_uninterrupted_one(warm_optimizer):
     s, a, s2 = linear_system(600)
@@ -84,13 +98,14 @@ def test_a_warm_fit_continues_the_previous_weights_a_cold_one_does_not():
 def test_the_levers_at_their_defaults_leave_the_config_hash_alone():
     base = config_hash(compose("env=acrobot"))
     assert config_hash(compose("env=acrobot", "model.max_steps=0", "model.min_delta=0.0001",
-                               "model.warm_optimizer=false")) == base
+                               "model.warm_optimizer=false", "model.warm_from=0")) == base
     assert config_hash(compose("env=acrobot", "model.max_steps=1500")) != base
     assert config_hash(compose("env=acrobot", "model.warm_patience=10")) != base
 
 
 @pytest.mark.parametrize("key,value", [("max_steps", -1), ("min_delta", -1.0), ("warm_lr", 0.0),
-                                       ("warm_patience", 0), ("warm_lr_drops", -1)])
+                                       ("warm_patience", 0), ("warm_lr_drops", -1),
+                                       ("warm_from", -1)])
 def test_bad_lever_values_are_refused_naming_the_key(key, value):
     with pytest.raises(ConfigError, match=f"model.{key}"):
         MDNConfig(**{key: value}).check()

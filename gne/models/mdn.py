@@ -167,6 +167,10 @@ class MDNConfig(ModelConfig):
     warm_lr_drops: Optional[int] = field(default=None, metadata=NEUTRAL)
     # a warm fit also continues the previous fit's Adam moments (kept in the model's state)
     warm_optimizer: bool = field(default=False, metadata=NEUTRAL)
+    # a fit on fewer transitions than this runs the full schedule (no max_steps cap, the cold
+    # lr, patience and lr_drops, even when warm): the first episodes' fits are cheap and are
+    # what the pace of learning (MRCP) rides on (docs/benchmarks.md)
+    warm_from: int = field(default=0, metadata=NEUTRAL)
 
     def check(self) -> None:
         require(self.kind in ("dmdn", "darmdn"), f"model.kind={self.kind!r} is not one of dmdn, darmdn")
@@ -178,6 +182,7 @@ class MDNConfig(ModelConfig):
         require(self.lr_drops >= 0, f"model.lr_drops must be >= 0, got {self.lr_drops}")
         require(self.max_steps >= 0, f"model.max_steps must be >= 0 (0 = no cap), got {self.max_steps}")
         require(self.min_delta >= 0, f"model.min_delta must be >= 0, got {self.min_delta}")
+        require(self.warm_from >= 0, f"model.warm_from must be >= 0 (0 = every fit), got {self.warm_from}")
         require(self.warm_lr is None or self.warm_lr > 0, f"model.warm_lr must be > 0 or null, got {self.warm_lr}")
         require(self.warm_patience is None or self.warm_patience >= 1,
                 f"model.warm_patience must be >= 1 or null, got {self.warm_patience}")
@@ -270,18 +275,19 @@ class MDNModel(Model):
         if not warm:
             self.net = self._new_net()
         lr, patience, lr_drops = cfg.lr, cfg.patience, cfg.lr_drops
-        if warm:
+        levers = n >= cfg.warm_from  # below it: the full schedule, cap and warm knobs off
+        if warm and levers:
             lr = cfg.lr if cfg.warm_lr is None else cfg.warm_lr
             patience = cfg.patience if cfg.warm_patience is None else cfg.warm_patience
             lr_drops = cfg.lr_drops if cfg.warm_lr_drops is None else cfg.warm_lr_drops
         batch = self.batch_size(n)
         opt = torch.optim.Adam(self.net.parameters(), lr=lr, fused=cfg.fused_adam or None)
-        if warm and cfg.warm_optimizer and self._opt_state is not None:
+        if warm and levers and cfg.warm_optimizer and self._opt_state is not None:
             opt.load_state_dict(self._opt_state)
             for group in opt.param_groups:  # the moments carry over, the schedule restarts
                 group["lr"] = lr
         best, best_state, bad, epoch, train_loss = float("inf"), None, 0, 0, float("nan")
-        drops, steps, cap = 0, 0, cfg.max_steps or math.inf
+        drops, steps, cap = 0, 0, (cfg.max_steps if levers else 0) or math.inf
         for epoch in range(1, cfg.max_epochs + 1):
             self.net.train()
             order = ti[torch.randperm(len(ti)).to(dev)]
