@@ -1,0 +1,45 @@
+"""Ablation: what each ingredient beyond the paper buys in early learning, Acrobot RSActor.
+
+Every row is RSActor(n=100,L=10) over the first 20 episodes (the part of a campaign a slow
+system affords, and where gne is least ahead of the paper's pace), with one fit for all
+rows: the capped fit of docs/benchmarks.md (1 500 gradient steps, warm patience 10, one lr
+drop), so that an ensemble of E members costs E capped fits and the table runs on a CPU.
+Read down the first column: E (ensemble size, PETS TS1), then propagation and the
+uncertainty score at E = 3, then the planner's aggregation (MPPI) and iCEM's warm start on
+the single model. MAR here is the mean of episodes 11-20, MRCP(1.8) within those 20.
+"""
+from experiments.common import Experiment, Row
+
+N20 = ("budget.N=20",)
+FIT = ("model.max_steps=1500", "model.warm_patience=10", "model.warm_lr_drops=1")
+MEMBER_FIT = tuple(f"model.member.{k}" for k in (s.removeprefix("model.") for s in FIT))
+
+
+def ensemble(members: int, propagation: str = "TS1", *more: str) -> tuple[str, ...]:
+    return ("model=ensemble", f"model.members={members}", f"model.propagation={propagation}",
+            *MEMBER_FIT, *more)
+
+
+RS = ("explorer=random", *N20)
+
+ROWS = (
+    Row("RSActor, DMDN (E=1)", [*RS, *FIT]),
+    Row("RSActor, ensemble E=3 TS1", [*RS, *ensemble(3)]),
+    Row("RSActor, ensemble E=5 TS1", [*RS, *ensemble(5)]),
+    Row("RSActor, ensemble E=3 TSinf", [*RS, *ensemble(3, "TSinf")]),
+    Row("RSActor, ensemble E=3 mean", [*RS, *ensemble(3, "mean")]),
+    Row("RSActor, ensemble E=3 TS1, optimistic κ=1", [*RS, *ensemble(3, "TS1", "value.kappa=1")]),
+    Row("RSActor, ensemble E=3 TS1, pessimistic κ=-1", [*RS, *ensemble(3, "TS1", "value.kappa=-1")]),
+    # λ in score units: a 10-step Acrobot return spans ≈ 0.1 across the n rollouts, so λ = 1
+    # weights them all alike; λ = 0.02 leaves an effective sample size of a few rollouts
+    Row("RSActor, DMDN, MPPI λ=0.02", [*RS, *FIT, "planner.aggregate=mppi", "planner.temperature=0.02"]),
+    Row("RSActor, DMDN, keep best (iCEM)", [*RS, *FIT, "planner.keep_best=true"]),
+)
+
+EXPERIMENT = Experiment(
+    name="ablation",
+    title="Ablation: ensemble size, propagation, uncertainty score and planner ideas "
+          "(Acrobot RSActor(n=100,L=10), first 20 episodes, capped fit)",
+    rows=ROWS,
+    seeds=(0, 1, 2),
+)
