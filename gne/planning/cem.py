@@ -70,10 +70,17 @@ def n_elites(elites: float, n: int) -> int:
 
 @PLANNERS.register(CEMConfig, name="cem")
 class CEMPlanner(Planner):
-    """CEM-MPC from state s: ``plan`` returns a_1 of the best sequence (module docstring)."""
+    """CEM-MPC from state s: ``plan`` returns a_1 of the best sequence (module docstring).
 
-    def __init__(self, cfg: CEMConfig, n: int, L: int, explorer: Optional[Explorer], action_space: gym.Space):
+    Every tensor lives on ``device``, and ``plan`` moves the planner to the device of the
+    state it gets (as TRAJOPT follows its state): the model's, so bounds, distribution and
+    samples are never created on one device and used on another.
+    """
+
+    def __init__(self, cfg: CEMConfig, n: int, L: int, explorer: Optional[Explorer], action_space: gym.Space,
+                 device: torch.device | str = "cpu"):
         cfg.check()
+        self.device = torch.device(device)
         if explorer is not None and explorer.NEEDS_GUIDE:
             raise ConfigError(f"planner=cem samples its own action sequences and uses no "
                               f"shooting policies: it takes explorer=random, got "
@@ -92,8 +99,8 @@ class CEMPlanner(Planner):
             require(bool(np.isfinite(lo).all() and np.isfinite(hi).all()),
                     "planner=cem needs a bounded action space (finite Box low/high)")
             self.dtype = torch.float32 if action_space.dtype == np.float32 else torch.float64
-            self.lo = torch.as_tensor(lo, dtype=self.dtype)
-            self.hi = torch.as_tensor(hi, dtype=self.dtype)
+            self.lo = torch.as_tensor(lo, dtype=self.dtype, device=self.device)
+            self.hi = torch.as_tensor(hi, dtype=self.dtype, device=self.device)
             self.mid, self.half = (self.hi + self.lo) / 2, (self.hi - self.lo) / 2
             self.shape = tuple(action_space.shape)
         else:
@@ -107,13 +114,33 @@ class CEMPlanner(Planner):
                    guide_name: Optional[str]) -> str:
         return f"CEMActor(n={n},L={L},i={cfg.iterations})"
 
+    def to(self, device: torch.device | str) -> CEMPlanner:
+        """Move the bounds and what is kept across decisions to ``device`` (a no-op there).
+
+        Args:
+            device: where the next decisions' tensors are created.
+        Returns:
+            this planner.
+        """
+        device = torch.device(device)
+        if device != self.device:
+            self.device = device
+            if not self.discrete:
+                self.lo, self.hi, self.mid, self.half = (
+                    t.to(device) for t in (self.lo, self.hi, self.mid, self.half))
+            if self._mean is not None:
+                self._mean = self._mean.to(device)
+            if self._best is not None:
+                self._best = self._best.to(device)
+        return self
+
     # -- the sampling distribution ----------------------------------------------------------
     def _initial(self) -> tuple[torch.Tensor, torch.Tensor]:
         """This decision's starting distribution: (mean, std) [L, *shape] (continuous), or
         (probs [L, K], uniform [L, K]) (discrete; the second is carried along unused)."""
         cfg, L = self.cfg, self.L
         if self.discrete:
-            uniform = torch.full((L, self.n_actions), 1.0 / self.n_actions)
+            uniform = torch.full((L, self.n_actions), 1.0 / self.n_actions, device=self.device)
             probs = uniform
             if cfg.warm_start and self._mean is not None:
                 probs = torch.cat([self._mean[1:], uniform[:1]], 0)
@@ -129,7 +156,7 @@ class CEMPlanner(Planner):
         """n sequences: [n, L] long (discrete) or [n, L, *shape] clipped to the bounds."""
         if self.discrete:
             return torch.multinomial(mean, self.n, replacement=True).T  # probs [L, K]
-        eps = torch.randn((self.n, *mean.shape), dtype=self.dtype)
+        eps = torch.randn((self.n, *mean.shape), dtype=self.dtype, device=self.device)
         return torch.maximum(torch.minimum(mean + spread * eps, self.hi), self.lo)
 
     def _refit(self, mean: torch.Tensor, spread: torch.Tensor,
@@ -149,6 +176,7 @@ class CEMPlanner(Planner):
     def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score,
              spread: Optional[Spread] = None) -> Plan:
         cfg, n, L = self.cfg, self.n, self.L
+        self.to(s.device)  # the state's device is the model's: the rollouts run there
         mean, width = self._initial()
         start = s.reshape(1, -1)
         best_score, best_seq, best_it, best_i = -math.inf, None, 0, 0
@@ -161,7 +189,7 @@ class CEMPlanner(Planner):
             if it == 0 and kept is not None:  # iCEM: the last row replays the last best plan
                 seqs[-1, :L - 1] = kept
             obs = start.expand(n, -1)
-            rewards = torch.empty(n, L, dtype=s.dtype)
+            rewards = torch.empty(n, L, dtype=s.dtype, device=s.device)
             spreads: Optional[list[torch.Tensor]] = [] if reads else None
             for t in range(L):  # all n candidates advance together
                 act = seqs[:, t]
