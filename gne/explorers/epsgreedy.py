@@ -62,7 +62,9 @@ class EpsGreedyExplorer(Explorer):
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
         greedy = self.guide.act(obs)
         random = self.pi0(obs)
-        explore = torch.rand(greedy.shape[0], device=obs.device) < self.eps.to(obs.device)
+        if self.eps.device != obs.device:  # once, not a copy per rollout step
+            self.eps = self.eps.to(obs.device)
+        explore = torch.rand(greedy.shape[0], device=obs.device) < self.eps
         if greedy.dim() > 1:  # continuous: one draw per row, not per action dimension
             explore = explore.unsqueeze(-1)
         return torch.where(explore, random, greedy)

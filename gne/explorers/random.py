@@ -35,7 +35,9 @@ class Pi0:
         n, dev = obs.shape[0], obs.device
         if self.n_actions is not None:
             return torch.randint(self.n_actions, (n,), device=dev)
-        low, high = self.low.to(dev), self.high.to(dev)
+        if self.low.device != dev:  # once: the bounds follow the rollouts' device
+            self.low, self.high = self.low.to(dev), self.high.to(dev)
+        low, high = self.low, self.high
         return low + (high - low) * torch.rand(n, *low.shape, device=dev)
 
     def on_system(self, seed: int) -> Policy:

@@ -57,5 +57,5 @@ def _sample_mixture(logits: torch.Tensor, mu: torch.Tensor, log_sigma: torch.Ten
     if det:
         return torch.einsum("bk,bkd->bd", torch.softmax(logits, -1), mu)
     k = torch.multinomial(torch.softmax(logits, -1), 1).squeeze(-1)
-    rows = torch.arange(mu.shape[0])
+    rows = torch.arange(mu.shape[0], device=mu.device)
     return mu[rows, k] + torch.exp(log_sigma[rows, k]) * torch.randn_like(mu[rows, k])

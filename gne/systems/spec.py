@@ -129,7 +129,7 @@ class QuadraticReward:
         return (x - self.mean) / self.std if len(self.mean) else x
 
     def _features(self, z: torch.Tensor) -> torch.Tensor:
-        iu = torch.triu_indices(z.shape[-1], z.shape[-1])
+        iu = torch.triu_indices(z.shape[-1], z.shape[-1], device=z.device)
         quad = (z.unsqueeze(-1) * z.unsqueeze(-2))[..., iu[0], iu[1]]
         return torch.cat([torch.ones_like(z[..., :1]), z, quad], -1)
 
@@ -154,11 +154,13 @@ class QuadraticReward:
         return float(torch.sqrt(((phi @ self.coef - y) ** 2).mean()))
 
     def __call__(self, obs: torch.Tensor, act: torch.Tensor, nxt: torch.Tensor) -> torch.Tensor:
+        if self.coef.device != obs.device:  # once: the fit follows the rollouts' device
+            self.mean, self.std, self.coef = (t.to(obs.device) for t in (self.mean, self.std, self.coef))
         z = self._z(obs, act, nxt)
         return (self._features(z) @ self.coef).to(torch.float32)
 
     def state_dict(self) -> dict:
-        return {"mean": self.mean, "std": self.std, "coef": self.coef}
+        return {"mean": self.mean.cpu(), "std": self.std.cpu(), "coef": self.coef.cpu()}  # loadable anywhere
 
     def load_state_dict(self, state: dict) -> None:
         self.mean, self.std, self.coef = state["mean"], state["std"], state["coef"]
