@@ -122,6 +122,7 @@ def test_every_brick_has_a_yaml_and_every_yaml_a_brick():
     (("env=cartpole", "explorer=none"), "MBPO(SAC)"),
     (("env=cartpole", "runner=model_free", "guide=sac_paper"), "SAC"),
     (("env=cartpole", "model=oracle", "planner=cem"), "CEMActor(n=500,L=20,i=5)"),
+    (("explorer=heating", "value=bootstrap", "planner=poplin"), "DQN(n=100,L=10)-Guide&Explore+POPLIN(i=2)"),
 ])
 def test_agent_names_are_the_papers(overrides, name):
     cfg = compose(*overrides)
