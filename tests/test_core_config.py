@@ -1,12 +1,9 @@
-import subprocess
-import sys
-
 import pytest
 from hydra.errors import ConfigCompositionException
 
 from gne.config import ConfigError, validate
 from gne.run import normalize_argv
-from tests.helpers import ROOT, gne
+from tests.helpers import gne
 
 
 def test_defaults_compose_to_the_paper_acrobot_budget(make_cfg):
@@ -85,9 +82,6 @@ def test_device_cuda_without_cuda_fails_before_any_work(make_cfg):
     from gne.device import resolve_device
 
     assert resolve_device(validate(make_cfg("device=auto")).device).type == "cpu"
-    out = subprocess.run(["bash", str(ROOT / "bench" / "gpu.sh")], cwd=ROOT, capture_output=True,
-                         text=True, timeout=120, env={"PATH": "/usr/bin:/bin", "PY": sys.executable})
-    assert out.returncode != 0 and "no CUDA device" in out.stderr
 
 
 def test_config_hash_ignores_the_device(make_cfg):

@@ -10,9 +10,12 @@ The CUDA half runs where ``torch.cuda.is_available()``.
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
+from pathlib import Path
 from types import SimpleNamespace
 
 import gymnasium as gym
@@ -190,3 +193,18 @@ def test_oracle_model_build_decides_off_the_cpu():
     assert acro.step(torch.zeros(3, 6, device="meta"), torch.zeros(3, device="meta")).device.type == "meta"
     with pytest.raises(ConfigError, match="device=meta with model=oracle.*runs on the CPU only"):
         OracleModel(OracleConfig(), _system(cartpole.ENV_ID, cartpole), device="meta")
+
+
+# -- bench/gpu.sh: which columns it measures -------------------------------------------------
+
+
+def test_gpu_bench_plans_the_columns_this_machine_has():
+    """``bench/gpu.sh --plan`` (measures nothing): the CPU and, where there is one, the CUDA
+    column at the full counts; without CUDA it says so."""
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run(["bash", str(root / "bench" / "gpu.sh"), "--plan"], cwd=root, capture_output=True,
+                         text=True, timeout=120, env={"PATH": "/usr/bin:/bin", "PY": sys.executable})
+    assert out.returncode == 0, out.stderr
+    cuda = torch.cuda.is_available()
+    assert ("no CUDA device" in out.stdout) is not cuda
+    assert f"columns: {'cpu, cuda' if cuda else 'cpu'}; counts: n=100000, L=20" in out.stdout
