@@ -9,6 +9,7 @@ episode.
 from __future__ import annotations
 
 import logging
+import os
 import sys
 from typing import Optional
 
@@ -28,7 +29,8 @@ from gne.errors import ConfigError
 from gne.guards import check_reward
 from gne.runners.common import EpisodeLog
 from gne.seeds import expand_seed_ranges
-from gne.store import Recorder, mean_rewards
+from gne.store import Recorder, current_run_id, mean_rewards
+from gne.store.lifecycle import mark_sweep_process, stopped
 from gne.systems import make_system
 
 log = logging.getLogger("gne")
@@ -132,8 +134,19 @@ def normalize_argv(argv: list[str]) -> list[str]:
 
 
 def main() -> None:
+    """The command: a config error is one line (:func:`~gne.cli.cli`); a stop (SIGTERM to
+    this process, Ctrl-C) ends the running seed KILLED, starts no further job of the sweep,
+    prints one line and exits 128 + the signal (``HYDRA_FULL_ERROR=1``: the traceback)."""
     sys.argv = normalize_argv(sys.argv)
-    cli(_hydra_main)()  # bad input: one line naming the key (HYDRA_FULL_ERROR=1: the traceback)
+    mark_sweep_process()  # before Hydra launches a job: a worker's SIGTERM stops its job only
+    try:
+        cli(_hydra_main)()  # bad input: one line naming the key (HYDRA_FULL_ERROR=1: the traceback)
+    except KeyboardInterrupt as exc:
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        line, status = stopped(exc, current_run_id())
+        print(line, file=sys.stderr, flush=True)
+        sys.exit(status)
 
 
 if __name__ == "__main__":

@@ -5,16 +5,25 @@ Every job gets one torch thread unless ``--threads`` says how many: on a machine
 with other jobs more threads than free cores thrash (two threads on 2 busy cores run ~10×
 slower than one); on an idle many-core machine ``--threads`` with workers × threads ≤ cores
 uses the spare cores.
+
+A stop reaches the sweep: a SIGTERM to this process is passed on to the running multirun
+(its running seed ends KILLED, it starts no further job: :mod:`gne.store.lifecycle`), a
+Ctrl-C reaches it with the terminal's process group; a multirun stopped so (by either
+route) stops this process too, after it exited: no later row starts, and the same command
+goes on from there.
 """
 from __future__ import annotations
 
 import collections
+import contextlib
 import re
+import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Iterator, Optional, Sequence
 
 from gne.report.plan import RowPlan, reason, seedlist
 from gne.store import project_root
@@ -54,8 +63,46 @@ def _error_line(tail: Sequence[str]) -> str:
     return tail[-1].strip() if tail else "no output"
 
 
+STOPS = (signal.SIGTERM, signal.SIGINT)  # what stops a multirun and the report with it
+
+
+def stop_signal(rc: int) -> Optional[int]:
+    """The signal that stopped a multirun from its exit status: ``gne.run``'s own stop exits
+    128 + the signal, a process the signal killed (between two jobs) -signal; else None."""
+    return next((int(s) for s in STOPS if rc in (128 + s, -s)), None)
+
+
+def _send(proc: subprocess.Popen, signum: int) -> None:
+    with contextlib.suppress(ProcessLookupError):
+        proc.send_signal(signum)
+
+
+@contextlib.contextmanager
+def _passing_sigterm(proc: subprocess.Popen, received: list[int]) -> Iterator[None]:
+    """While ``proc`` runs, a SIGTERM to this process goes on to it (noted in ``received``);
+    this process reads on until ``proc`` has ended its run and exited."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def forward(signum: int, frame: object) -> None:
+        received.append(signum)
+        _send(proc, signum)
+
+    previous = signal.signal(signal.SIGTERM, forward)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def execute(rp: RowPlan, cmd: list[str]) -> bool:
-    """Run one row's multirun, streaming its output; on failure remember the error."""
+    """Run one row's multirun, streaming its output; on failure remember the error.
+
+    Raises:
+        SystemExit: 128 + the signal, when the multirun or this process was stopped
+            (SIGTERM, Ctrl-C): after the multirun exited, with one line.
+    """
     print(f"\n>>> {rp.row.label}: " + " ".join(cmd[1:]), flush=True)
     tail: collections.deque[str] = collections.deque(maxlen=40)
     start = time.perf_counter()
@@ -67,11 +114,24 @@ def execute(rp: RowPlan, cmd: list[str]) -> bool:
         print(f"!!! {rp.row.label} failed to start: {rp.failed}", flush=True)
         return False
     assert proc.stdout is not None  # stdout=PIPE
-    for line in proc.stdout:
-        tail.append(line.rstrip("\n"))
-        print(f"  | {line}", end="", flush=True)
-    rc = proc.wait()
+    received: list[int] = []
+    with _passing_sigterm(proc, received):
+        try:
+            for line in proc.stdout:
+                tail.append(line.rstrip("\n"))
+                print(f"  | {line}", end="", flush=True)
+        except KeyboardInterrupt:  # a Ctrl-C reached the multirun too; a kill -INT of this one
+            received.append(signal.SIGINT)  # alone did not: the SIGTERM stops it (a run that
+            _send(proc, signal.SIGTERM)  # is ending ignores it)
+            for line in proc.stdout:
+                print(f"  | {line}", end="", flush=True)
+        rc = proc.wait()
     elapsed = time.perf_counter() - start
+    stop = received[0] if received else stop_signal(rc)
+    if stop is not None:
+        print(f"!!! {rp.row.label} stopped by signal {stop} (exit {rc}, {elapsed:.0f}s): a seed it was "
+              "running is KILLED; no later row starts; the same command goes on from there", flush=True)
+        raise SystemExit(128 + stop)
     if rc != 0:
         rp.failed = _error_line(tail)
         print(f"!!! {rp.row.label} failed (exit {rc}, {elapsed:.0f}s): {rp.failed}", flush=True)

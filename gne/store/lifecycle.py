@@ -4,6 +4,11 @@ Inside :meth:`RunLifecycle.running` a SIGTERM raises ``KeyboardInterrupt``; an i
 ``SystemExit`` ends the run KILLED (resumable by the same command), any other exception
 FAILED with the error recorded in the run, a clean exit FINISHED.
 
+A SIGTERM to the process that launched a sweep (:func:`mark_sweep_process`, which
+``python -m gne.run`` calls first) stops the sweep where its jobs run in that process (the
+basic launcher, joblib with ``n_jobs=1``); one to a worker of the sweep (a loky worker of
+joblib with ``n_jobs`` >= 2) stops that worker's job, and the sweep goes on.
+
 Under submitit (a Slurm job of ``hydra/launcher=slurm``) the SIGTERM is the one ``scancel``,
 ``scontrol requeue`` and a preemption send before SIGKILL (``KillWait`` later); submitit's
 own handler ignores it. gne marks the run KILLED and lets the interrupt end the process
@@ -17,6 +22,7 @@ import contextlib
 import logging
 import os
 import signal
+import socket
 import threading
 import time
 import traceback
@@ -32,10 +38,29 @@ log = logging.getLogger("gne")
 ERROR_TAG, ERROR_ARTIFACT = "gne.error", "error.txt"
 
 
+SWEEP_PROCESS_ENV = "GNE_SWEEP_PROCESS"  # "host:pid" of the process that launches the sweep
+
+
+def _this_process() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def mark_sweep_process() -> None:
+    """Name this process as the one that launches the jobs of a sweep (call it before Hydra
+    starts any: a launcher's workers inherit the variable, a reused one keeps it)."""
+    os.environ[SWEEP_PROCESS_ENV] = _this_process()
+
+
 def _job_of_a_worker_sweep() -> bool:
-    """A multirun job run by a worker of its launcher (joblib, submitit): a SIGTERM is aimed at
-    this job, and the sweep goes on. Where the jobs run one after another in this process
-    (Hydra's basic launcher) a SIGTERM is aimed at the sweep."""
+    """A multirun job run by a worker of its launcher (a loky worker of joblib with
+    ``n_jobs`` >= 2, a submitit job): a SIGTERM is aimed at this job, and the sweep goes on.
+    Where the jobs run one after another in the process that launched the sweep (Hydra's
+    basic launcher, joblib with ``n_jobs=1``) a SIGTERM is aimed at the sweep.
+
+    Decided by process identity (:func:`mark_sweep_process`), not by the launcher's name:
+    joblib runs the jobs in-process when it has one worker. A sweep launched without the
+    mark (not through ``python -m gne.run``) falls back to the launcher: any but the basic
+    one runs its jobs in workers."""
     try:
         from hydra.core.hydra_config import HydraConfig
 
@@ -44,7 +69,12 @@ def _job_of_a_worker_sweep() -> bool:
         target = str(hc.launcher.get("_target_", ""))
     except (ImportError, ValueError, AttributeError):
         return False
-    return multirun and not target.endswith("BasicLauncher")
+    if not multirun:
+        return False
+    launcher = os.environ.get(SWEEP_PROCESS_ENV)
+    if launcher:
+        return launcher != _this_process()
+    return not target.endswith("BasicLauncher")
 
 
 def _under_submitit() -> bool:
@@ -54,6 +84,32 @@ def _under_submitit() -> bool:
 
 class _Stopped(KeyboardInterrupt):
     """SIGTERM (``kill``, a scheduler stopping the job), raised in the main thread."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"stopped by signal {signum}")
+        self.signum = signum
+
+    def __reduce__(self):  # a pickled copy (a worker's traceback) rebuilds from the signal
+        return type(self), (self.signum,)
+
+
+def stopped(exc: KeyboardInterrupt, run_id: Optional[str]) -> tuple[str, int]:
+    """What a process stopped by ``exc`` (a SIGTERM in a run, or Ctrl-C) prints, and its exit
+    status (128 + the signal, as a shell reports a process the signal killed).
+
+    Args:
+        exc: the interrupt that ended the process.
+        run_id: the run it was writing (ended KILLED), or None.
+
+    Returns:
+        ``(line, status)``: one line for stderr and the exit status (143 for SIGTERM, 130
+        for SIGINT).
+    """
+    signum = exc.signum if isinstance(exc, _Stopped) else signal.SIGINT
+    what = f"signal {signum}" if isinstance(exc, _Stopped) else "Ctrl-C"
+    run = (f"run {run_id} marked KILLED (the same command resumes it)" if run_id is not None
+           else "no run was started")
+    return f"gne: stopped by {what}: {run}; no further job starts", 128 + int(signum)
 
 
 class RunLifecycle:
@@ -141,11 +197,12 @@ class RunLifecycle:
         KeyboardInterrupt (later ones, and any while the run is ending, are ignored); on
         KeyboardInterrupt / SystemExit the run ends KILLED (resumable), on any other
         exception FAILED with the error recorded (:meth:`fail`); the exception is re-raised.
-        In a multirun job run by a worker (joblib) a SIGTERM is re-raised as
-        :class:`~gne.errors.JobKilled` (an ``Exception``) so the sweep records the job and
-        goes on; under submitit it stays a KeyboardInterrupt, so that submitit writes no
-        result (see the module's doc); where the jobs run in this process (the basic
-        launcher) the signal stops the sweep: no later seed starts.
+        In a multirun job run by a worker (a loky worker of joblib, ``n_jobs`` >= 2) a
+        SIGTERM is re-raised as :class:`~gne.errors.JobKilled` (an ``Exception``) so the
+        sweep records the job and goes on; under submitit it stays a KeyboardInterrupt, so
+        that submitit writes no result (see the module's doc); where the jobs run in the
+        process that launched the sweep (the basic launcher, joblib with ``n_jobs=1``) the
+        signal stops the sweep: no later seed starts (:func:`_job_of_a_worker_sweep`).
         :class:`~gne.errors.OwnerError` leaves the run alone (another process owns it). A
         clean exit ends a still-open run FINISHED."""
         self._in_running, self._stopping = True, False
@@ -188,7 +245,7 @@ class RunLifecycle:
                 log.warning("signal %d ignored: run %s is ending", signum, self.run_id)
                 return
             self._stopping = True
-            raise _Stopped(f"stopped by signal {signum}")
+            raise _Stopped(signum)
 
         try:
             previous = signal.signal(signal.SIGTERM, stop)

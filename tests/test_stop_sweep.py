@@ -1,0 +1,161 @@
+"""Stopping a sweep: a SIGTERM to the process that launched it stops the whole sweep where
+its jobs run in that process (the basic launcher, joblib with ``n_jobs=1``: what ``make
+table1 --jobs 1`` starts); one to a worker of the sweep (a loky worker of joblib with
+``n_jobs`` >= 2) stops that job only; one to the report runner goes on to its multirun.
+Real processes, real sqlite stores."""
+import os
+import signal
+import subprocess
+import textwrap
+import time
+from typing import Optional
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.hydra_config import HydraConfig
+
+from gne.store import lifecycle
+from tests.helpers import PY, ROOT, gne, store_runs
+
+LONG = ("budget=smoke", "budget.N=40")  # a run far longer than the wait for its first episode
+JOBLIB_1 = ("hydra/launcher=joblib", "hydra.launcher.n_jobs=1")  # gne.report.execute's, --jobs 1
+
+
+def first_running(uri: str, proc: subprocess.Popen, timeout: float = 480, N: Optional[int] = None):
+    """The first run (of ``budget.N=N`` if given) that is RUNNING with an episode logged (so
+    inside ``running()``); the bound is for a busy machine, where workers start slowly."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        client, rs = store_runs(uri)
+        for r in rs:
+            if (r.info.status == "RUNNING" and (N is None or r.data.params.get("budget.N") == str(N))
+                    and client.get_metric_history(r.info.run_id, "mean_reward")):
+                return r
+        time.sleep(0.3)
+    out, err = proc.communicate(timeout=60) if proc.poll() is not None else ("", "")
+    pytest.fail(f"no run got going (exit {proc.poll()}): {(out or '')[-1500:]}{(err or '')[-1500:]}")
+
+
+def seeds_and_status(uri: str) -> list[tuple[str, str]]:
+    return sorted((r.data.tags["gne.seed"], r.info.status) for r in store_runs(uri)[1])
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+@pytest.fixture
+def multirun():
+    """A Hydra multirun's config set as the current job's (``HydraConfig``), restored after."""
+    from gne.config import register
+
+    register()
+    previous = HydraConfig.instance().cfg
+
+    def _set(*overrides: str) -> None:
+        with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+            cfg = compose("config", overrides=["hydra.mode=MULTIRUN", *overrides], return_hydra_config=True)
+        HydraConfig.instance().set_config(cfg)
+
+    yield _set
+    HydraConfig.instance().cfg = previous
+
+
+def test_a_job_is_a_workers_by_process_identity_not_launcher_name(multirun, monkeypatch):
+    """joblib is a worker launcher by name, yet with one worker it runs the jobs in the
+    process that launched the sweep: that process's mark decides. Without a mark (a sweep
+    not launched by ``gne.run``'s main) the launcher's name does, as before."""
+    monkeypatch.delenv(lifecycle.SWEEP_PROCESS_ENV, raising=False)
+    multirun(*JOBLIB_1)
+    assert lifecycle._job_of_a_worker_sweep()  # no mark: the launcher's name
+    lifecycle.mark_sweep_process()
+    assert os.environ[lifecycle.SWEEP_PROCESS_ENV].endswith(f":{os.getpid()}")
+    assert not lifecycle._job_of_a_worker_sweep()  # this process launched it: the sweep's
+    host = os.environ[lifecycle.SWEEP_PROCESS_ENV].rpartition(":")[0]
+    monkeypatch.setenv(lifecycle.SWEEP_PROCESS_ENV, f"{host}:{os.getppid()}")
+    assert lifecycle._job_of_a_worker_sweep()  # another process launched it: a worker's
+    multirun()  # the basic launcher, without a mark: in-process
+    monkeypatch.delenv(lifecycle.SWEEP_PROCESS_ENV)
+    assert not lifecycle._job_of_a_worker_sweep()
+
+
+@pytest.mark.slow
+def test_sigterm_stops_a_sweep_of_one_joblib_worker(store, tmp_path):
+    """``make table1 --jobs 1``'s multirun: a SIGTERM to it ends the running seed KILLED
+    (resumable) and the sweep with it: no later seed starts, exit 143, one line."""
+    proc = gne(*LONG, f"tracking.uri={store}", *JOBLIB_1, f"hydra.sweep.dir={tmp_path / 'sweep'}",
+               "-m", "seed=0,1,2", popen=True)
+    try:
+        run = first_running(store, proc)
+        assert run.data.tags["gne.owner"].endswith(f":{proc.pid}")  # the job runs in the sweep's process
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 143, err[-3000:]
+    assert err.strip().splitlines()[-1] == (f"gne: stopped by signal 15: run {run.info.run_id} marked "
+                                            "KILLED (the same command resumes it); no further job starts")
+    assert "Traceback" not in err
+    assert seeds_and_status(store) == [("0", "KILLED")]
+    assert not (tmp_path / "sweep" / "1").exists()  # job #1 never started
+    killed = store_runs(store)[1][0]
+    assert killed.data.tags["gne.killed"] == "_Stopped: stopped by signal 15"
+
+
+REPORT = """
+import sys
+from types import SimpleNamespace
+from gne.report.execute import execute
+for label in ("first row", "second row"):
+    execute(SimpleNamespace(row=SimpleNamespace(label=label), failed=None), sys.argv[1:])
+"""
+
+
+@pytest.mark.slow
+def test_sigterm_to_the_report_runner_stops_its_multirun_and_no_later_row_starts(store, tmp_path):
+    """The report runner (:func:`gne.report.execute.execute`, row after row) passes a SIGTERM
+    on to its multirun, waits for it (no orphan), and stops: the second row never starts."""
+    cmd = [PY, "-m", "gne.run", "-m", *LONG, f"tracking.uri={store}", *JOBLIB_1,
+           f"hydra.sweep.dir={tmp_path / 'sweep'}", "seed=0,1"]
+    proc = subprocess.Popen([PY, "-c", textwrap.dedent(REPORT), *cmd], cwd=ROOT, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            env=dict(os.environ, MUJOCO_GL="disable"))
+    try:
+        run = first_running(store, proc)
+        sweep_pid = int(run.data.tags["gne.owner"].rpartition(":")[2])
+        assert sweep_pid != proc.pid
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 143, out[-3000:]
+    assert not alive(sweep_pid)  # the runner reaped its multirun before it exited
+    assert "  | gne: stopped by signal 15" in out
+    assert "!!! first row stopped by signal 15 (exit 143" in out
+    assert "second row" not in out
+    assert seeds_and_status(store) == [("0", "KILLED")]
+
+
+@pytest.mark.slow
+def test_sigterm_to_a_joblib_worker_stops_its_job_only(store, tmp_path):
+    """Two workers: the SIGTERM to the one writing the long run ends that job KILLED (a
+    ``JobKilled`` of the sweep's summary); the other job finishes; the sweep exits 1."""
+    proc = gne("budget=smoke", f"tracking.uri={store}", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+               f"hydra.sweep.dir={tmp_path / 'sweep'}", "-m", "budget.N=40,4", popen=True)
+    try:
+        victim = first_running(store, proc, N=40)
+        worker = int(victim.data.tags["gne.owner"].rpartition(":")[2])
+        assert worker != proc.pid  # a loky worker
+        os.kill(worker, signal.SIGTERM)
+        out, err = proc.communicate(timeout=300)
+    finally:
+        proc.kill()
+    assert proc.returncode == 1, err[-3000:]
+    assert "1 of 2 jobs failed" in err and "JobKilled: stopped by signal 15" in err, err[-3000:]
+    statuses = {r.info.run_id: r.info.status for r in store_runs(store)[1]}
+    assert statuses.pop(victim.info.run_id) == "KILLED"
+    assert list(statuses.values()) == ["FINISHED"]
