@@ -1,10 +1,13 @@
 """Decision time per real step: TRAJOPT with n rollouts of horizon L on a fitted DMDN.
 
     .venv/bin/python bench/bench_planning.py [--threads 1] [--decisions 200] [--device cpu]
-        [--grid 100x10 500x20] [--no-loop] [--env cartpole] [--breakdown]
+        [--grid 100x10 500x20] [--no-loop] [--env cartpole] [--breakdown] [--planners rs poplin]
 
 For each (n, L) and actor it prints the median ms per decision, and for RS the ratio to the
 same planner written as a Python loop over rollouts (what batching buys, same run).
+``--planners`` also times G&E+bootstrap through those planner options' own ``plan`` (the
+loop's call, with every knob of conf/planner/<option>.yaml), in the same process, with this
+process's CPU ms per decision beside the wall ms (what compares on a shared machine).
 ``--device cuda`` runs the model, the guide and the rollouts on the GPU (bench/gpu.sh).
 """
 from __future__ import annotations
@@ -16,7 +19,7 @@ import numpy as np
 import torch
 from common import fitted, median_s, random_traces
 
-from gne.bricks import EXPLORERS, VALUES
+from gne.bricks import EXPLORERS, PLANNERS, VALUES
 from gne.config import compose
 from gne.device import resolve_device
 from gne.planning import trajopt
@@ -79,6 +82,8 @@ def main() -> None:
     ap.add_argument("--env", default="acrobot", help="acrobot (DMDN, DQN) or cartpole (DARMDN, SAC)")
     ap.add_argument("--breakdown", action="store_true",
                     help="also split G&E's decision into model steps, explorer (guide reads), reward, score")
+    ap.add_argument("--planners", nargs="*", default=[],
+                    help="also time G&E+bootstrap through these planner options' plan() (e.g. rs poplin)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -94,7 +99,7 @@ def main() -> None:
     print(f"torch threads={args.threads}; median over {args.decisions} decisions; model "
           f"{rs_cfg.model.kind.upper()}(1) {list(rs_cfg.model.hidden)}, guide {guide.NAME} "
           f"{list(guide.cfg.net_arch)}; device {dev}; {args.env}")
-    print(f"{'actor':38s} {'n':>6s} {'L':>3s} {'ms/decision':>12s}")
+    print(f"{'actor':44s} {'n':>6s} {'L':>3s} {'ms/decision':>12s}")
     for n, L in (tuple(int(v) for v in cell.split("x")) for cell in args.grid):
         rs = EXPLORERS.make(rs_cfg.explorer, system.env.action_space, n)
         he = EXPLORERS.make(ge_cfg.explorer, system.env.action_space, n, guide)
@@ -110,7 +115,15 @@ def main() -> None:
                 state(), model.step, system.reward, he, n, L, boot),
         }
         for name, fn in cases.items():
-            print(f"{name:38s} {n:6d} {L:3d} {median_ms(fn, args.decisions, dev):12.2f}")
+            print(f"{name:44s} {n:6d} {L:3d} {median_ms(fn, args.decisions, dev):12.2f}")
+        for option in args.planners:  # the planner bricks' own plan(), as the loop calls it
+            pc = compose(f"env={args.env}", "explorer=heating", "value=bootstrap", f"planner={option}",
+                         f"device={args.device}")
+            planner = PLANNERS.make(pc.planner, n, L, he, system.env.action_space)
+            name = PLANNERS.get(pc.planner).agent_name(pc.planner, n, L, "Guide&Explore", guide.NAME)
+            wall, cpu = median_s(lambda: planner.plan(state(), model.step, system.reward, boot,
+                                                      spread=model.disagreement), args.decisions, device=dev)
+            print(f"{name + ' plan()':44s} {n:6d} {L:3d} {1e3 * wall:12.2f}   (CPU {1e3 * cpu:.2f} ms)")
         if args.breakdown:
             parts = breakdown(lambda f: trajopt(state(), f["model"], f["reward"], f["explorer"], n, L, f["score"]),
                               {"model": model.step, "reward": system.reward, "explorer": he, "score": boot},
@@ -122,7 +135,7 @@ def main() -> None:
             continue
         batched = median_ms(cases[f"RSActor(n={n},L={L})"], 20)
         looped = median_ms(lambda: looped_rs(state(), model, system.reward, n, L, 3), 3)
-        print(f"{'  RS as a Python loop over rollouts':38s} {n:6d} {L:3d} {looped:12.2f}"
+        print(f"{'  RS as a Python loop over rollouts':44s} {n:6d} {L:3d} {looped:12.2f}"
               f"   ({looped / batched:.0f}x the batched planner)")
 
 
