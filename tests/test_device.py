@@ -201,9 +201,9 @@ def test_oracle_model_build_decides_off_the_cpu():
 def test_gpu_bench_plans_the_columns_this_machine_has():
     """``bench/gpu.sh --plan`` (measures nothing): the CPU and, where there is one, the CUDA
     column at the full counts; without CUDA it says so."""
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[1]  # ≈ 7 CPU-s (imports); the timeout is for a loaded machine
     out = subprocess.run(["bash", str(root / "bench" / "gpu.sh"), "--plan"], cwd=root, capture_output=True,
-                         text=True, timeout=120, env={"PATH": "/usr/bin:/bin", "PY": sys.executable})
+                         text=True, timeout=600, env={"PATH": "/usr/bin:/bin", "PY": sys.executable})
     assert out.returncode == 0, out.stderr
     cuda = torch.cuda.is_available()
     assert ("no CUDA device" in out.stdout) is not cuda
