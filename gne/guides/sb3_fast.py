@@ -41,6 +41,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3 import DQN
 from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.utils import polyak_update, update_learning_rate
 from stable_baselines3.dqn.policies import CnnPolicy, DQNPolicy, MultiInputPolicy
@@ -87,51 +88,20 @@ class LeanMultiInputPolicy(_LeanModeMixin, MultiInputPolicy):
     pass
 
 
-class LeanDQN(DQN):
-    """``stable_baselines3.DQN`` with fused Adam and the per-step Python overhead removed.
-
-    Same constructor as ``DQN`` plus ``fused_adam`` (default True: ``fused=True`` is added
-    to ``policy_kwargs["optimizer_kwargs"]`` unless the caller set ``fused`` or another
-    optimiser class). Saved and loaded like any SB3 model (``LeanDQN.load``).
-    """
-
-    policy_aliases = {"MlpPolicy": LeanMlpPolicy, "CnnPolicy": LeanCnnPolicy,
-                      "MultiInputPolicy": LeanMultiInputPolicy}
-
-    def __init__(self, policy: Any, env: Any, *args: Any, fused_adam: bool = True, **kwargs: Any):
-        policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
-        if fused_adam and policy_kwargs.get("optimizer_class", th.optim.Adam) is th.optim.Adam:
-            opt_kwargs = dict(policy_kwargs.get("optimizer_kwargs") or {})
-            opt_kwargs.setdefault("fused", True)
-            policy_kwargs["optimizer_kwargs"] = opt_kwargs
-        kwargs["policy_kwargs"] = policy_kwargs
-        super().__init__(policy, env, *args, **kwargs)
+class LeanReplayMixin(OffPolicyAlgorithm):
+    """SB3's uniform ``ReplayBuffer.sample`` in one gather per field, for an SB3 off-policy
+    algorithm (LeanDQN, LeanSAC: ``class LeanX(LeanReplayMixin, X)``), and the lean state
+    kept outside SB3's saved attributes."""
 
     # -- state that lives outside SB3's saved attributes -------------------------------------
     def _lean_state(self) -> dict:
         st = self.__dict__.get("_lean")
         if st is None:
-            st = self.__dict__["_lean"] = {"views": None, "src": None, "loss_sum": None,
-                                           "loss_n": 0, "params": None}
+            st = self.__dict__["_lean"] = {"views": None, "src": None}
         return st
 
     def _excluded_save_params(self) -> list[str]:
         return super()._excluded_save_params() + ["_lean"]
-
-    def _lean_q_fn(self, net):
-        """``net(obs)`` for a QNetwork; for flat Box observations through SB3's
-        FlattenExtractor, straight to its MLP: ``preprocess_obs`` is ``obs.float()`` and
-        flattening a [B, d] tensor is the identity, so the Q-values are the same tensors."""
-        st = self._lean_state()
-        key = ("q_fn", id(net))
-        fn = st.get(key)
-        if fn is None or fn[0] is not net:
-            space = self.observation_space
-            direct = (isinstance(space, spaces.Box) and len(space.shape) == 1
-                      and type(net.features_extractor) is FlattenExtractor)
-            mlp = net.q_net
-            fn = st[key] = (net, (lambda obs: mlp(obs.float())) if direct else net)
-        return fn[1]
 
     # -- replay sampling ----------------------------------------------------------------------
     def _lean_views(self) -> Optional[tuple[th.Tensor, ...]]:
@@ -167,6 +137,42 @@ class LeanDQN(DQN):
             out = tuple(t.to(self.device, non_blocking=True) for t in out)
         return out
 
+
+class LeanDQN(LeanReplayMixin, DQN):
+    """``stable_baselines3.DQN`` with fused Adam and the per-step Python overhead removed.
+
+    Same constructor as ``DQN`` plus ``fused_adam`` (default True: ``fused=True`` is added
+    to ``policy_kwargs["optimizer_kwargs"]`` unless the caller set ``fused`` or another
+    optimiser class). Saved and loaded like any SB3 model (``LeanDQN.load``).
+    """
+
+    policy_aliases = {"MlpPolicy": LeanMlpPolicy, "CnnPolicy": LeanCnnPolicy,
+                      "MultiInputPolicy": LeanMultiInputPolicy}
+
+    def __init__(self, policy: Any, env: Any, *args: Any, fused_adam: bool = True, **kwargs: Any):
+        policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
+        if fused_adam and policy_kwargs.get("optimizer_class", th.optim.Adam) is th.optim.Adam:
+            opt_kwargs = dict(policy_kwargs.get("optimizer_kwargs") or {})
+            opt_kwargs.setdefault("fused", True)
+            policy_kwargs["optimizer_kwargs"] = opt_kwargs
+        kwargs["policy_kwargs"] = policy_kwargs
+        super().__init__(policy, env, *args, **kwargs)
+
+    def _lean_q_fn(self, net):
+        """``net(obs)`` for a QNetwork; for flat Box observations through SB3's
+        FlattenExtractor, straight to its MLP: ``preprocess_obs`` is ``obs.float()`` and
+        flattening a [B, d] tensor is the identity, so the Q-values are the same tensors."""
+        st = self._lean_state()
+        key = ("q_fn", id(net))
+        fn = st.get(key)
+        if fn is None or fn[0] is not net:
+            space = self.observation_space
+            direct = (isinstance(space, spaces.Box) and len(space.shape) == 1
+                      and type(net.features_extractor) is FlattenExtractor)
+            mlp = net.q_net
+            fn = st[key] = (net, (lambda obs: mlp(obs.float())) if direct else net)
+        return fn[1]
+
     # -- the gradient step --------------------------------------------------------------------
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         views = self._lean_views()
@@ -176,7 +182,7 @@ class LeanDQN(DQN):
         opt = self.policy.optimizer
         update_learning_rate(opt, self.lr_schedule(self._current_progress_remaining))
         st = self._lean_state()
-        if st["params"] is None or st["params"][0] is not opt:
+        if st.get("params") is None or st["params"][0] is not opt:
             # the optimiser holds the online net's parameters: the same gradients SB3 clips
             # (its policy.parameters() adds the target net's, whose .grad is always None)
             st["params"] = (opt, [p for g in opt.param_groups for p in g["params"]])
@@ -197,8 +203,8 @@ class LeanDQN(DQN):
             loss_sum = loss.detach() if loss_sum is None else loss_sum + loss.detach()
         self._n_updates += gradient_steps
         if loss_sum is not None:
-            st["loss_sum"] = loss_sum if st["loss_sum"] is None else st["loss_sum"] + loss_sum
-            st["loss_n"] += gradient_steps
+            st["loss_sum"] = loss_sum if st.get("loss_sum") is None else st["loss_sum"] + loss_sum
+            st["loss_n"] = st.get("loss_n", 0) + gradient_steps
 
     def _on_step(self) -> None:
         """SB3's DQN._on_step without the per-step ``logger.record``."""
@@ -211,7 +217,7 @@ class LeanDQN(DQN):
     def dump_logs(self) -> None:
         """Record what SB3 records every step, once, then SB3's dump."""
         st = self._lean_state()
-        if st["loss_n"]:
+        if st.get("loss_n"):
             self.logger.record("train/loss", float(st["loss_sum"]) / st["loss_n"])
             st["loss_sum"], st["loss_n"] = None, 0
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
