@@ -109,3 +109,11 @@ def test_the_levers_at_their_defaults_leave_the_config_hash_alone():
 def test_bad_lever_values_are_refused_naming_the_key(key, value):
     with pytest.raises(ConfigError, match=f"model.{key}"):
         MDNConfig(**{key: value}).check()
+
+
+def test_model_acrobot_fast_is_the_measured_lever_config():
+    # docs/benchmarks.md's five RSActor seeds ran with these knobs: the preset must be them
+    knobs = ("model.max_steps=1500", "model.warm_patience=10", "model.warm_lr_drops=1",
+             "model.warm_from=2400")
+    assert config_hash(compose("env=acrobot", "model=acrobot_fast")) == config_hash(compose("env=acrobot", *knobs))
+    assert config_hash(compose("env=acrobot", "model=acrobot_fast")) != config_hash(compose("env=acrobot"))
