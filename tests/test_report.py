@@ -637,3 +637,15 @@ def test_an_archived_run_of_one_experiment_restores_into_its_systems(new_store, 
     mar = run(make_cfg("runner=model_free", "guide=dqn_paper", "budget.N=249", f"tracking.uri={uri}", "seed=0"))
     assert mar == pytest.approx(rec["metrics"]["mar"]["value"][0])
     assert len(client.search_runs([exp.experiment_id])) == 1
+
+
+def test_curves_drawn_over_their_first_episodes(tmp_path, monkeypatch):
+    from gne.report import plots
+    drawn = {}
+    monkeypatch.setattr(plots, "_save", lambda fig, path: drawn.setdefault("fig", fig) and path)
+    rows = [TableRow("acrobot", "A", pool([MR0, MR1], [0, 1], 1.8, 200), rbar=1.8,
+                     histories={0: MR0, 1: MR1})]
+    figure(Experiment("e", "t", rows=[], kind="curves", options={"episodes": 3}), rows,
+           tmp_path / "c", "unused", "t")
+    (line,) = drawn["fig"].axes[0].get_lines()
+    assert list(line.get_xdata()) == [0, 1, 2, 3] and len(MR0) > 4

@@ -35,9 +35,10 @@ def _save(fig: Figure, path: Path) -> Path:
 
 
 def learning_curves(rows: Sequence[TableRow], path: Path, title: str = "",
-                    dashed: Sequence[str] = ()) -> Optional[Path]:
+                    dashed: Sequence[str] = (), episodes: Optional[int] = None) -> Optional[Path]:
     """Mean reward per episode, mean over seeds with a 90 % CI band, one curve per row, one
-    panel per env; rows named in ``dashed`` are drawn as a dashed line at their MAR."""
+    panel per env; rows named in ``dashed`` are drawn as a dashed line at their MAR;
+    ``episodes``: only τ = 0..episodes (longer runs drawn over their first episodes)."""
     rows = [r for r in rows if r.histories]
     if not rows:
         return None
@@ -45,7 +46,7 @@ def learning_curves(rows: Sequence[TableRow], path: Path, title: str = "",
     fig, axes = plt.subplots(1, len(envs), figsize=(7 * len(envs), 4.5), squeeze=False)
     for ax, env in zip(axes[0], envs, strict=True):
         for r in (r for r in rows if r.env == env):
-            hs = [r.histories[s] for s in sorted(r.histories)]
+            hs = [r.histories[s][:None if episodes is None else episodes + 1] for s in sorted(r.histories)]
             if r.agent in dashed or r.label in dashed:
                 mar, _ = r.pooled.mar_mean_ci
                 if math.isfinite(mar):
