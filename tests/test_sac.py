@@ -16,6 +16,7 @@ from gne.bricks import GUIDES
 from gne.config import ConfigError, EnvConfig
 from gne.guides.replay import add_real_transitions, buffer_actions
 from gne.guides.sac import SACConfig, SACGuide
+from gne.guides.sb3_lean_sac import LeanSAC
 from gne.systems import System, make_system
 from gne.traces import Trace, rollout
 
@@ -229,6 +230,9 @@ def test_config_defaults_are_table_5_and_sb3_gets_every_knob(toy):
     assert agent.train_freq.frequency == 1 and agent.learning_rate == 3e-3
     assert agent.ent_coef_tensor.item() == pytest.approx(0.2) and agent.log_ent_coef is None
     assert agent.policy.actor.net_arch == [32, 32]
+    # SB3's SAC through LeanSAC; SB3's Adam arithmetic (bit for bit SB3) unless guide.fused_adam
+    assert type(agent) is SACGuide.SB3 is LeanSAC and not c.fused_adam
+    assert not agent.actor.optimizer.param_groups[0].get("fused")
 
 
 # -- real transitions in the replay buffer ---------------------------------------------------

@@ -29,8 +29,9 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 
 from gne.bricks import GUIDES, Guide
-from gne.config import APPLIED, DYNA, ConfigError, GuideConfig, positive, require
+from gne.config import APPLIED, DYNA, NEUTRAL, ConfigError, GuideConfig, positive, require
 from gne.guides.replay import add_real_transitions
+from gne.guides.sb3_lean_sac import LeanSAC
 from gne.models.model_env import ModelVecEnv
 from gne.seeds import global_rngs, set_global_rngs
 
@@ -69,6 +70,9 @@ class SACConfig(GuideConfig):
     learning_starts: int = 100  # uniform random actions first (counted over the SAC's life)
     from_scratch: bool = field(default=True, metadata=DYNA)  # paper: a fresh SAC every episode
     real_transitions: bool = field(default=True, metadata=DYNA)  # real transitions in the buffer
+    # torch's fused Adam for the actor and critics (LeanSAC, docs/guide_profile.md): ≈ 1.05x
+    # more gradient steps per CPU-second, but not SB3's Adam bit for bit (runs drift apart)
+    fused_adam: bool = field(default=False, metadata=NEUTRAL)
 
     def check(self) -> None:
         super().check()
@@ -130,7 +134,7 @@ class SACGuide(Guide):
 
     NAME = "SAC"
     DISCRETE = False
-    SB3 = SAC  # the class sb3() builds: what a checkpoint of it is loaded with
+    SB3 = LeanSAC  # the class sb3() builds: what a checkpoint of it is loaded with
     SMOKE = ("env=cartpole", "explorer=heating", "value=bootstrap", "guide.steps_per_episode=400",
              "guide.n_envs=4", "guide.horizon=10", "guide.learning_starts=100",
              "guide.buffer_size=5000", "guide.net_arch=[32,32]")
@@ -155,14 +159,17 @@ class SACGuide(Guide):
     @staticmethod
     def sb3(cfg: SACConfig, env, seed: int, device: torch.device | str = "cpu") -> SAC:
         """SB3 SAC with every knob of the config (Table 5 names), on any env (the model-free
-        runner trains it on the real system). Seeding reseeds python/numpy/torch (SB3)."""
-        return SAC("MlpPolicy", env, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
-                   learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau,
-                   gamma=cfg.gamma, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
-                   target_update_interval=cfg.target_update_interval,
-                   ent_coef=ent_coef_value(cfg.ent_coef),
-                   policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=seed, device=device,
-                   verbose=0)
+        runner trains it on the real system), as LeanSAC: SB3's learning rule without its
+        per-step overhead (bit for bit SB3's SAC unless ``fused_adam``;
+        gne/guides/sb3_lean_sac.py). Seeding reseeds python/numpy/torch (SB3)."""
+        return LeanSAC("MlpPolicy", env, fused_adam=cfg.fused_adam,
+                       learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
+                       learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau,
+                       gamma=cfg.gamma, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
+                       target_update_interval=cfg.target_update_interval,
+                       ent_coef=ent_coef_value(cfg.ent_coef),
+                       policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=seed, device=device,
+                       verbose=0)
 
     def _env(self, model, traces, seed: int) -> ModelVecEnv:
         starts = np.concatenate([tr.obs for tr in traces])  # MBPO: start from real states
@@ -291,11 +298,11 @@ class SACGuide(Guide):
     def load_state_dict(self, state: dict | None) -> None:
         if state is None:
             return
-        # SAC.load builds fresh networks before loading the weights, which draws from the
+        # LeanSAC.load builds fresh networks before loading the weights, which draws from the
         # global RNGs: keep them, so a restored run goes on exactly as an uninterrupted one
         rngs = global_rngs()
         try:
-            self.agent = SAC.load(io.BytesIO(state["sb3"]), device=self.device)
+            self.agent = self.SB3.load(io.BytesIO(state["sb3"]), device=self.device)
             if state.get("buffer") is not None:
                 self.agent.load_replay_buffer(io.BytesIO(state["buffer"]))
         finally:
