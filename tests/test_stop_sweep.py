@@ -3,6 +3,7 @@ its jobs run in that process (the basic launcher, joblib with ``n_jobs=1``: what
 table1 --jobs 1`` starts); one to a worker of the sweep (a loky worker of joblib with
 ``n_jobs`` >= 2) stops that job only; one to the report runner goes on to its multirun.
 Real processes, real sqlite stores."""
+import contextlib
 import os
 import signal
 import subprocess
@@ -15,7 +16,7 @@ from hydra import compose, initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
 
 from gne.store import lifecycle
-from tests.helpers import PY, ROOT, gne, store_runs
+from tests.helpers import PY, ROOT, store_runs
 
 LONG = ("budget=smoke", "budget.N=40")  # a run far longer than the wait for its first episode
 JOBLIB_1 = ("hydra/launcher=joblib", "hydra.launcher.n_jobs=1")  # gne.report.execute's, --jobs 1
@@ -34,6 +35,20 @@ def first_running(uri: str, proc: subprocess.Popen, timeout: float = 480, N: Opt
         time.sleep(0.3)
     out, err = proc.communicate(timeout=60) if proc.poll() is not None else ("", "")
     pytest.fail(f"no run got going (exit {proc.poll()}): {(out or '')[-1500:]}{(err or '')[-1500:]}")
+
+
+def start(*args: str, code: Optional[str] = None) -> subprocess.Popen:
+    """``python -m gne.run *args`` (or ``python -c code *args``) in a process group of its own,
+    so that :func:`stop_all` also ends the loky workers a failed test would leave behind."""
+    cmd = [PY, *(["-c", textwrap.dedent(code)] if code else ["-m", "gne.run"]), *args]
+    return subprocess.Popen(cmd, cwd=ROOT, env=dict(os.environ, MUJOCO_GL="disable"), text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+
+
+def stop_all(proc: subprocess.Popen) -> None:
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(60)
 
 
 def seeds_and_status(uri: str) -> list[tuple[str, str]]:
@@ -87,15 +102,15 @@ def test_a_job_is_a_workers_by_process_identity_not_launcher_name(multirun, monk
 def test_sigterm_stops_a_sweep_of_one_joblib_worker(store, tmp_path):
     """``make table1 --jobs 1``'s multirun: a SIGTERM to it ends the running seed KILLED
     (resumable) and the sweep with it: no later seed starts, exit 143, one line."""
-    proc = gne(*LONG, f"tracking.uri={store}", *JOBLIB_1, f"hydra.sweep.dir={tmp_path / 'sweep'}",
-               "-m", "seed=0,1,2", popen=True)
+    proc = start(*LONG, f"tracking.uri={store}", *JOBLIB_1, f"hydra.sweep.dir={tmp_path / 'sweep'}",
+                 "-m", "seed=0,1,2")
     try:
         run = first_running(store, proc)
         assert run.data.tags["gne.owner"].endswith(f":{proc.pid}")  # the job runs in the sweep's process
         proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=120)
     finally:
-        proc.kill()
+        stop_all(proc)
     assert proc.returncode == 143, err[-3000:]
     assert err.strip().splitlines()[-1] == (f"gne: stopped by signal 15: run {run.info.run_id} marked "
                                             "KILLED (the same command resumes it); no further job starts")
@@ -121,18 +136,16 @@ def test_sigterm_to_the_report_runner_stops_its_multirun_and_no_later_row_starts
     on to its multirun, waits for it (no orphan), and stops: the second row never starts."""
     cmd = [PY, "-m", "gne.run", "-m", *LONG, f"tracking.uri={store}", *JOBLIB_1,
            f"hydra.sweep.dir={tmp_path / 'sweep'}", "seed=0,1"]
-    proc = subprocess.Popen([PY, "-c", textwrap.dedent(REPORT), *cmd], cwd=ROOT, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            env=dict(os.environ, MUJOCO_GL="disable"))
+    proc = start(*cmd, code=REPORT)
     try:
         run = first_running(store, proc)
         sweep_pid = int(run.data.tags["gne.owner"].rpartition(":")[2])
         assert sweep_pid != proc.pid
         proc.send_signal(signal.SIGTERM)
-        out, _ = proc.communicate(timeout=120)
+        out, err = proc.communicate(timeout=120)
     finally:
-        proc.kill()
-    assert proc.returncode == 143, out[-3000:]
+        stop_all(proc)
+    assert proc.returncode == 143, (out + err)[-3000:]
     assert not alive(sweep_pid)  # the runner reaped its multirun before it exited
     assert "  | gne: stopped by signal 15" in out
     assert "!!! first row stopped by signal 15 (exit 143" in out
@@ -144,8 +157,8 @@ def test_sigterm_to_the_report_runner_stops_its_multirun_and_no_later_row_starts
 def test_sigterm_to_a_joblib_worker_stops_its_job_only(store, tmp_path):
     """Two workers: the SIGTERM to the one writing the long run ends that job KILLED (a
     ``JobKilled`` of the sweep's summary); the other job finishes; the sweep exits 1."""
-    proc = gne("budget=smoke", f"tracking.uri={store}", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
-               f"hydra.sweep.dir={tmp_path / 'sweep'}", "-m", "budget.N=40,4", popen=True)
+    proc = start("budget=smoke", f"tracking.uri={store}", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+                 f"hydra.sweep.dir={tmp_path / 'sweep'}", "-m", "budget.N=40,4")
     try:
         victim = first_running(store, proc, N=40)
         worker = int(victim.data.tags["gne.owner"].rpartition(":")[2])
@@ -153,9 +166,41 @@ def test_sigterm_to_a_joblib_worker_stops_its_job_only(store, tmp_path):
         os.kill(worker, signal.SIGTERM)
         out, err = proc.communicate(timeout=300)
     finally:
-        proc.kill()
+        stop_all(proc)
     assert proc.returncode == 1, err[-3000:]
     assert "1 of 2 jobs failed" in err and "JobKilled: stopped by signal 15" in err, err[-3000:]
     statuses = {r.info.run_id: r.info.status for r in store_runs(store)[1]}
     assert statuses.pop(victim.info.run_id) == "KILLED"
     assert list(statuses.values()) == ["FINISHED"]
+
+
+IMPORTING = """
+import sys, time
+from tests.test_failures import AGENT, Recorder, make_config
+sys.path.insert(0, sys.argv[1])
+rec = Recorder(make_config(sys.argv[2]), AGENT, "seed: 0\\n")
+try:
+    with rec.running():
+        rec.start()
+        import slowmod  # prints "importing", sleeps, sets DONE
+        time.sleep(60)
+except KeyboardInterrupt as exc:
+    print("stopped:", exc, "| slowmod complete:", getattr(sys.modules.get("slowmod"), "DONE", False))
+"""
+
+
+@pytest.mark.slow
+def test_a_sigterm_during_an_import_stops_the_run_once_the_import_is_done(store, tmp_path):
+    """An interrupt inside an import would leave the module half made in ``sys.modules`` (a
+    reused worker's later jobs then fail on it, as on torch's lazy import of sympy): the
+    stop waits for the import, then ends the run KILLED."""
+    (tmp_path / "slowmod.py").write_text("import time\nprint('importing', flush=True)\ntime.sleep(3)\nDONE = True\n")
+    proc = start(str(tmp_path), store, code=IMPORTING)
+    try:
+        assert proc.stdout.readline().strip() == "importing", proc.communicate(timeout=60)
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        stop_all(proc)
+    assert out.strip() == "stopped: stopped by signal 15 | slowmod complete: True", (out, err[-2000:])
+    assert seeds_and_status(store) == [("0", "KILLED")]

@@ -26,6 +26,7 @@ import socket
 import threading
 import time
 import traceback
+from types import FrameType
 from typing import Iterator, Optional
 
 from mlflow.tracking import MlflowClient
@@ -91,6 +92,27 @@ class _Stopped(KeyboardInterrupt):
 
     def __reduce__(self):  # a pickled copy (a worker's traceback) rebuilds from the signal
         return type(self), (self.signum,)
+
+
+_DEFER_S, _MAX_DEFERRALS = 0.1, 300  # a stop waits at most 30 s for an import to finish
+
+
+def _importing(frame: Optional[FrameType]) -> bool:
+    """A module is being imported in ``frame``'s stack: an interrupt now would leave it half
+    made in ``sys.modules``, and a reused worker's later jobs would fail on it (torch imports
+    sympy lazily, seconds long, in the first model fit).
+
+    Args:
+        frame: the frame a signal interrupted (the handler's second argument).
+
+    Returns:
+        True while any frame of the stack is the import machinery's.
+    """
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib._bootstrap"):
+            return True
+        frame = frame.f_back
+    return False
 
 
 def stopped(exc: KeyboardInterrupt, run_id: Optional[str]) -> tuple[str, int]:
@@ -194,7 +216,8 @@ class RunLifecycle:
     @contextlib.contextmanager
     def running(self) -> Iterator["RunLifecycle"]:
         """The run's work: a heartbeat thread while it runs; the first SIGTERM raises
-        KeyboardInterrupt (later ones, and any while the run is ending, are ignored); on
+        KeyboardInterrupt (later ones, and any while the run is ending, are ignored; one that
+        comes during an import is raised once the import is done: :func:`_importing`); on
         KeyboardInterrupt / SystemExit the run ends KILLED (resumable), on any other
         exception FAILED with the error recorded (:meth:`fail`); the exception is re-raised.
         In a multirun job run by a worker (a loky worker of joblib, ``n_jobs`` >= 2) a
@@ -240,9 +263,21 @@ class RunLifecycle:
         if threading.current_thread() is not threading.main_thread():
             return lambda: None
 
+        deferred = [0]
+
+        def again(signum: int) -> None:
+            if self._in_running and not self._stopping:
+                os.kill(os.getpid(), signum)
+
         def stop(signum, frame):
             if self._stopping:
                 log.warning("signal %d ignored: run %s is ending", signum, self.run_id)
+                return
+            if _importing(frame) and deferred[0] < _MAX_DEFERRALS:
+                deferred[0] += 1  # the stop comes once the import is done
+                timer = threading.Timer(_DEFER_S, again, (signum,))
+                timer.daemon = True
+                timer.start()
                 return
             self._stopping = True
             raise _Stopped(signum)
