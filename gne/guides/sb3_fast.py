@@ -49,22 +49,23 @@ from torch import nn
 from torch.nn import functional as F
 
 
-class _LeanModeMixin:
-    """DQNPolicy's ``set_training_mode`` (the online Q-net's modules and the policy's flag;
-    the target net stays in eval mode), walking the modules once and only when a mode
-    differs: SB3 calls it up to three times per env step plus gradient step (collect,
-    predict, train), and ``nn.Module.train``'s recursion is a measurable part of a small
-    net's step. The modes it leaves are the ones SB3 leaves."""
+class LeanModeMixin:
+    """An SB3 policy's ``set_training_mode`` (the modules of the nets it trains, named in
+    ``TRAINED``, and the policy's flag; target nets stay in eval mode), walking the modules
+    once and only when a mode differs: SB3 calls it up to three times per env step plus
+    gradient step (collect, predict, train), and ``nn.Module.train``'s recursion is a
+    measurable part of a small net's step. The modes it leaves are the ones SB3 leaves."""
 
-    q_net: Any  # the mixin's host is SB3's DQNPolicy (its QNetwork)
+    TRAINED: tuple[str, ...] = ("q_net",)  # DQNPolicy's online Q-net (its QNetwork)
     training: bool
 
     def set_training_mode(self, mode: bool) -> None:
+        nets = tuple(getattr(self, name) for name in self.TRAINED)
         cache = self.__dict__.get("_lean_modules")
-        if cache is None or cache[0] is not self.q_net:
-            mods = list(self.q_net.modules())
+        if cache is None or any(a is not b for a, b in zip(cache[0], nets, strict=True)):
+            mods = [m for net in nets for m in net.modules()]
             plain = all(type(m).train is nn.Module.train for m in mods)
-            cache = self.__dict__["_lean_modules"] = (self.q_net, mods, plain)
+            cache = self.__dict__["_lean_modules"] = (nets, mods, plain)
         _, mods, plain = cache
         if self.training is mode and all(m.training is mode for m in mods):
             return
@@ -72,19 +73,23 @@ class _LeanModeMixin:
             for m in mods:
                 m.__dict__["training"] = mode
         else:  # a module with its own train(): let it run
-            self.q_net.set_training_mode(mode)
+            for net in nets:
+                net.set_training_mode(mode)
         self.training = mode
 
 
-class LeanMlpPolicy(_LeanModeMixin, DQNPolicy):
+
+
+
+class LeanMlpPolicy(LeanModeMixin, DQNPolicy):
     pass
 
 
-class LeanCnnPolicy(_LeanModeMixin, CnnPolicy):
+class LeanCnnPolicy(LeanModeMixin, CnnPolicy):
     pass
 
 
-class LeanMultiInputPolicy(_LeanModeMixin, MultiInputPolicy):
+class LeanMultiInputPolicy(LeanModeMixin, MultiInputPolicy):
     pass
 
 

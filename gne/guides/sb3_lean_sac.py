@@ -45,37 +45,17 @@ from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN, CnnPolicy, 
 from torch import nn
 from torch.nn import functional as F
 
-from gne.guides.sb3_fast import LeanReplayMixin
+from gne.guides.sb3_fast import LeanModeMixin, LeanReplayMixin
 
 _LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))  # torch's Normal.log_prob constant, as it writes it
 _LOGGED = ("ent_coef", "ent_coef_loss", "actor_loss", "critic_loss")
 
 
-class _LeanModeMixin:
-    """SACPolicy's ``set_training_mode`` (the actor's and the critic's modules and the
-    policy's flag; the target critic stays in eval mode), walking the modules once and only
-    when a mode differs. The modes it leaves are the ones SB3 leaves."""
+class _LeanModeMixin(LeanModeMixin):
+    """SACPolicy's ``set_training_mode``: the actor's and the critic's modules (the target
+    critic stays in eval mode)."""
 
-    actor: Any  # the mixin's host is SB3's SACPolicy
-    critic: Any
-    training: bool
-
-    def set_training_mode(self, mode: bool) -> None:
-        cache = self.__dict__.get("_lean_modules")
-        if cache is None or cache[0] is not self.actor or cache[1] is not self.critic:
-            mods = list(self.actor.modules()) + list(self.critic.modules())
-            plain = all(type(m).train is nn.Module.train for m in mods)
-            cache = self.__dict__["_lean_modules"] = (self.actor, self.critic, mods, plain)
-        mods, plain = cache[2], cache[3]
-        if self.training is mode and all(m.training is mode for m in mods):
-            return
-        if plain:
-            for m in mods:
-                m.__dict__["training"] = mode
-        else:  # a module with its own train(): let it run
-            self.actor.set_training_mode(mode)
-            self.critic.set_training_mode(mode)
-        self.training = mode
+    TRAINED = ("actor", "critic")
 
 
 class LeanMlpPolicy(_LeanModeMixin, MlpPolicy):

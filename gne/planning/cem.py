@@ -35,7 +35,7 @@ from torch.nn import functional as F
 from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread, Step
 from gne.config import ConfigError, require
 from gne.planning.mppi import IdeasConfig, mppi_action, shifted
-from gne.planning.shooting import score_rollouts, spread_info, wants_spread
+from gne.planning.shooting import rollout_sequences, spread_info, wants_spread
 
 
 @dataclass
@@ -188,19 +188,7 @@ class CEMPlanner(Planner):
             seqs = self._sample(mean, width)
             if it == 0 and kept is not None:  # iCEM: the last row replays the last best plan
                 seqs[-1, :L - 1] = kept
-            obs = start.expand(n, -1)
-            rewards = torch.empty(n, L, dtype=s.dtype, device=s.device)
-            spreads: Optional[list[torch.Tensor]] = [] if reads else None
-            for t in range(L):  # all n candidates advance together
-                act = seqs[:, t]
-                nxt = step(obs, act)
-                rewards[:, t] = reward(obs, act, nxt)
-                if spreads is not None:
-                    d = spread()  # type: ignore[misc]
-                    if d is not None:
-                        spreads.append(d)
-                obs = nxt
-            scores = score_rollouts(score, rewards, obs, spreads)
+            scores, spreads = rollout_sequences(start, seqs, step, reward, score, spread if reads else None)
             if cfg.aggregate == "mppi":
                 firsts.append(seqs[:, 0])
                 values.append(scores)

@@ -37,7 +37,7 @@ from torch.nn import functional as F
 from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread, Step
 from gne.config import ConfigError, positive, require
 from gne.planning.mppi import IdeasConfig, mppi_action, shifted
-from gne.planning.shooting import RandomShooting, score_rollouts, spread_info, trajopt, wants_spread
+from gne.planning.shooting import RandomShooting, rollout_sequences, spread_info, trajopt, wants_spread
 
 
 @dataclass
@@ -178,20 +178,8 @@ class POPLINPlanner(Planner):
                  spread: Optional[Spread]) -> tuple[torch.Tensor, Optional[torch.Tensor]]:
         """Scores [m] of the open-loop sequences [m, L, ...] from s, all m together, and
         their summed disagreements [m] where the score reads them."""
-        m, L = seqs.shape[:2]
-        obs = s.reshape(1, -1).expand(m, -1)
-        rewards = torch.empty(m, L, device=obs.device)
-        spreads: Optional[list[torch.Tensor]] = [] if spread is not None and wants_spread(score) else None
-        for t in range(L):
-            act = seqs[:, t]
-            nxt = step(obs, act)
-            rewards[:, t] = reward(obs, act, nxt)
-            if spreads is not None:
-                d = spread()  # type: ignore[misc]
-                if d is not None:
-                    spreads.append(d)
-            obs = nxt
-        scores = score_rollouts(score, rewards, obs, spreads)
+        reads = spread is not None and wants_spread(score)
+        scores, spreads = rollout_sequences(s.reshape(1, -1), seqs, step, reward, score, spread if reads else None)
         return scores, (torch.stack(spreads, -1).sum(-1) if spreads else None)
 
     @torch.inference_mode()

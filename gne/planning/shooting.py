@@ -46,6 +46,40 @@ def score_rollouts(score: Score, rewards: torch.Tensor, last_obs: torch.Tensor,
     return score(rewards, last_obs, torch.stack(spreads, -1) if spreads else None)
 
 
+def read_spread(spreads: Optional[list[torch.Tensor]], spread: Optional[Spread]) -> None:
+    """Append the model's disagreement [n] of its last step to ``spreads`` (None: not read)."""
+    if spreads is not None:
+        d = spread()  # type: ignore[misc]
+        if d is not None:
+            spreads.append(d)
+
+
+def rollout_sequences(start: torch.Tensor, seqs: torch.Tensor, step: Step, reward: Reward,
+                      score: Score, spread: Optional[Spread]
+                      ) -> tuple[torch.Tensor, Optional[list[torch.Tensor]]]:
+    """Open-loop action sequences rolled out together on the model (CEM, POPLIN).
+
+    Args:
+        start: [1, d_s] the state they all start from.
+        seqs: [m, L] discrete or [m, L, d_a] continuous actions.
+        spread: the model's disagreement of its last step, or None where the score does
+            not read it.
+    Returns:
+        the scores [m] and the L per-step disagreements [m] (None: not read).
+    """
+    m, L = seqs.shape[:2]
+    obs = start.expand(m, -1)
+    rewards = torch.empty(m, L, dtype=start.dtype, device=start.device)
+    spreads: Optional[list[torch.Tensor]] = [] if spread is not None else None
+    for t in range(L):  # all m candidates advance together
+        act = seqs[:, t]
+        nxt = step(obs, act)
+        rewards[:, t] = reward(obs, act, nxt)
+        read_spread(spreads, spread)
+        obs = nxt
+    return score_rollouts(score, rewards, obs, spreads), spreads
+
+
 def spread_info(info: dict[str, float], summed: Optional[torch.Tensor], best: int) -> None:
     """Record the winner's and the mean rollout's summed disagreement (``winner_spread``,
     ``mean_spread``) where it was read: how much of what the model does not know a plan seeks."""
@@ -81,10 +115,7 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
             act[-1] = warm[t]
         nxt = step(obs, act)
         rewards[:, t] = reward(obs, act, nxt)
-        if spreads is not None:
-            d = spread()  # type: ignore[misc]
-            if d is not None:
-                spreads.append(d)
+        read_spread(spreads, spread)
         if first is None:
             first = act
         if keep_seq:

@@ -38,6 +38,7 @@ from gne.planning.mppi import mppi_action, shifted
 from gne.planning.shooting import (
     RandomShooting,
     ShootingPolicies,
+    read_spread,
     score_rollouts,
     spread_info,
     wants_spread,
@@ -139,10 +140,7 @@ def deadline_trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: Shoo
             act[-1] = warm[t]
         nxt = step(obs, act)
         rewards[:, t] = reward(obs, act, nxt)
-        if spreads is not None:
-            d = spread()  # type: ignore[misc]
-            if d is not None:
-                spreads.append(d)
+        read_spread(spreads, spread)
         if first is None:
             first, second = act, nxt
         if keep_seq:
