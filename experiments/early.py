@@ -9,7 +9,7 @@ the capped fit for every fit; experiments/ablation.py), the same runs.
 from experiments.ablation import ROWS
 from experiments.common import Experiment, Row
 
-PICK = ("RSActor, DMDN (E=1)", "RSActor, ensemble E=3 TS1", "RSActor, ensemble E=3 TS1, optimistic κ=1")
+PICK = ("RSActor, DMDN (E=1)", "RSActor, ensemble E=3 mean", "RSActor, ensemble E=3 TS1, optimistic κ=1")
 
 EXPERIMENT = Experiment(
     name="early",
