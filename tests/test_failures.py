@@ -323,6 +323,48 @@ def test_a_damaged_checkpoint_or_trace_names_the_run_and_leaves_it(store, damage
     assert mean_rewards(client, run.info.run_id) == pytest.approx([0.0, 0.1])
 
 
+def test_a_process_killed_between_checkpoint_and_metrics_loses_no_point(store):
+    """Killed after episode 2's checkpoint was uploaded and before its metrics were logged:
+    the resume logs episode 2's metrics from the checkpoint, once, and goes on at 3."""
+    rec = Recorder(make_config(store, seed=3), AGENT, "seed: 3\n")
+    with pytest.raises(KeyboardInterrupt):
+        with rec.running():
+            rec.start()
+            record(rec, 2)
+            client = rec.client
+            real = client.log_batch
+
+            def dies_at_metrics(run_id, metrics=(), **kw):
+                if metrics:  # the episode's metrics, after its checkpoint
+                    raise KeyboardInterrupt
+                return real(run_id, metrics=metrics, **kw)
+
+            client.log_batch = dies_at_metrics
+            try:
+                rec.episode(2, trace(), {"mean_reward": 0.2, "fit_seconds": 1.5}, STATE)
+            finally:
+                client.log_batch = real
+    client, run = the_run(store)
+    assert mean_rewards(client, run.info.run_id) == pytest.approx([0.0, 0.1])
+    rec = Recorder(make_config(store, seed=3), AGENT, "seed: 3\n")
+    _, resumable = rec.previous()
+    state, traces = rec.load(resumable)
+    assert state["episode"] == 2 and len(traces) == 3
+    rec.start(resume=resumable)
+    assert rec.run_id == run.info.run_id
+    rec.episode(3, trace(), {"mean_reward": 0.3}, STATE)
+    assert mean_rewards(client, run.info.run_id) == pytest.approx([0.0, 0.1, 0.2, 0.3])
+    assert [m.step for m in client.get_metric_history(run.info.run_id, "fit_seconds")] == [2]
+    rec.end()
+    # a second take-over (nothing missing now) adds nothing
+    again = Recorder(make_config(store, seed=3), AGENT, "seed: 3\n")
+    again.client.update_run(run.info.run_id, status="KILLED")
+    _, resumable = again.previous()
+    again.load(resumable)
+    again.start(resume=resumable)
+    assert len(client.get_metric_history(run.info.run_id, "mean_reward")) == 4
+
+
 def test_rerun_starts_afresh(store):
     client, run, _ = _killed_run(store)
     rec = Recorder(make_config(store, seed=3, rerun=True), AGENT, "seed: 3\n")

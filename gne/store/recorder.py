@@ -177,6 +177,7 @@ class Recorder(Resumable, RunLifecycle):
         self.client.update_run(run.info.run_id, status="RUNNING")
         self._hold(run.info.run_id)
         self._check_owner()  # another process that took it over at the same moment wins
+        self._complete_checkpointed_episode()
         return self.rid
 
     def _check_owner(self) -> None:
@@ -202,7 +203,10 @@ class Recorder(Resumable, RunLifecycle):
                 self.client.log_artifact(self.run_id, str(path), "traces")
             if state is not None:
                 ckpt = Path(tmp) / "state.pt"
-                torch.save({"episode": tau, **state}, ckpt)
+                # the episode's metrics too: a process killed after this upload and before
+                # log_batch below loses no point (the resume logs them, :meth:`_take_over`)
+                torch.save({"episode": tau, "metrics": {k: float(v) for k, v in metrics.items()},
+                            **state}, ckpt)
                 self.client.log_artifact(self.run_id, str(ckpt), "checkpoint")
         ts = int(time.time() * 1000)
         self.client.log_batch(self.rid, metrics=[

@@ -10,11 +10,12 @@ from __future__ import annotations
 import logging
 import shlex
 import tempfile
+import time
 from pathlib import Path
 from typing import Any, Optional
 
 import torch
-from mlflow.entities import Run
+from mlflow.entities import Metric, Run
 from mlflow.tracking import MlflowClient
 
 from gne import provenance
@@ -45,6 +46,9 @@ class Resumable:
     cfg: Config
     uri: str
     client: MlflowClient
+    run_id: Optional[str]
+    # (run id, episode, metrics) of the checkpoint load() read: completed by the take-over
+    _checkpointed: tuple[Optional[str], int, dict[str, float]] = (None, -1, {})
 
     def _refuse(self, run: Run, owner: Owner) -> OwnerError:
         return OwnerError(
@@ -94,7 +98,23 @@ class Resumable:
                     run, f"its traces hold observations of width {width}, the system "
                     f"{self.cfg.env.name!r} ({self.cfg.env.id}) has width {obs_dim}")
         log.debug("loaded run %s after episode %d", run_id, state["episode"])
+        self._checkpointed = (run_id, state["episode"], dict(state.get("metrics") or {}))
         return state, traces
+
+    def _complete_checkpointed_episode(self) -> None:
+        """Log the checkpointed episode's metrics if its process died between the checkpoint
+        and the metrics (they are one ``log_batch``: one key tells). Checkpoints written
+        before the metrics were kept in them hold none: nothing to do."""
+        run_id, tau, metrics = self._checkpointed
+        if run_id is None or not metrics or run_id != self.run_id:
+            return
+        key = "mean_reward" if "mean_reward" in metrics else next(iter(metrics))
+        if any(m.step == tau for m in self.client.get_metric_history(run_id, key)):
+            return
+        log.warning("run %s: episode %d was checkpointed but its metrics were not logged; "
+                    "logging them from the checkpoint", run_id, tau)
+        ts = int(time.time() * 1000)
+        self.client.log_batch(run_id, metrics=[Metric(k, v, ts, tau) for k, v in metrics.items()])
 
     def _download(self, run: Run, artifact: str, tmp: str) -> str:
         try:
