@@ -599,9 +599,22 @@ def test_an_archived_run_of_one_experiment_restores_into_its_systems(new_store, 
 
     folder = project_root() / "experiments" / "runs" / "e7b52d0e26d41f37"  # Table 1's model-free DQN
     rec = json.loads((folder / "run.json").read_text())
-    assert rec["experiment"] == "gne" and "gne.label" not in rec["tags"]
+    assert rec["experiment"] == "gne"
     runs = tmp_path / "runs"
     shutil.copytree(folder, runs / folder.name)
+    # the copy as it was archived, before `python -m gne.store.archive portable`: no gne.label
+    # nor gne.overrides, the paths absolute
+    root = project_root()
+    aged = {**rec, "tags": {k: v for k, v in rec["tags"].items() if k not in ("gne.label", "gne.overrides")}}
+    absolute = [("sqlite:///mlflow.db", f"sqlite:///{root}/mlflow.db"), ("archive: ", f"archive: {root}/"),
+                ("tracking.archive=", f"tracking.archive={root}/"),
+                ('"tracking.archive": "', f'"tracking.archive": "{root}/'),
+                ('"gne.sweep": "', f'"gne.sweep": "{root}/')]
+    for name, text in (("run.json", json.dumps(aged)), ("config.yaml", (folder / "config.yaml").read_text())):
+        for relative, path in absolute:
+            text = text.replace(relative, path)
+        (runs / folder.name / name).write_text(text)
+    assert str(root) in (runs / folder.name / "run.json").read_text()
     uri = new_store()
     assert run_archive.restore(uri, runs) == 1 and run_archive.restore(uri, runs) == 0
     client = MlflowClient(tracking_uri=uri)

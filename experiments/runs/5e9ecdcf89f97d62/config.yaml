@@ -63,11 +63,11 @@ value:
 runner:
   kind: iterated
 tracking:
-  uri: sqlite:////work/main/mlflow.db
+  uri: sqlite:///mlflow.db
   experiment: gne
   log_traces: true
   rerun: false
-  archive: /work/main/experiments/runs
+  archive: experiments/runs
 seed: 3
 threads: 1
 device: cpu

@@ -65,7 +65,7 @@ value:
 runner:
   kind: iterated
 tracking:
-  uri: sqlite:////work/main/mlflow.db
+  uri: sqlite:///mlflow.db
   experiment: gne
   log_traces: true
   rerun: false
