@@ -1,21 +1,27 @@
 """The run archive's hygiene: a record is restored only while its config.yaml, read by the
 current code, hashes to its folder's name (gne.store.rehash), so a run whose config hash
-changed is never reused as a run of another config.
+changed is never reused as a run of another config; and the records name no machine's
+folders (``python -m gne.store.archive portable`` rewrites the old ones that did).
 
 The records are written by hand in the archive's own format (run.json + config.yaml, the
 config composed by Hydra as gne.run composes it); restoring goes into a real sqlite store.
 """
 import json
+import re
 import uuid
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
+import pytest
+from mlflow.tracking import MlflowClient
 from omegaconf import OmegaConf
 
 from gne.config import compose, config_hash, flatten, group_hash
 from gne.report.plan import describe, plan
 from gne.report.spec import Experiment, Row
 from gne.store import archive as run_archive
+from gne.store.location import project_root
+from gne.store.rehash import Rehasher, stale
 
 SMOKE = ("env=acrobot", "budget=smoke")  # N = 3, T = 40
 MR = [0.2, 0.9, 1.4, 1.6]  # mean_reward per episode τ = 0..3
@@ -82,3 +88,77 @@ def test_a_record_whose_config_hash_changed_is_not_restored(store, tmp_path, cap
     (rp,) = plan(exp, store, "gne", check_actor=False)
     assert describe(rp) == "reuse 1 / run 1 (seed new 1)"  # seed 1's record is not reused
     assert run_archive.restore(store, archive) == 0  # the skipped ones stay skipped
+
+
+def restored_runs(uri: str) -> dict[str, dict[str, Any]]:
+    """Every run of a store by its archived id: experiment, status, times, params, tags,
+    metric histories and config.yaml."""
+    client = MlflowClient(tracking_uri=uri)
+    out = {}
+    for exp in client.search_experiments():
+        for run in client.search_runs([exp.experiment_id]):
+            rid = run.info.run_id
+            out[run.data.tags[run_archive.ARCHIVED_ID_TAG]] = {
+                "experiment": exp.name, "status": run.info.status,
+                "times": (run.info.start_time, run.info.end_time),
+                "params": run.data.params, "tags": run.data.tags,
+                "metrics": {k: [(m.step, m.value, m.timestamp) for m in client.get_metric_history(rid, k)]
+                            for k in run.data.metrics},
+                "config": Path(client.download_artifacts(rid, "config.yaml")).read_text(),
+            }
+    return out
+
+
+@pytest.mark.parametrize("old_root", ["project", "/srv/elsewhere/gne"])
+def test_old_records_are_rewritten_without_absolute_paths(new_store, tmp_path, old_root):
+    """A record archived before portable values existed (absolute paths in tracking.uri and
+    tracking.archive, config.yaml, the command tags and gne.sweep; no gne.label), made under
+    this checkout or another machine's: ``portable`` rewrites it to name no root, its config
+    hash is unchanged, it restores as the same run as before, and a second pass changes nothing."""
+    root = str(project_root()) if old_root == "project" else old_root
+    archive = tmp_path / "runs"
+    where = (f"tracking.uri=sqlite:///{root}/mlflow.db", f"tracking.archive={root}/experiments/runs")
+    folder = synthetic_record(archive, (*SMOKE, *where), 0, MR)
+    rec = json.loads((folder / run_archive.RUN_FILE).read_text())
+    rec["tags"].update({"gne.sweep": f"{root}/multirun/report/2026-12-17_04-15-42/table6-06",
+                        "gne.resumed.by": rec["tags"]["mlflow.source.name"]})
+    (folder / run_archive.RUN_FILE).write_text(json.dumps(rec))
+    assert root + "/" in (folder / "config.yaml").read_text()
+    before = new_store("before.db")
+    assert run_archive.restore(before, archive) == 1
+
+    assert run_archive.make_portable(archive) == (1, 1)
+    for name in (run_archive.RUN_FILE, "config.yaml"):
+        assert root not in (folder / name).read_text(), name
+    new = json.loads((folder / run_archive.RUN_FILE).read_text())
+    assert new["params"]["tracking.uri"] == "sqlite:///mlflow.db"
+    assert new["params"]["tracking.archive"] == "experiments/runs"
+    assert new["tags"]["gne.sweep"] == "multirun/report/2026-12-17_04-15-42/table6-06"
+    assert "tracking.uri=sqlite:///mlflow.db tracking.archive=experiments/runs" in new["tags"]["mlflow.source.name"]
+    assert new["metrics"] == rec["metrics"] and new["tags"]["gne.label"] == "RSActor(n=16,L=4) [budget=smoke]"
+    assert "  uri: sqlite:///mlflow.db\n" in (folder / "config.yaml").read_text()
+    with Rehasher() as rehash:  # the hash is the folder's name still
+        assert stale(rehash, {**new, "folder": folder}) is None
+
+    after = new_store("after.db")
+    assert run_archive.restore(after, archive) == 1
+    assert restored_runs(after) == restored_runs(before)
+    files = {p: p.read_bytes() for p in folder.rglob("*")}
+    assert run_archive.make_portable(archive) == (0, 1)  # idempotent
+    assert {p: p.read_bytes() for p in folder.rglob("*")} == files
+
+
+# an absolute path under /tmp or /root, alone or inside a value (a URI, a command line)
+FOREIGN = re.compile(r"(?<![\w.-])/(tmp|root)/")
+
+
+def test_committed_records_hold_no_machine_path():
+    """No run.json or config.yaml under experiments/runs names this checkout's root, /tmp or
+    /root (run ``python -m gne.store.archive portable`` on records that do)."""
+    runs = run_archive.default_dir()
+    base = str(project_root())
+    files = sorted(runs.glob(f"*/{run_archive.RUN_FILE}")) + sorted(runs.glob("*/config.yaml"))
+    assert files, f"no records under {runs}"
+    bad = [f"{p.relative_to(runs)}: {m.group(0) if (m := FOREIGN.search(t)) else base}"
+           for p in files if base in (t := p.read_text()) or FOREIGN.search(t)]
+    assert not bad, f"{len(bad)} archived file(s) hold absolute paths: {bad[:5]}"

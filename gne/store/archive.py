@@ -25,10 +25,14 @@ there), so one chart holds one system's curves; tag ``gne.label`` names a run as
 tables print it plus the overrides that tell its config apart (:func:`label`),
 ``gne.overrides`` lists every override that differs from the system's defaults; paths under
 the project root are stored relative to it (:func:`portable`). Records archived before
-these tags existed are translated as they are restored; the files stay as they are.
+these tags existed are translated as they are restored, and ``python -m gne.store.archive
+portable`` rewrites them in place as a run archived now is written (:func:`make_portable`:
+the same translation, config.yaml's paths made relative too), so the committed records name no
+machine's folders; it changes no config hash, metric or label, and a second pass changes nothing.
 
     python -m gne.store.archive save [--filter "tags.`gne.env` = 'acrobot'"]   # runs made by gne.run
     python -m gne.store.archive restore
+    python -m gne.store.archive portable      # old records rewritten without absolute paths
 """
 from __future__ import annotations
 
@@ -80,8 +84,8 @@ def epoch_episodes(N: int) -> dict[str, int]:
 
 @contextlib.contextmanager
 def _locked(root: Path) -> Iterator[None]:
-    """One restorer at a time per archive: two report processes starting together would
-    otherwise both import the same run."""
+    """One restorer, saver or rewriter at a time per archive: two report processes starting
+    together would otherwise both import the same run, and a rewrite could undo a save."""
     root.mkdir(parents=True, exist_ok=True)
     with open(root / ".lock", "w") as fh:
         fcntl.flock(fh, fcntl.LOCK_EX)
@@ -126,6 +130,11 @@ def translated(rec: dict[str, Any], root: Path) -> dict[str, Any]:
                              tags.get("gne.env", ""), tags.get("gne.seed", params.get("seed", "")))
         tags.update(shown)
     return {**rec, "params": params, "tags": tags}
+
+
+def _portable_yaml(text: str, old: Optional[Path]) -> str:
+    """A record's config.yaml with its paths relative, as the recorder logs it now."""
+    return portable_values({"yaml": text}, [old] if old else [])["yaml"]
 
 
 # -- saving ----------------------------------------------------------------------------------
@@ -178,7 +187,13 @@ def save_run(client: MlflowClient, run_id: str, root: Path) -> Optional[Path]:
     chash = run.data.tags.get(HASH_TAG)
     if run.info.status != "FINISHED" or not chash:
         return None
-    folder = root / chash
+    with _locked(root):
+        return _save_locked(client, run, root / chash)
+
+
+def _save_locked(client: MlflowClient, run: Run, folder: Path) -> Optional[Path]:
+    """:func:`save_run`'s work, the archive locked."""
+    run_id = run.info.run_id
     old = folder / RUN_FILE
     if old.is_file():
         try:
@@ -245,8 +260,7 @@ def restore_run(client: MlflowClient, exp_id: str, rec: dict[str, Any]) -> str:
                          metrics=[Metric(k, float(v), int(ts), int(s)) for k, h in rec["metrics"].items()
                                   for s, v, ts in zip(h["step"], h["value"], h["timestamp"], strict=True)])
         if (folder / "config.yaml").is_file():  # its paths made relative, as the params'
-            text = portable_values({"yaml": (folder / "config.yaml").read_text()}, [old] if old else [])["yaml"]
-            client.log_text(rid, text, "config.yaml")
+            client.log_text(rid, _portable_yaml((folder / "config.yaml").read_text(), old), "config.yaml")
         if (folder / "traces").is_dir():  # what save copied (its temporary files are run.json's, beside)
             client.log_artifacts(rid, str(folder / "traces"), "traces")
     except BaseException:
@@ -306,10 +320,47 @@ def restore(uri: Optional[str], root: Optional[Path] = None) -> int:
     return n
 
 
+# -- rewriting old records ------------------------------------------------------------------
+def make_portable(root: Optional[Path] = None) -> tuple[int, int]:
+    """Rewrite every record archived before portable values existed as :func:`save_run`
+    writes one now: run.json as :func:`translated` makes it (paths relative to the project
+    root, ``gne.label`` / ``gne.overrides`` / the run name where it has none) and config.yaml's
+    paths relative. Neither the config hash (tracking is outside it), the metrics nor a label
+    a record has change, so a record restores as it did; a record already portable is not
+    touched (a second pass changes nothing). Each file is replaced atomically, under the
+    archive's lock.
+
+    Args:
+        root: the archive (default experiments/runs).
+
+    Returns:
+        (records changed, records read); an unreadable record is named on stderr and left.
+    """
+    root = root or default_dir()
+    if not root.is_dir():
+        return 0, 0
+    changed = 0
+    with _locked(root):
+        recs = archived(root)
+        for rec in recs:
+            folder: Path = rec.pop("folder")
+            old = _old_root(rec, root)  # read off run.json, so run.json is written last
+            done = False
+            yaml_file = folder / "config.yaml"
+            if yaml_file.is_file() and (text := yaml_file.read_text()) != (new := _portable_yaml(text, old)):
+                _write_atomic(yaml_file, new)
+                done = True
+            if (rewritten := translated(rec, root)) != rec:
+                _write_atomic(folder / RUN_FILE, _dumps(rewritten))
+                done = True
+            changed += done
+    return changed, len(recs)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     p = argparse.ArgumentParser(prog="python -m gne.store.archive", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("action", choices=("save", "restore"))
+    p.add_argument("action", choices=("save", "restore", "portable"))
     p.add_argument("--uri", default=None, help="MLflow tracking URI (default: sqlite mlflow.db at the project root)")
     p.add_argument("--experiment", default=BASE_EXPERIMENT,
                    help="save: the experiment, with its per-system ones E/<system> (default gne)")
@@ -317,6 +368,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--dir", type=Path, default=None, help="the archive (default experiments/runs)")
     a = p.parse_args(argv)
     root = a.dir or default_dir()
+    if a.action == "portable":
+        changed, read = make_portable(root)
+        print(f"rewrote {changed} of {read} record(s) in {root} without absolute paths")
+        return 0
     uri = resolve_uri(a.uri)
     if a.action == "restore":
         print(f"restored {restore(uri, root)} run(s) from {root} into {uri}")
