@@ -25,12 +25,12 @@ from gne import metrics
 from gne.bricks import RUNNERS, Runner
 from gne.cli import cli
 from gne.config import Config, register, validate
-from gne.errors import ConfigError
+from gne.errors import ConfigError, JobKilled
 from gne.guards import check_reward
 from gne.runners.common import EpisodeLog
 from gne.seeds import expand_seed_ranges
 from gne.store import Recorder, current_run_id, mean_rewards
-from gne.store.lifecycle import mark_sweep_process, stopped
+from gne.store.lifecycle import mark_sweep_process, stopped, sweep_stopped
 from gne.systems import make_system
 
 log = logging.getLogger("gne")
@@ -61,6 +61,9 @@ def run(cfg: DictConfig) -> float:
     (resumable), an error FAILED with the error recorded in the run.
     """
     c: Config = validate(cfg)
+    signum = sweep_stopped()
+    if signum is not None:  # a job that a stopped sweep had queued
+        raise JobKilled(f"not started: the sweep was stopped by signal {signum}")
     torch.set_num_threads(c.threads)  # joblib reuses workers: set it every job
     if mlflow.active_run() is not None:  # likewise a stale active run from a previous job
         mlflow.end_run()

@@ -15,6 +15,7 @@ also prepares the store; single runs are left to Hydra.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -31,6 +32,7 @@ from omegaconf import DictConfig
 from gne.cli import exit_with, full_error_wanted, one_line
 from gne.errors import GneError, JobKilled, StoreError, describe
 from gne.store import current_run_id, forget_current_run, prepare_store
+from gne.store.lifecycle import STOP_MARKER, install_sweep_stop, sweep_stopped
 
 log = logging.getLogger("gne")
 RECORDS = Path(".gne") / "jobs"
@@ -65,11 +67,15 @@ def _records(config: DictConfig) -> Path:
 
 
 def start(config: DictConfig) -> None:
-    """Multirun start (launching process): forget records of an earlier sweep in this folder."""
+    """Multirun start (launching process): forget records of an earlier sweep in this folder,
+    and make a SIGTERM to this process stop the whole sweep (:func:`install_sweep_stop`)."""
     folder = _records(config)
     if folder.is_dir():
         for f in folder.glob("*.json"):
             f.unlink()
+    launcher = config.hydra.launcher
+    install_sweep_stop(Path(str(config.hydra.sweep.dir)), str(launcher.get("_target_", "")),
+                       launcher.get("n_jobs"))
 
 
 def job_start(config: DictConfig) -> None:
@@ -206,8 +212,19 @@ def summary(config: DictConfig, records: list[dict]) -> Optional[str]:
 
 
 def end(config: DictConfig) -> None:
-    """Multirun end (launching process): report failed jobs and exit 1 if there were any."""
+    """Multirun end (launching process): report failed jobs and exit 1 if there were any;
+    a sweep stopped by a signal (:func:`stop_sweep`) exits 128 + the signal, in one line."""
     records = read(config)
+    signum = sweep_stopped(Path(str(config.hydra.sweep.dir)))
+    if signum is not None:
+        killed = sum(1 for r in records if r.get("killed") and r.get("run_id"))
+        left = sum(1 for r in records if r.get("killed") and not r.get("run_id"))
+        with contextlib.suppress(OSError):
+            (Path(str(config.hydra.sweep.dir)) / STOP_MARKER).unlink()
+        sys.stderr.write(f"gne: stopped by signal {signum}: {killed} running job(s) marked KILLED, "
+                         f"{left} not started; the same command resumes the sweep\n")
+        sys.stderr.flush()
+        raise SystemExit(128 + signum)
     text = summary(config, records)
     if text is None:
         if records:

@@ -1,6 +1,7 @@
 """Stopping a sweep: a SIGTERM to the process that launched it stops the whole sweep where
 its jobs run in that process (the basic launcher, joblib with ``n_jobs=1``: what ``make
-table1 --jobs 1`` starts); one to a worker of the sweep (a loky worker of joblib with
+table1 --jobs 1`` starts) and where they run in workers (joblib with ``n_jobs`` >= 2: every
+running job ends KILLED, no further one starts); one to a worker of the sweep (a loky worker of joblib with
 ``n_jobs`` >= 2) stops that job only; one to the report runner goes on to its multirun.
 Real processes, real sqlite stores."""
 import contextlib
@@ -172,6 +173,39 @@ def test_sigterm_to_a_joblib_worker_stops_its_job_only(store, tmp_path):
     statuses = {r.info.run_id: r.info.status for r in store_runs(store)[1]}
     assert statuses.pop(victim.info.run_id) == "KILLED"
     assert list(statuses.values()) == ["FINISHED"]
+
+
+@pytest.mark.slow
+def test_sigterm_to_a_sweep_of_two_workers_stops_every_job(store, tmp_path):
+    """Two workers, three seeds: a SIGTERM to the process that launched the sweep ends both
+    running jobs KILLED within seconds and starts no third; exit 143, no traceback."""
+    proc = start(*LONG, f"tracking.uri={store}", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+                 f"hydra.sweep.dir={tmp_path / 'sweep'}", "-m", "seed=0,1,2")
+    try:
+        deadline = time.monotonic() + 480
+        while time.monotonic() < deadline and proc.poll() is None:
+            client, rs = store_runs(store)
+            going = [r for r in rs if r.info.status == "RUNNING"
+                     and client.get_metric_history(r.info.run_id, "mean_reward")]
+            if len(going) == 2:
+                break
+            time.sleep(0.3)
+        assert len(going) == 2, "the two workers never both got going"
+        workers = {int(r.data.tags["gne.owner"].rpartition(":")[2]) for r in going}
+        assert proc.pid not in workers
+        t0 = time.monotonic()
+        os.kill(proc.pid, signal.SIGTERM)
+        out, err = proc.communicate(timeout=300)
+        took = time.monotonic() - t0
+    finally:
+        stop_all(proc)
+    assert proc.returncode == 143, err[-3000:]
+    assert "Traceback" not in err, err[-3000:]
+    assert ("gne: stopped by signal 15: 2 running job(s) marked KILLED, 1 not started; "
+            "the same command resumes the sweep") in err, err[-3000:]
+    assert sorted(seeds_and_status(store)) == [("0", "KILLED"), ("1", "KILLED")]
+    assert took < 120, took  # the jobs stop at their next half-second poll, not at the run's end
+    assert not (tmp_path / "sweep" / lifecycle.STOP_MARKER).exists()
 
 
 IMPORTING = """

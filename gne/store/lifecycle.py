@@ -9,6 +9,11 @@ A SIGTERM to the process that launched a sweep (:func:`mark_sweep_process`, whic
 basic launcher, joblib with ``n_jobs=1``); one to a worker of the sweep (a loky worker of
 joblib with ``n_jobs`` >= 2) stops that worker's job, and the sweep goes on.
 
+Where the jobs run in workers (joblib with ``n_jobs`` >= 2), a SIGTERM to the process that
+launched the sweep is passed on through the sweep's folder (:func:`stop_sweep`): each
+running job ends KILLED within a second (its heartbeat thread watches for the stop), no
+further job starts (:func:`sweep_stopped`), and the sweep exits 128 + the signal.
+
 Under submitit (a Slurm job of ``hydra/launcher=slurm``) the SIGTERM is the one ``scancel``,
 ``scontrol requeue`` and a preemption send before SIGKILL (``KillWait`` later); submitit's
 own handler ignores it. gne marks the run KILLED and lets the interrupt end the process
@@ -23,9 +28,11 @@ import logging
 import os
 import signal
 import socket
+import sys
 import threading
 import time
 import traceback
+from pathlib import Path
 from types import FrameType
 from typing import Iterator, Optional
 
@@ -50,6 +57,68 @@ def mark_sweep_process() -> None:
     """Name this process as the one that launches the jobs of a sweep (call it before Hydra
     starts any: a launcher's workers inherit the variable, a reused one keeps it)."""
     os.environ[SWEEP_PROCESS_ENV] = _this_process()
+
+
+STOP_MARKER = ".gne-stopped"  # in the sweep's folder: its launching process was stopped
+_POLL_S = 0.5  # how often a running job looks for that stop
+
+
+def _multirun_folder() -> Optional[Path]:
+    """The sweep folder of this multirun (job or launching process), None outside one."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        hc = HydraConfig.get()
+        if hc.mode is None or hc.mode.name != "MULTIRUN":
+            return None
+        return Path(str(hc.sweep.dir))
+    except (ImportError, ValueError, AttributeError):
+        return None
+
+
+def sweep_stopped(folder: Optional[Path] = None) -> Optional[int]:
+    """The signal that stopped the sweep in ``folder`` (default: this multirun job's), or None."""
+    folder = folder if folder is not None else _multirun_folder()
+    try:
+        return int((folder / STOP_MARKER).read_text()) if folder is not None else None
+    except (OSError, ValueError):
+        return None
+
+
+def jobs_run_here(launcher_target: str, n_jobs: Optional[int]) -> bool:
+    """Whether a sweep's jobs run in the process that launched it: Hydra's basic launcher,
+    or joblib with one worker (it runs the jobs in-process then)."""
+    return launcher_target.endswith("BasicLauncher") or ("Joblib" in launcher_target and n_jobs == 1)
+
+
+def stop_sweep(folder: Path, signum: int) -> None:
+    """Stop a sweep whose jobs run in workers: the marker its running jobs watch for (they
+    end KILLED) and its later jobs read before starting (they do not)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / STOP_MARKER).write_text(str(signum))
+    print(f"gne: signal {signum}: stopping the sweep (its running jobs end KILLED, no further "
+          "job starts)", file=sys.stderr, flush=True)
+
+
+def install_sweep_stop(folder: Path, launcher_target: str, n_jobs: Optional[int]) -> None:
+    """In the process that launches a sweep (before any job): a SIGTERM stops the whole sweep.
+    Where its jobs run here, a job's own handler (:meth:`RunLifecycle.running`) takes the
+    signal; between two jobs this one raises the stop. Where they run in workers it passes
+    the stop on (:func:`stop_sweep`) and lets the sweep drain. A submitit sweep's jobs are the
+    scheduler's: stop those with ``scancel``."""
+    with contextlib.suppress(FileNotFoundError):
+        (folder / STOP_MARKER).unlink()  # an earlier sweep's, in the same folder
+    if "submitit" in launcher_target.lower() or threading.current_thread() is not threading.main_thread():
+        return
+    here = jobs_run_here(launcher_target, n_jobs)
+
+    def stop(signum, frame):
+        if here:
+            raise _Stopped(signum)
+        if not (folder / STOP_MARKER).exists():
+            stop_sweep(folder, signum)
+
+    signal.signal(signal.SIGTERM, stop)
 
 
 def _job_of_a_worker_sweep() -> bool:
@@ -170,8 +239,19 @@ class RunLifecycle:
         stop = threading.Event()
         interval = heartbeat_interval()
 
+        folder = _multirun_folder() if _job_of_a_worker_sweep() else None
+        marker = folder / STOP_MARKER if folder is not None else None
+
         def beat() -> None:
-            while not stop.wait(interval):
+            watch, last = marker, time.monotonic()
+            while not stop.wait(_POLL_S if watch is not None else interval):
+                if watch is not None:
+                    if watch.exists():  # the sweep was stopped: so is this job
+                        watch = None
+                        os.kill(os.getpid(), signal.SIGTERM)
+                    elif time.monotonic() - last < interval:
+                        continue
+                last = time.monotonic()
                 try:
                     self.heartbeat()
                 except Exception as err:  # noqa: BLE001 - a store blip must not kill the run
