@@ -7,7 +7,7 @@ model step and one batched reward; nothing loops over rollouts.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, NamedTuple, Optional
 
 import gymnasium as gym
@@ -15,6 +15,8 @@ import numpy as np
 import torch
 
 from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread, Step
+from gne.config import NEUTRAL, ConfigError, require
+from gne.planning.compiled import Rollout, compiled_rollout, compiled_trajopt
 from gne.planning.mppi import IdeasConfig, mppi_action, shifted
 
 # (obs [n, d_s]) -> actions [n] or [n, d_a]; row i is the shooting policy ρ_i
@@ -135,6 +137,14 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
 @dataclass
 class RSConfig(IdeasConfig):
     kind: str = "rs"
+    # the rollout as one compiled graph (gne/planning/compiled.py): other draws, so in the hash when on
+    compile: bool = field(default=False, metadata=NEUTRAL)
+
+    def check(self) -> None:
+        super().check()
+        require(not (self.compile and self.keep_best),
+                "planner.compile=true compiles the plain rollout: it does not combine with "
+                "planner.keep_best=true")
 
 
 @PLANNERS.register(RSConfig, name="rs")
@@ -149,6 +159,7 @@ class RandomShooting(Planner):
         self.params: Optional[np.ndarray] = explorer.params
         self.n_actions = int(action_space.n) if isinstance(action_space, gym.spaces.Discrete) else None
         self._best: Optional[torch.Tensor] = None  # the last decision's best actions [L, ...]
+        self._roll: Optional[Rollout] = None  # planner.compile: built on the first decision
 
     @classmethod
     def agent_name(cls, cfg: RSConfig, n: int, L: int, explorer_label: Optional[str],
@@ -161,8 +172,17 @@ class RandomShooting(Planner):
              spread: Optional[Spread] = None) -> Plan:
         cfg = self.cfg
         warm = shifted(self._best) if cfg.keep_best else None
-        shot = trajopt(s, step, reward, self.explorer, self.n, self.L, score, spread=spread,
-                       warm=warm, keep_seq=cfg.keep_best)
+        if cfg.compile:
+            if self._roll is None:
+                if wants_spread(score):
+                    raise ConfigError("planner.compile=true compiles the plain rollout: it does not "
+                                      "combine with a value that reads the model's disagreement")
+                self._roll = compiled_rollout(self.explorer, step, reward, score, self.n, self.L, s.device)
+            best, values, first = compiled_trajopt(self._roll, s)
+            shot = Shot(first[best], best, values, first)
+        else:
+            shot = trajopt(s, step, reward, self.explorer, self.n, self.L, score, spread=spread,
+                           warm=warm, keep_seq=cfg.keep_best)
         info: dict[str, float] = {"winner": shot.best}
         if self.params is not None:
             info["winner_param"] = float(self.params[shot.best])

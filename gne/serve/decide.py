@@ -236,8 +236,9 @@ class Decider:
 
     @property
     def deadline_capable(self) -> bool:
-        """Random shooting can stop early; other planners always plan in full."""
-        return self.plans and isinstance(self.planner, RandomShooting)
+        """Eager random shooting can stop early; other planners, and a compiled rollout
+        (``planner.compile``: one graph), always plan in full."""
+        return self.plans and isinstance(self.planner, RandomShooting) and not self.planner.cfg.compile
 
     def seed(self, seed: int) -> None:
         """Reseed every RNG, as the loop does at the start of an episode."""

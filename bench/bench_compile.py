@@ -1,0 +1,92 @@
+"""Eager against compiled (``planner.compile=true``) Guide&Explore decisions, in one run.
+
+    MUJOCO_GL=disable .venv/bin/python bench/bench_compile.py [--env acrobot|cartpole|both]
+        [--reps 4] [--decisions 50]
+
+DQN(n=100,L=10)-G&E+bootstrap on a DMDN for Acrobot, SAC(n=500,L=20)-G&E+bootstrap on a
+DARMDN for Cartpole, model and guide briefly fitted (bench/common.py). The compile time is
+the first decision's (inductor's on-disk cache makes a later process's shorter); then the
+two planners alternate ``--reps`` chunks of ``--decisions`` decisions, each chunk timed in
+this process's CPU time and in wall time (medians of the chunks). A new episode's planner
+(a new explorer) is built after the compile, as the loop does, and timed on its first
+decision: a recompile would show there. The compiled draws are inductor's, not the eager
+planner's, so the actions differ; the mean best score over the decisions says whether the
+two choose alike.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+from common import fitted, random_traces
+
+from gne.bricks import EXPLORERS, PLANNERS, VALUES
+from gne.config import compose
+from gne.systems import make_system
+
+CASES = {"acrobot": ("env=acrobot",), "cartpole": ("env=cartpole", "guide=sac", "budget.n=500", "budget.L=20")}
+
+
+def bench(env: str, reps: int, decisions: int) -> None:
+    torch.manual_seed(0)
+    ge = compose(*CASES[env], "explorer=heating", "value=bootstrap")
+    n, L, T = ge.budget.n, ge.budget.L, ge.budget.T
+    system = make_system(ge.env, T)
+    traces = random_traces(system, T, 2)
+    model, guide = fitted(ge, system, traces)
+    states = torch.as_tensor(np.concatenate([t.obs for t in traces]))
+    boot = VALUES.make(ge.value, guide=guide)
+    space = system.env.action_space
+
+    def planner(compiled: bool):
+        cfg = compose(*CASES[env], "explorer=heating", "value=bootstrap", f"planner.compile={compiled}").planner
+        return PLANNERS.make(cfg, n, L, EXPLORERS.make(ge.explorer, space, n, guide), space)
+
+    planners = {"eager": planner(False), "compiled": planner(True)}
+
+    def decide(p, k):
+        torch.manual_seed(k)
+        return p.plan(states[k % len(states)], model.step, system.reward, boot)
+
+    t0 = time.perf_counter()
+    decide(planners["compiled"], 0)
+    compile_s = time.perf_counter() - t0
+    planners["compiled"] = planner(True)  # a new episode's planner
+    t0 = time.perf_counter()
+    decide(planners["compiled"], 0)
+    again_ms = 1e3 * (time.perf_counter() - t0)
+    cpu: dict[str, list[float]] = {k: [] for k in planners}
+    wall: dict[str, list[float]] = {k: [] for k in planners}
+    best: dict[str, list[float]] = {k: [] for k in planners}
+    for _ in range(reps):
+        for name, p in planners.items():
+            decide(p, 0)
+            c0, w0 = time.process_time(), time.perf_counter()
+            plans = [decide(p, k) for k in range(decisions)]
+            cpu[name].append(1e3 * (time.process_time() - c0) / decisions)
+            wall[name].append(1e3 * (time.perf_counter() - w0) / decisions)
+            best[name] += [pl.info["winner"] for pl in plans]
+    e, c = float(np.median(cpu["eager"])), float(np.median(cpu["compiled"]))
+    ew, cw = float(np.median(wall["eager"])), float(np.median(wall["compiled"]))
+    print(f"{guide.NAME}(n={n},L={L})-Guide&Explore+bootstrap, {env}: compile {compile_s:.1f} s, "
+          f"a new episode's planner's first decision {again_ms:.1f} ms; ms/decision CPU eager {e:.2f} "
+          f"compiled {c:.2f} ratio {e / c:.2f}x; wall eager {ew:.2f} compiled {cw:.2f} ratio {ew / cw:.2f}x; "
+          f"mean winning row eager {np.mean(best['eager']):.1f} compiled {np.mean(best['compiled']):.1f} (of {n})")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--env", default="both", choices=[*CASES, "both"])
+    ap.add_argument("--reps", type=int, default=4)
+    ap.add_argument("--decisions", type=int, default=50)
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    print(f"torch {torch.__version__} threads=1; {args.decisions} decisions a chunk, {args.reps} chunks each, alternated")
+    for env in (CASES if args.env == "both" else (args.env,)):
+        bench(env, args.reps, args.decisions)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,73 @@
+"""``planner.compile=true``: TRAJOPT's L-step rollout as one compiled graph (``torch.compile``).
+
+Eager random shooting dispatches every small op of every step from Python: for Acrobot's
+DQN-G&E (n=100, L=10) the shooting policies' Q forward and heated draw, the model's mixture
+step and the reward, ~40 small kernels a step. Compiled, the L steps and the score are one
+graph that inductor turns into fused kernels (C++ on the CPU; Triton, with CUDA graphs
+through ``mode="reduce-overhead"``, on a GPU). The explorer, model, reward and score are the
+run's own objects: the graph is traced through their Python code, so a new episode's
+explorer (same type and shapes) and a refitted model reuse the compiled code.
+
+The random draws come from inductor's own generator (seeded from torch's, so a run is as
+reproducible and resumable as an eager one): the same distributions, not the same numbers
+as the eager planner. The knob is therefore in the config hash when on, and off by
+default. Measured in ``bench/bench_compile.py`` (docs/benchmarks.md).
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import torch
+
+from gne.bricks import Reward, Score, Step
+
+Rollout = Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
+ShootingPolicies = Callable[[torch.Tensor], torch.Tensor]  # as gne.planning.shooting's
+
+
+def rollout_fn(policies: ShootingPolicies, step: Step, reward: Reward, score: Score, n: int,
+               L: int) -> Rollout:
+    """The eager rollout that :func:`compiled_rollout` compiles (TRAJOPT without its options).
+
+    Returns:
+        ``roll(s [d_s]) -> (values [n], first actions [n, ...])``.
+    """
+    def roll(s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        obs = s.reshape(1, -1).expand(n, -1)
+        rewards, first = [], None
+        for _ in range(L):  # unrolled into the graph: L is fixed for a run
+            act = policies(obs)
+            nxt = step(obs, act)
+            rewards.append(reward(obs, act, nxt))
+            first = act if first is None else first
+            obs = nxt
+        assert first is not None, "trajopt needs L >= 1"
+        return score(torch.stack(rewards, 1), obs), first
+
+    return roll
+
+
+def compiled_rollout(policies: ShootingPolicies, step: Step, reward: Reward, score: Score, n: int,
+                     L: int, device: torch.device) -> Rollout:
+    """:func:`rollout_fn` under ``torch.compile`` (CUDA graphs on a GPU); compiled on first call."""
+    mode = "reduce-overhead" if device.type == "cuda" else None
+    return torch.compile(rollout_fn(policies, step, reward, score, n, L), dynamic=False, mode=mode)
+
+
+@torch.inference_mode()
+def compiled_trajopt(roll: Rollout, s: torch.Tensor) -> tuple[int, torch.Tensor, torch.Tensor]:
+    """TRAJOPT through a compiled rollout.
+
+    Ties go to the lowest index; a non-finite best score raises FloatingPointError, as the
+    eager :func:`~gne.planning.shooting.trajopt` does.
+
+    Returns:
+        (the best rollout's index, the scores [n], the first actions [n, ...]).
+    """
+    values, first = roll(s)
+    best = int(torch.argmax(values))
+    if not math.isfinite(float(values[best])):
+        raise FloatingPointError(f"rollout score {float(values[best])} in TRAJOPT: the model, the "
+                                 "guide or the reward produced a non-finite value")
+    return best, values, first
