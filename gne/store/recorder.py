@@ -26,7 +26,6 @@ from gne import provenance
 from gne.config import Config, config_hash, flatten, group_hash
 from gne.errors import OwnerLost, describe
 from gne.store import owners
-from gne.store.archive import save_run
 from gne.store.display import display_tags, lookup_experiments, portable_values
 from gne.store.lifecycle import ERROR_TAG, RunLifecycle
 from gne.store.location import prepare_store, project_root, resolve_uri
@@ -227,6 +226,10 @@ class Recorder(Resumable, RunLifecycle):
 
     def _archive(self, root: Path) -> None:
         """Save the FINISHED run to the run archive; a failure is a warning, the run stands."""
+        # imported here: the package would otherwise import the archive, and
+        # `python -m gne.store.archive` would run a module already imported (runpy's warning)
+        from gne.store.archive import save_run
+
         try:
             save_run(self.client, self.rid, root if root.is_absolute() else project_root() / root)
         except Exception as err:  # noqa: BLE001 - a full disk must not fail a finished run
