@@ -6,7 +6,8 @@ For each device (the CPU, and CUDA where ``torch.cuda.is_available()``), on Acro
 the loop's model (DMDN) fitted on 5 random episodes and a DQN guide trained briefly on it:
 
 1. RS(n, L) decision time: TRAJOPT with π0 in every rollout, median ms per decision;
-2. a Guide&Explore decision: DQN(n=100, L=10)-Guide&Explore+bootstrap, median ms;
+2. a Guide&Explore decision: DQN(n=100, L=10)-Guide&Explore+bootstrap, median ms, eager
+   and compiled (``planner.compile=true``: inductor on the CPU, CUDA graphs on a GPU);
 3. the guide's gradient steps per second, past ``learning_starts`` (every step trains);
 4. one short RSActor(n, L) seed, ``python -m gne.run device=...`` with ``budget.N`` and
    ``budget.T`` cut down: its wall seconds and seconds per real step.
@@ -34,6 +35,7 @@ from common import Lines, fitted, machine, median_s, random_traces
 from gne.bricks import EXPLORERS, VALUES
 from gne.config import compose
 from gne.planning import trajopt
+from gne.planning.compiled import compiled_rollout, compiled_trajopt
 from gne.systems import make_system
 
 FULL = dict(n=100_000, L=20, decisions=20, ge_decisions=100, grad_steps=20_000, seed_N=1, seed_T=50,
@@ -93,6 +95,12 @@ def column(device: str, c: dict, threads: int) -> dict[str, float]:
     wall, cpu = median_s(lambda: trajopt(state(), model.step, system.reward, he, gn, gL, boot),
                          c["ge_decisions"], device=dev)
     out["ge_ms"], out["ge_cpu_ms"] = 1e3 * wall, 1e3 * cpu
+    roll = compiled_rollout(he, model.step, system.reward, boot, gn, gL, dev)  # planner.compile=true
+    t0 = time.perf_counter()
+    compiled_trajopt(roll, state())
+    out["ge_compile_s"] = time.perf_counter() - t0
+    wall, cpu = median_s(lambda: compiled_trajopt(roll, state()), c["ge_decisions"], device=dev)
+    out["gec_ms"], out["gec_cpu_ms"] = 1e3 * wall, 1e3 * cpu
     guide.cfg = replace(guide.cfg, steps_per_episode=c["grad_steps"])  # past learning_starts now
     before = guide.agent._n_updates
     t0, c0 = time.perf_counter(), time.process_time()
@@ -140,12 +148,15 @@ def main() -> None:
         (f"RS(n={n},L={L}) decision, ms (median of {c['decisions']})", "rs_ms", "{:.1f}"),
         (f"DQN(n=100,L=10)-Guide&Explore+bootstrap decision, ms (median of {c['ge_decisions']})",
          "ge_ms", "{:.2f}"),
+        ("  the same compiled (planner.compile=true; CUDA graphs on a GPU), ms", "gec_ms", "{:.2f}"),
+        ("  its compile (the first decision), s", "ge_compile_s", "{:.1f}"),
         (f"guide gradient steps / s ({c['grad_steps']} env steps)", "grad_per_s", "{:.0f}"),
         (f"RSActor(n={n},L={L}) seed, N={gN} T={gT} (+ random episode), s", "seed_s", "{:.1f}"),
         ("  that seed per real step, s", "seed_s_per_step", "{:.3f}"),
         # CPU time of this process (of the seed's), which other jobs on the machine do not inflate
         ("RS decision, CPU ms", "rs_cpu_ms", "{:.1f}"),
         ("Guide&Explore decision, CPU ms", "ge_cpu_ms", "{:.2f}"),
+        ("  compiled, CPU ms", "gec_cpu_ms", "{:.2f}"),
         ("guide gradient steps / CPU s", "grad_per_cpu_s", "{:.0f}"),
         ("RSActor seed, CPU s", "seed_cpu_s", "{:.1f}"),
     ]

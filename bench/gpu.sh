@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # CPU and GPU side by side in one run (bench/bench_gpu.py), about 8 minutes on a CUDA machine:
-#   RS(n=100000,L=20) decision time, a DQN(n=100,L=10)-Guide&Explore decision, the guide's
+#   RS(n=100000,L=20) decision time, a DQN(n=100,L=10)-Guide&Explore decision (eager and
+#   compiled: planner.compile=true), the guide's
 #   gradient steps per second, and one short RSActor(n=100000,L=20) seed (N=1, T=50).
 #   bench/gpu.sh                 both columns (the CPU one alone, said so, without CUDA)
 #   bench/gpu.sh --cpu-only      the CPU column with small counts: a check of the script
