@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable, NamedTuple, Optional
+from typing import Callable, NamedTuple, Optional, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -32,6 +32,23 @@ class Shot(NamedTuple):
     first: torch.Tensor  # [n, ...] the first action of every rollout
     seq: Optional[torch.Tensor] = None  # [L, ...] the best rollout's actions (keep_seq)
     spread: Optional[torch.Tensor] = None  # [n] each rollout's summed disagreement (when read)
+
+
+class AShot(Protocol):
+    """What :meth:`RandomShooting.conclude` reads of a shot (:class:`Shot`, the deadline's)."""
+
+    @property
+    def action(self) -> torch.Tensor: ...
+    @property
+    def best(self) -> int: ...
+    @property
+    def values(self) -> torch.Tensor: ...
+    @property
+    def first(self) -> torch.Tensor: ...
+    @property
+    def seq(self) -> Optional[torch.Tensor]: ...
+    @property
+    def spread(self) -> Optional[torch.Tensor]: ...
 
 
 def wants_spread(score: Score) -> bool:
@@ -168,21 +185,14 @@ class RandomShooting(Planner):
             return f"RSActor(n={n},L={L})"
         return f"{guide_name}(n={n},L={L})-{explorer_label}"
 
-    def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score,
-             spread: Optional[Spread] = None) -> Plan:
+    def warm(self) -> Optional[torch.Tensor]:
+        """The row ``keep_best`` replays this decision: the last best actions shifted (or None)."""
+        return shifted(self._best) if self.cfg.keep_best else None
+
+    def conclude(self, shot: AShot, warm: Optional[torch.Tensor]) -> Plan:
+        """The plan of a shot (its info, MPPI's action) and the state the next decision
+        reads (``keep_best``'s sequence); also the deadline planner's (gne/serve/decide.py)."""
         cfg = self.cfg
-        warm = shifted(self._best) if cfg.keep_best else None
-        if cfg.compile:
-            if self._roll is None:
-                if wants_spread(score):
-                    raise ConfigError("planner.compile=true compiles the plain rollout: it does not "
-                                      "combine with a value that reads the model's disagreement")
-                self._roll = compiled_rollout(self.explorer, step, reward, score, self.n, self.L, s.device)
-            best, values, first = compiled_trajopt(self._roll, s)
-            shot = Shot(first[best], best, values, first)
-        else:
-            shot = trajopt(s, step, reward, self.explorer, self.n, self.L, score, spread=spread,
-                           warm=warm, keep_seq=cfg.keep_best)
         info: dict[str, float] = {"winner": shot.best}
         if self.params is not None:
             info["winner_param"] = float(self.params[shot.best])
@@ -194,3 +204,19 @@ class RandomShooting(Planner):
         if cfg.aggregate == "mppi":
             action, info["mppi_ess"] = mppi_action(shot.first, shot.values, cfg.temperature, self.n_actions)
         return Plan(action, info)
+
+    def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score,
+             spread: Optional[Spread] = None) -> Plan:
+        cfg, warm = self.cfg, self.warm()
+        if cfg.compile:
+            if self._roll is None:
+                if wants_spread(score):
+                    raise ConfigError("planner.compile=true compiles the plain rollout: it does not "
+                                      "combine with a value that reads the model's disagreement")
+                self._roll = compiled_rollout(self.explorer, step, reward, score, self.n, self.L, s.device)
+            best, values, first = compiled_trajopt(self._roll, s)
+            shot = Shot(first[best], best, values, first)
+        else:
+            shot = trajopt(s, step, reward, self.explorer, self.n, self.L, score, spread=spread,
+                           warm=warm, keep_seq=cfg.keep_best)
+        return self.conclude(shot, warm)

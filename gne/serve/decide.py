@@ -34,13 +34,11 @@ from gne.config import (
     ValueConfig,
 )
 from gne.loop import seed_everything
-from gne.planning.mppi import mppi_action, shifted
 from gne.planning.shooting import (
     RandomShooting,
     ShootingPolicies,
     read_spread,
     score_rollouts,
-    spread_info,
     wants_spread,
 )
 from gne.systems import System
@@ -173,21 +171,10 @@ def deadline_plan(planner: RandomShooting, s: torch.Tensor, step: Step, reward: 
     Returns:
         the plan and the shot it came from.
     """
-    cfg, n = planner.cfg, planner.n
-    warm = shifted(planner._best) if cfg.keep_best else None
-    shot = deadline_trajopt(s, step, reward, planner.explorer, n, planner.L, score, deadline,
-                            spread=spread, warm=warm, keep_seq=cfg.keep_best)
-    info: dict[str, float] = {"winner": shot.best}
-    if planner.params is not None:
-        info["winner_param"] = float(planner.params[shot.best])
-    if cfg.keep_best:
-        info["winner_kept"] = float(warm is not None and shot.best == n - 1)
-    spread_info(info, shot.spread, shot.best)
-    planner._best = shot.seq  # the planner's own state: a later plan() continues from it
-    action = shot.action
-    if cfg.aggregate == "mppi":
-        action, info["mppi_ess"] = mppi_action(shot.first, shot.values, cfg.temperature, planner.n_actions)
-    return Plan(action, info), shot
+    warm = planner.warm()
+    shot = deadline_trajopt(s, step, reward, planner.explorer, planner.n, planner.L, score, deadline,
+                            spread=spread, warm=warm, keep_seq=planner.cfg.keep_best)
+    return planner.conclude(shot, warm), shot
 
 
 class Recorded(Score):
