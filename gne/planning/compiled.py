@@ -65,7 +65,10 @@ def compiled_trajopt(roll: Rollout, s: torch.Tensor) -> tuple[int, torch.Tensor,
     Returns:
         (the best rollout's index, the scores [n], the first actions [n, ...]).
     """
-    values, first = roll(s)
+    # past torch's recompile limit dynamo would fall back to eager, with eager's draws: a run's
+    # numbers would then depend on what its process compiled before, so that is an error
+    with torch._dynamo.config.patch(fail_on_recompile_limit_hit=True):
+        values, first = roll(s)
     best = int(torch.argmax(values))
     if not math.isfinite(float(values[best])):
         raise FloatingPointError(f"rollout score {float(values[best])} in TRAJOPT: the model, the "
