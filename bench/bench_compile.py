@@ -1,7 +1,7 @@
 """Eager against compiled (``planner.compile=true``) Guide&Explore decisions, in one run.
 
     MUJOCO_GL=disable .venv/bin/python bench/bench_compile.py [--env acrobot|cartpole|both]
-        [--reps 4] [--decisions 50]
+        [--reps 4] [--decisions 50] [--fit]
 
 DQN(n=100,L=10)-G&E+bootstrap on a DMDN for Acrobot, SAC(n=500,L=20)-G&E+bootstrap on a
 DARMDN for Cartpole, model and guide briefly fitted (bench/common.py). The compile time is
@@ -12,6 +12,10 @@ this process's CPU time and in wall time (medians of the chunks). A new episode'
 decision: a recompile would show there. The compiled draws are inductor's, not the eager
 planner's, so the actions differ; the mean best score over the decisions says whether the
 two choose alike.
+
+``--fit`` times instead a gradient step of Acrobot's model fit (DMDN, 2 000 random
+transitions, the fit's own minibatch and Adam) with its NLL forward eager and compiled
+(inductor's backward with it), alternated the same way: whether the lever carries to fits.
 """
 from __future__ import annotations
 
@@ -76,14 +80,64 @@ def bench(env: str, reps: int, decisions: int) -> None:
           f"mean winning row eager {np.mean(best['eager']):.1f} compiled {np.mean(best['compiled']):.1f} (of {n})")
 
 
+def bench_fit(reps: int, steps: int = 300) -> None:
+    from gne.bricks import MODELS
+    from gne.traces import transitions
+
+    torch.manual_seed(0)
+    cfg = compose("env=acrobot")
+    system = make_system(cfg.env, cfg.budget.T)
+    model = MODELS.make(cfg.model, system)
+    model.cfg.max_epochs = 2  # fitted only for its normalisers and batch size
+    traces = random_traces(system, cfg.budget.T, 10)
+    model.fit(traces)
+    s, a, s2 = transitions(traces, None, None)
+    s_t = torch.as_tensor(s, dtype=torch.float32)
+    x = model._inputs(s_t, torch.as_tensor(a))
+    y = (torch.as_tensor(s2, dtype=torch.float32) - s_t - model.d_mean) / model.d_std
+    net, beta, batch = model.net, model.cfg.beta, model.batch_size(len(x))
+    opt = torch.optim.Adam(net.parameters(), lr=model.cfg.lr)
+
+    def loss(xb, yb):
+        return net.nll(xb, yb, beta).mean()
+
+    losses = {"eager": loss, "compiled": torch.compile(loss, dynamic=False)}
+
+    def step(fn) -> None:
+        idx = torch.randint(len(x), (batch,))
+        out = fn(x[idx], y[idx])
+        opt.zero_grad(set_to_none=True)
+        out.backward()
+        opt.step()
+
+    t0 = time.perf_counter()
+    step(losses["compiled"])
+    compile_s = time.perf_counter() - t0
+    cpu: dict[str, list[float]] = {k: [] for k in losses}
+    for _ in range(reps):
+        for name, fn in losses.items():
+            c0 = time.process_time()
+            for _ in range(steps):
+                step(fn)
+            cpu[name].append(1e3 * (time.process_time() - c0) / steps)
+    e, c = float(np.median(cpu["eager"])), float(np.median(cpu["compiled"]))
+    print(f"DMDN fit step (batch {batch}), acrobot: compile {compile_s:.1f} s; CPU ms/step eager {e:.3f} "
+          f"compiled {c:.3f} ratio {e / c:.2f}x")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--env", default="both", choices=[*CASES, "both"])
     ap.add_argument("--reps", type=int, default=4)
     ap.add_argument("--decisions", type=int, default=50)
+    ap.add_argument("--fit", action="store_true", help="time a model-fit step instead")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    print(f"torch {torch.__version__} threads=1; {args.decisions} decisions a chunk, {args.reps} chunks each, alternated")
+    if args.fit:
+        bench_fit(args.reps)
+        return
+    print(f"torch {torch.__version__} threads=1; {args.decisions} decisions a chunk, {args.reps} chunks "
+          "each, alternated")
     for env in (CASES if args.env == "both" else (args.env,)):
         bench(env, args.reps, args.decisions)
 
