@@ -19,14 +19,13 @@ transitions, the fit's own minibatch and Adam) with its NLL forward eager and co
 """
 from __future__ import annotations
 
-import argparse
 import time
 
 import numpy as np
 import torch
-from common import fitted, random_traces
+from common import alternation_parser, compared, guide_and_explore, random_traces
 
-from gne.bricks import EXPLORERS, PLANNERS, VALUES
+from gne.bricks import EXPLORERS, PLANNERS
 from gne.config import compose
 from gne.systems import make_system
 
@@ -34,15 +33,8 @@ CASES = {"acrobot": ("env=acrobot",), "cartpole": ("env=cartpole", "guide=sac", 
 
 
 def bench(env: str, reps: int, decisions: int) -> None:
-    torch.manual_seed(0)
-    ge = compose(*CASES[env], "explorer=heating", "value=bootstrap")
-    n, L, T = ge.budget.n, ge.budget.L, ge.budget.T
-    system = make_system(ge.env, T)
-    traces = random_traces(system, T, 2)
-    model, guide = fitted(ge, system, traces)
-    states = torch.as_tensor(np.concatenate([t.obs for t in traces]))
-    boot = VALUES.make(ge.value, guide=guide)
-    space = system.env.action_space
+    ge, system, model, guide, states, boot = guide_and_explore(*CASES[env])
+    n, L, space = ge.budget.n, ge.budget.L, system.env.action_space
 
     def planner(compiled: bool):
         cfg = compose(*CASES[env], "explorer=heating", "value=bootstrap", f"planner.compile={compiled}").planner
@@ -72,12 +64,10 @@ def bench(env: str, reps: int, decisions: int) -> None:
             cpu[name].append(1e3 * (time.process_time() - c0) / decisions)
             wall[name].append(1e3 * (time.perf_counter() - w0) / decisions)
             best[name] += [pl.info["winner"] for pl in plans]
-    e, c = float(np.median(cpu["eager"])), float(np.median(cpu["compiled"]))
-    ew, cw = float(np.median(wall["eager"])), float(np.median(wall["compiled"]))
     print(f"{guide.NAME}(n={n},L={L})-Guide&Explore+bootstrap, {env}: compile {compile_s:.1f} s, "
-          f"a new episode's planner's first decision {again_ms:.1f} ms; ms/decision CPU eager {e:.2f} "
-          f"compiled {c:.2f} ratio {e / c:.2f}x; wall eager {ew:.2f} compiled {cw:.2f} ratio {ew / cw:.2f}x; "
-          f"mean winning row eager {np.mean(best['eager']):.1f} compiled {np.mean(best['compiled']):.1f} (of {n})")
+          f"a new episode's planner's first decision {again_ms:.1f} ms; ms/decision "
+          f"{compared(cpu, wall, 'eager', 'compiled')}; mean winning row eager "
+          f"{np.mean(best['eager']):.1f} compiled {np.mean(best['compiled']):.1f} (of {n})")
 
 
 def bench_fit(reps: int, steps: int = 300) -> None:
@@ -126,10 +116,7 @@ def bench_fit(reps: int, steps: int = 300) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--env", default="both", choices=[*CASES, "both"])
-    ap.add_argument("--reps", type=int, default=4)
-    ap.add_argument("--decisions", type=int, default=50)
+    ap = alternation_parser(__doc__, CASES, reps=4)
     ap.add_argument("--fit", action="store_true", help="time a model-fit step instead")
     args = ap.parse_args()
     torch.set_num_threads(1)

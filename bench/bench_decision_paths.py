@@ -21,20 +21,16 @@ at every decision.
 """
 from __future__ import annotations
 
-import argparse
 import time
 
-import numpy as np
 import torch
-from common import fitted, random_traces
+from common import alternation_parser, compared, guide_and_explore
 
 import gne.models.mdn as mdn
-from gne.bricks import EXPLORERS, VALUES
-from gne.config import compose
+from gne.bricks import EXPLORERS
 from gne.explorers.heating import HeatingExplorer, heated_probs
 from gne.guides.dqn import DQNGuide
 from gne.planning import trajopt
-from gne.systems import make_system
 
 
 def general_darmdn_sample(self, x, det):
@@ -82,15 +78,8 @@ CASES = {
 
 def bench(env: str, reps: int, decisions: int) -> None:
     overrides, n, L, general = CASES[env]
-    torch.manual_seed(0)
-    ge = compose(*overrides, "explorer=heating", "value=bootstrap")
-    T = ge.budget.T
-    system = make_system(ge.env, T)
-    traces = random_traces(system, T, 2)
-    model, guide = fitted(ge, system, traces)
-    states = torch.as_tensor(np.concatenate([t.obs for t in traces]))
+    ge, system, model, guide, states, boot = guide_and_explore(*overrides)
     heating = EXPLORERS.make(ge.explorer, system.env.action_space, n, guide)
-    boot = VALUES.make(ge.value, guide=guide)
     paths = {"before": general, "after": {key: getattr(*key) for key in general}}
 
     def decide(k):
@@ -114,20 +103,12 @@ def bench(env: str, reps: int, decisions: int) -> None:
         setattr(owner, attr, fn)
     same = all(torch.equal(a.action, b.action) and torch.equal(a.values, b.values)
                for a, b in zip(shots["before"], shots["after"], strict=True))
-    b_cpu, a_cpu = float(np.median(cpu["before"])), float(np.median(cpu["after"]))
-    b_wall, a_wall = float(np.median(wall["before"])), float(np.median(wall["after"]))
     print(f"{guide.NAME}(n={n},L={L})-Guide&Explore+bootstrap, {env}, ms/decision: "
-          f"CPU before {b_cpu:.2f} after {a_cpu:.2f} ratio {b_cpu / a_cpu:.2f}x; "
-          f"wall before {b_wall:.2f} after {a_wall:.2f} ratio {b_wall / a_wall:.2f}x; "
-          f"same actions and scores: {same}")
+          f"{compared(cpu, wall, 'before', 'after')}; same actions and scores: {same}")
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--env", default="both", choices=[*CASES, "both"])
-    ap.add_argument("--reps", type=int, default=6)
-    ap.add_argument("--decisions", type=int, default=50)
-    args = ap.parse_args()
+    args = alternation_parser(__doc__, CASES, reps=6).parse_args()
     torch.set_num_threads(1)
     print(f"torch threads=1; {args.decisions} decisions a chunk, {args.reps} chunks each, alternated")
     for env in (CASES if args.env == "both" else (args.env,)):

@@ -8,6 +8,7 @@ package. Configs come from :func:`gne.config.compose` (what ``python -m gne.run
 """
 from __future__ import annotations
 
+import argparse
 import os
 import time
 from dataclasses import replace
@@ -53,6 +54,44 @@ def random_traces(system: System, T: int, episodes: int) -> list[Trace]:
         The traces, in seed order.
     """
     return [rollout(Pi0(system.env.action_space).on_system(s), system, T, seed=s) for s in range(episodes)]
+
+
+def guide_and_explore(*overrides: str, episodes: int = 2):
+    """A G&E+bootstrap config of ``overrides``, its model and guide fitted on ``episodes``
+    random episodes (:func:`fitted`), the states of those episodes and the bootstrap score.
+
+    Returns:
+        (config, system, model, guide, states [E·(T+1), d_s], score).
+    """
+    from gne.bricks import VALUES
+    from gne.config import compose
+    from gne.systems import make_system
+
+    torch.manual_seed(0)
+    ge = compose(*overrides, "explorer=heating", "value=bootstrap")
+    system = make_system(ge.env, ge.budget.T)
+    traces = random_traces(system, ge.budget.T, episodes)
+    model, guide = fitted(ge, system, traces)
+    states = torch.as_tensor(np.concatenate([t.obs for t in traces]))
+    return ge, system, model, guide, states, VALUES.make(ge.value, guide=guide)
+
+
+def alternation_parser(doc: str, envs, reps: int) -> argparse.ArgumentParser:
+    """The command line of a bench that alternates two variants in chunks of decisions."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--env", default="both", choices=[*envs, "both"])
+    ap.add_argument("--reps", type=int, default=reps)
+    ap.add_argument("--decisions", type=int, default=50)
+    return ap
+
+
+def compared(cpu: dict[str, list[float]], wall: dict[str, list[float]], a: str, b: str) -> str:
+    """"CPU a x b y ratio r; wall ..." of two variants' chunk times (medians, ms)."""
+    out = []
+    for what, t in (("CPU", cpu), ("wall", wall)):
+        x, y = float(np.median(t[a])), float(np.median(t[b]))
+        out.append(f"{what} {a} {x:.2f} {b} {y:.2f} ratio {x / y:.2f}x")
+    return "; ".join(out)
 
 
 def fitted(cfg: Config, system: System, traces: list[Trace], device: torch.device | str = "cpu",
