@@ -104,13 +104,14 @@ def install_sweep_stop(folder: Path, launcher_target: str, n_jobs: Optional[int]
     """In the process that launches a sweep (before any job): a SIGTERM stops the whole sweep.
     Where its jobs run here, a job's own handler (:meth:`RunLifecycle.running`) takes the
     signal; between two jobs this one raises the stop. Where they run in workers it passes
-    the stop on (:func:`stop_sweep`) and lets the sweep drain. A submitit sweep's jobs are the
-    scheduler's: stop those with ``scancel``."""
+    the stop on (:func:`stop_sweep`) and lets the sweep drain. A Slurm sweep's jobs are the
+    scheduler's: stop those with ``scancel`` (this process is left to the signal)."""
     with contextlib.suppress(FileNotFoundError):
         (folder / STOP_MARKER).unlink()  # an earlier sweep's, in the same folder
-    if "submitit" in launcher_target.lower() or threading.current_thread() is not threading.main_thread():
-        return
     here = jobs_run_here(launcher_target, n_jobs)
+    local_workers = "Joblib" in launcher_target  # this process's own children
+    if not (here or local_workers) or threading.current_thread() is not threading.main_thread():
+        return  # a scheduler's jobs (Slurm): theirs to stop
 
     def stop(signum, frame):
         if here:
@@ -239,7 +240,8 @@ class RunLifecycle:
         stop = threading.Event()
         interval = heartbeat_interval()
 
-        folder = _multirun_folder() if _job_of_a_worker_sweep() else None
+        # a joblib worker's job watches for its sweep's stop; a Slurm job is scancel's
+        folder = _multirun_folder() if _job_of_a_worker_sweep() and not _under_submitit() else None
         marker = folder / STOP_MARKER if folder is not None else None
 
         def beat() -> None:
