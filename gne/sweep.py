@@ -15,7 +15,6 @@ also prepares the store; single runs are left to Hydra.
 """
 from __future__ import annotations
 
-import contextlib
 import json
 import logging
 import os
@@ -32,7 +31,7 @@ from omegaconf import DictConfig
 from gne.cli import exit_with, full_error_wanted, one_line
 from gne.errors import GneError, JobKilled, StoreError, describe
 from gne.store import current_run_id, forget_current_run, prepare_store
-from gne.store.lifecycle import STOP_MARKER, install_sweep_stop, sweep_stopped
+from gne.store.lifecycle import clear_sweep_stop, install_sweep_stop, sweep_stopped
 
 log = logging.getLogger("gne")
 RECORDS = Path(".gne") / "jobs"
@@ -215,12 +214,12 @@ def end(config: DictConfig) -> None:
     """Multirun end (launching process): report failed jobs and exit 1 if there were any;
     a sweep stopped by a signal (:func:`stop_sweep`) exits 128 + the signal, in one line."""
     records = read(config)
-    signum = sweep_stopped(Path(str(config.hydra.sweep.dir)))
+    sweep_dir = Path(str(config.hydra.sweep.dir))
+    signum = sweep_stopped(sweep_dir)
     if signum is not None:
         killed = sum(1 for r in records if r.get("killed") and r.get("run_id"))
         left = sum(1 for r in records if r.get("killed") and not r.get("run_id"))
-        with contextlib.suppress(OSError):
-            (Path(str(config.hydra.sweep.dir)) / STOP_MARKER).unlink()
+        clear_sweep_stop(sweep_dir)
         sys.stderr.write(f"gne: stopped by signal {signum}: {killed} running job(s) marked KILLED, "
                          f"{left} not started; the same command resumes the sweep\n")
         sys.stderr.flush()
@@ -230,7 +229,6 @@ def end(config: DictConfig) -> None:
         if records:
             log.info("sweep done: %d jobs, none failed", len(records))
         return
-    sweep_dir = Path(str(config.hydra.sweep.dir))
     try:
         (sweep_dir / "failed.txt").write_text(text + "\n")
     except OSError:

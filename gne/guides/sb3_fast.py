@@ -78,9 +78,6 @@ class LeanModeMixin:
         self.training = mode
 
 
-
-
-
 class LeanMlpPolicy(LeanModeMixin, DQNPolicy):
     pass
 

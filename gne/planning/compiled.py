@@ -15,7 +15,6 @@ default. Measured in ``bench/bench_compile.py`` (docs/benchmarks.md).
 """
 from __future__ import annotations
 
-import math
 from typing import Callable
 
 import torch
@@ -23,7 +22,8 @@ import torch
 from gne.bricks import Reward, Score, Step
 
 Rollout = Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
-ShootingPolicies = Callable[[torch.Tensor], torch.Tensor]  # as gne.planning.shooting's
+# (obs [n, d_s]) -> actions [n] or [n, d_a]; row i is the shooting policy ρ_i
+ShootingPolicies = Callable[[torch.Tensor], torch.Tensor]
 
 
 def rollout_fn(policies: ShootingPolicies, step: Step, reward: Reward, score: Score, n: int,
@@ -56,21 +56,14 @@ def compiled_rollout(policies: ShootingPolicies, step: Step, reward: Reward, sco
 
 
 @torch.inference_mode()
-def compiled_trajopt(roll: Rollout, s: torch.Tensor) -> tuple[int, torch.Tensor, torch.Tensor]:
-    """TRAJOPT through a compiled rollout.
-
-    Ties go to the lowest index; a non-finite best score raises FloatingPointError, as the
-    eager :func:`~gne.planning.shooting.trajopt` does.
+def compiled_trajopt(roll: Rollout, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """TRAJOPT's rollouts through a compiled rollout from ``s`` [d_s].
 
     Returns:
-        (the best rollout's index, the scores [n], the first actions [n, ...]).
+        (the scores [n], the first actions [n, ...]); the caller picks the best
+        (:func:`~gne.planning.shooting.best_rollout`).
     """
     # past torch's recompile limit dynamo would fall back to eager, with eager's draws: a run's
     # numbers would then depend on what its process compiled before, so that is an error
     with torch._dynamo.config.patch(fail_on_recompile_limit_hit=True):
-        values, first = roll(s)
-    best = int(torch.argmax(values))
-    if not math.isfinite(float(values[best])):
-        raise FloatingPointError(f"rollout score {float(values[best])} in TRAJOPT: the model, the "
-                                 "guide or the reward produced a non-finite value")
-    return best, values, first
+        return roll(s)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable, NamedTuple, Optional, Protocol
+from typing import NamedTuple, Optional, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -16,11 +16,8 @@ import torch
 
 from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread, Step
 from gne.config import NEUTRAL, ConfigError, require
-from gne.planning.compiled import Rollout, compiled_rollout, compiled_trajopt
+from gne.planning.compiled import Rollout, ShootingPolicies, compiled_rollout, compiled_trajopt
 from gne.planning.mppi import IdeasConfig, mppi_action, shifted
-
-# (obs [n, d_s]) -> actions [n] or [n, d_a]; row i is the shooting policy ρ_i
-ShootingPolicies = Callable[[torch.Tensor], torch.Tensor]
 
 
 class Shot(NamedTuple):
@@ -49,6 +46,16 @@ class AShot(Protocol):
     def seq(self) -> Optional[torch.Tensor]: ...
     @property
     def spread(self) -> Optional[torch.Tensor]: ...
+
+
+def best_rollout(values: torch.Tensor) -> int:
+    """The index of the best score of ``values`` [n] (ties: the lowest); a non-finite best
+    (a diverged model or guide) raises FloatingPointError rather than being acted on."""
+    best = int(torch.argmax(values))  # a NaN score wins the argmax: one check catches any
+    if not math.isfinite(float(values[best])):
+        raise FloatingPointError(f"rollout score {float(values[best])} in TRAJOPT: the model, the "
+                                 "guide or the reward produced a non-finite value")
+    return best
 
 
 def wants_spread(score: Score) -> bool:
@@ -141,10 +148,7 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
             acts.append(act)
         obs = nxt
     values = score_rollouts(score, rewards, obs, spreads)
-    best = int(torch.argmax(values))  # a NaN score wins the argmax: one check catches any
-    if not math.isfinite(float(values[best])):
-        raise FloatingPointError(f"rollout score {float(values[best])} in TRAJOPT: the model, the "
-                                 "guide or the reward produced a non-finite value")
+    best = best_rollout(values)
     assert first is not None, "trajopt needs L >= 1"
     seq = torch.stack([a[best] for a in acts]) if keep_seq else None
     summed = torch.stack(spreads, -1).sum(-1) if spreads else None
@@ -214,7 +218,8 @@ class RandomShooting(Planner):
                     raise ConfigError("planner.compile=true compiles the plain rollout: it does not "
                                       "combine with a value that reads the model's disagreement")
                 self._roll = compiled_rollout(self.explorer, step, reward, score, self.n, self.L, s.device)
-            best, values, first = compiled_trajopt(self._roll, s)
+            values, first = compiled_trajopt(self._roll, s)
+            best = best_rollout(values)
             shot = Shot(first[best], best, values, first)
         else:
             shot = trajopt(s, step, reward, self.explorer, self.n, self.L, score, spread=spread,

@@ -13,7 +13,6 @@ the rollouts on the steps done (at least one): the best action so far.
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Optional
@@ -37,6 +36,7 @@ from gne.loop import seed_everything
 from gne.planning.shooting import (
     RandomShooting,
     ShootingPolicies,
+    best_rollout,
     read_spread,
     score_rollouts,
     wants_spread,
@@ -147,10 +147,7 @@ def deadline_trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: Shoo
         if deadline is not None and time.perf_counter() >= deadline:
             break
     values = score_rollouts(score, rewards[:, :done], obs, spreads)
-    best = int(torch.argmax(values))
-    if not math.isfinite(float(values[best])):
-        raise FloatingPointError(f"rollout score {float(values[best])}: the model, the guide or the "
-                                 "reward produced a non-finite value")
+    best = best_rollout(values)
     assert first is not None and second is not None, "trajopt needs L >= 1"
     seq = torch.stack([a[best] for a in acts]) if keep_seq else None
     summed = torch.stack(spreads, -1).sum(-1) if spreads else None

@@ -100,14 +100,19 @@ def stop_sweep(folder: Path, signum: int) -> None:
           "job starts)", file=sys.stderr, flush=True)
 
 
+def clear_sweep_stop(folder: Path) -> None:
+    """Remove the stop marker of the sweep in ``folder`` (its end, or an earlier sweep's)."""
+    with contextlib.suppress(FileNotFoundError):
+        (folder / STOP_MARKER).unlink()
+
+
 def install_sweep_stop(folder: Path, launcher_target: str, n_jobs: Optional[int]) -> None:
     """In the process that launches a sweep (before any job): a SIGTERM stops the whole sweep.
     Where its jobs run here, a job's own handler (:meth:`RunLifecycle.running`) takes the
     signal; between two jobs this one raises the stop. Where they run in workers it passes
     the stop on (:func:`stop_sweep`) and lets the sweep drain. A Slurm sweep's jobs are the
     scheduler's: stop those with ``scancel`` (this process is left to the signal)."""
-    with contextlib.suppress(FileNotFoundError):
-        (folder / STOP_MARKER).unlink()  # an earlier sweep's, in the same folder
+    clear_sweep_stop(folder)  # an earlier sweep's, in the same folder
     here = jobs_run_here(launcher_target, n_jobs)
     local_workers = "Joblib" in launcher_target  # this process's own children
     if not (here or local_workers) or threading.current_thread() is not threading.main_thread():
