@@ -28,13 +28,13 @@ from dataclasses import dataclass
 from typing import Optional
 
 import gymnasium as gym
-import numpy as np
 import torch
 from torch.nn import functional as F
 
 from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread, Step
 from gne.config import ConfigError, require
 from gne.planning.mppi import IdeasConfig, mppi_action, shifted
+from gne.planning.sequences import check_sampling, n_elites, sequence_space
 from gne.planning.shooting import rollout_sequences, spread_info, wants_spread
 
 
@@ -52,20 +52,9 @@ class CEMConfig(IdeasConfig):
     def check(self) -> None:
         super().check()
         require(self.iterations >= 1, f"planner.iterations must be >= 1, got {self.iterations}")
-        e = self.elites
-        require(0 < e < 1 or (e >= 1 and float(e).is_integer()),
-                f"planner.elites must be a fraction in (0, 1) or a whole count >= 1, got {e}")
+        check_sampling(self.elites, self.min_prob, self.min_std)
         require(self.init_std > 0, f"planner.init_std must be > 0, got {self.init_std}")
         require(0 <= self.momentum < 1, f"planner.momentum must be in [0, 1), got {self.momentum}")
-        require(self.min_std >= 0, f"planner.min_std must be >= 0, got {self.min_std}")
-        require(0 <= self.min_prob < 1, f"planner.min_prob must be in [0, 1), got {self.min_prob}")
-
-
-def n_elites(elites: float, n: int) -> int:
-    """The number k of elites among n samples (``elites`` a fraction or a count)."""
-    k = max(1, int(round(elites * n))) if elites < 1 else int(elites)
-    require(k <= n, f"planner.elites={elites:g} asks for {k} elites out of n={n} rollouts")
-    return k
 
 
 @PLANNERS.register(CEMConfig, name="cem")
@@ -88,24 +77,15 @@ class CEMPlanner(Planner):
         require(n >= 1 and L >= 1, f"planner=cem needs n >= 1 and L >= 1, got n={n}, L={L}")
         self.cfg, self.n, self.L = cfg, n, L
         self.k = n_elites(cfg.elites, n)
-        self.discrete = isinstance(action_space, gym.spaces.Discrete)
-        if isinstance(action_space, gym.spaces.Discrete):  # == self.discrete
-            self.n_actions = int(action_space.n)
-            require(self.n_actions * cfg.min_prob < 1,
-                    f"planner.min_prob={cfg.min_prob:g} x {self.n_actions} actions must be < 1")
-        elif isinstance(action_space, gym.spaces.Box):
-            lo = np.asarray(action_space.low, dtype=np.float64)
-            hi = np.asarray(action_space.high, dtype=np.float64)
-            require(bool(np.isfinite(lo).all() and np.isfinite(hi).all()),
-                    "planner=cem needs a bounded action space (finite Box low/high)")
-            self.dtype = torch.float32 if action_space.dtype == np.float32 else torch.float64
-            self.lo = torch.as_tensor(lo, dtype=self.dtype, device=self.device)
-            self.hi = torch.as_tensor(hi, dtype=self.dtype, device=self.device)
-            self.mid, self.half = (self.hi + self.lo) / 2, (self.hi - self.lo) / 2
-            self.shape = tuple(action_space.shape)
+        space = sequence_space(action_space, "cem", cfg.min_prob)
+        self.discrete = space.n_actions is not None
+        if space.n_actions is not None:
+            self.n_actions = space.n_actions
         else:
-            raise ConfigError(f"planner=cem supports Box and Discrete action spaces, got "
-                              f"{type(action_space).__name__}")
+            self.dtype, self.shape = space.dtype, space.shape
+            self.lo = torch.as_tensor(space.lo, dtype=self.dtype, device=self.device)
+            self.hi = torch.as_tensor(space.hi, dtype=self.dtype, device=self.device)
+            self.mid, self.half = (self.hi + self.lo) / 2, (self.hi - self.lo) / 2
         self._mean: Optional[torch.Tensor] = None  # last decision's final mean (warm start)
         self._best: Optional[torch.Tensor] = None  # last decision's best sequence (keep_best)
 

@@ -35,8 +35,9 @@ import torch
 from torch.nn import functional as F
 
 from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread, Step
-from gne.config import ConfigError, positive, require
+from gne.config import positive, require
 from gne.planning.mppi import IdeasConfig, mppi_action, shifted
+from gne.planning.sequences import check_sampling, n_elites, sequence_space
 from gne.planning.shooting import RandomShooting, rollout_sequences, spread_info, trajopt, wants_spread
 
 
@@ -58,11 +59,7 @@ class POPLINConfig(IdeasConfig):
         require(self.fraction < 1 or self.samples >= 1,
                 "planner.fraction=1 leaves no rollouts for the CEM iterations: set planner.samples >= 1 "
                 "(sequences per iteration, beyond the budget) or planner.fraction < 1")
-        e = self.elites
-        require(0 < e < 1 or (e >= 1 and float(e).is_integer()),
-                f"planner.elites must be a fraction in (0, 1) or a whole count >= 1, got {e}")
-        require(0 <= self.min_prob < 1, f"planner.min_prob must be in [0, 1), got {self.min_prob}")
-        require(self.min_std >= 0, f"planner.min_std must be >= 0, got {self.min_std}")
+        check_sampling(self.elites, self.min_prob, self.min_std)
 
 
 def split(cfg: POPLINConfig, n: int) -> tuple[int, list[int]]:
@@ -82,11 +79,6 @@ def split(cfg: POPLINConfig, n: int) -> tuple[int, list[int]]:
             "planner.iterations, or set planner.samples")
     q, r = divmod(rest, cfg.iterations)
     return n0, [q + (j < r) for j in range(cfg.iterations)]
-
-
-def n_elites(elites: float, m: int) -> int:
-    """k elites among m rollouts: a fraction of m (at least 1), or a count (at most m)."""
-    return max(1, int(round(elites * m))) if elites < 1 else min(int(elites), m)
 
 
 @PLANNERS.register(POPLINConfig, name="poplin")
@@ -109,20 +101,11 @@ class POPLINPlanner(Planner):
         self.rowmap = None if self.n0 == n else np.searchsorted(rows, np.arange(n), side="right") - 1
         self._index: dict[torch.device, tuple[torch.Tensor, torch.Tensor]] = {}
         self.params: Optional[np.ndarray] = None if explorer.params is None else explorer.params[rows]
-        self.discrete = isinstance(action_space, gym.spaces.Discrete)
-        self.n_actions: Optional[int] = None
-        if isinstance(action_space, gym.spaces.Discrete):  # == self.discrete
-            self.n_actions = int(action_space.n)
-            require(self.n_actions * cfg.min_prob < 1,
-                    f"planner.min_prob={cfg.min_prob:g} x {self.n_actions} actions must be < 1")
-        elif isinstance(action_space, gym.spaces.Box):
-            lo, hi = np.asarray(action_space.low, np.float64), np.asarray(action_space.high, np.float64)
-            require(bool(np.isfinite(lo).all() and np.isfinite(hi).all()),
-                    "planner=poplin needs a bounded action space (finite Box low/high)")
-            self.lo, self.hi = torch.as_tensor(lo), torch.as_tensor(hi)  # cast to the actions' dtype
-        else:
-            raise ConfigError(f"planner=poplin supports Box and Discrete action spaces, got "
-                              f"{type(action_space).__name__}")
+        space = sequence_space(action_space, "poplin", cfg.min_prob)
+        self.discrete = space.n_actions is not None
+        self.n_actions: Optional[int] = space.n_actions
+        if space.lo is not None and space.hi is not None:  # cast to the actions' dtype when used
+            self.lo, self.hi = torch.as_tensor(space.lo), torch.as_tensor(space.hi)
         self._best: Optional[torch.Tensor] = None  # the last decision's best sequence (keep_best)
 
     @classmethod
@@ -193,7 +176,7 @@ class POPLINPlanner(Planner):
         firsts, values = [shot.first], [shot.values]  # every candidate's a_1 and score (mppi)
         scores = shot.values
         for it, m in enumerate(self.samples, 1):
-            top = torch.topk(scores, n_elites(cfg.elites, len(scores)), sorted=False).indices
+            top = torch.topk(scores, n_elites(cfg.elites, len(scores), clip=True), sorted=False).indices
             mean, std = self._fit(seqs[top])
             seqs = self._sample(m, mean, std, seqs)
             scores, spreads = self._rollout(s, seqs, step, reward, score, spread)
