@@ -245,7 +245,8 @@ def fit(c: FitConfig) -> FitResult:
                                explorer=c.explorer, planner=c.planner, value=c.value, actor=c.actor,
                                seed=c.seed,
                                meta={"run_id": run.info.run_id, "agent": agent, "episodes": k})
-            actor_uri = log_actor(acfg, state, c.registered_model_name, describe(c, report))
+            actor_uri = log_actor(acfg, state, c.registered_model_name, describe(c, report),
+                                  example=logs.traces[-1].obs[0])  # where the last test started
     log.info("fit %s on %d episodes (%d rows, logs sha256 %s…): run %s in %s%s", agent, k, logs.rows,
              logs.sha256[:12], run.info.run_id, safe_uri(uri), f", actor {actor_uri}" if actor_uri else "")
     return FitResult(run.info.run_id, actor_uri, logs, report, model, actor, policy)

@@ -474,6 +474,13 @@ def test_a_run_logs_its_actor_when_asked(make_cfg, tmp_path):
     names = served.metadata.get_input_schema().input_names()
     out = served.predict(pd.DataFrame(np.zeros((1, len(names))), columns=names))
     assert out["action"].tolist()[0] in (0, 1, 2)
+    # its input example is the state a test of this seed starts in (what the server shows)
+    local = mlflow.artifacts.download_artifacts(f"runs:/{r.info.run_id}/actor", dst_path=str(tmp_path / "a"))
+    example = mlflow.models.Model.load(local).load_input_example(local)
+    assert list(example.columns) == names
+    from gne.systems import make_system
+    start = make_system(make_cfg("budget=smoke").env, 200).reset(0)
+    np.testing.assert_allclose(example.to_numpy()[0], start, rtol=1e-6)
     with pytest.raises(ConfigError, match="tracking.log_actor"):
         run(make_cfg("budget=smoke", "runner=model_free", "guide=dqn_paper", "tracking.log_actor=true",
                      f"tracking.uri={uri}"))

@@ -39,6 +39,7 @@ from omegaconf import OmegaConf
 from gne.errors import ConfigError
 from gne.logs import DECISION_COLUMNS, PREDICTED
 from gne.serve.decide import Decider, DeployConfig, system_of_env
+from gne.systems import make_system
 
 ARTIFACT = "actor"  # the model's name in the run
 _REQUIREMENTS = ("mlflow", "torch", "numpy", "pandas", "gymnasium", "stable-baselines3", "hydra-core")
@@ -195,7 +196,7 @@ def _requirements() -> list[str]:
 
 
 def log_actor(cfg: DeployConfig, state: dict[str, Any], registered_model_name: Optional[str] = None,
-              description: Optional[str] = None) -> str:
+              description: Optional[str] = None, example: Optional[np.ndarray] = None) -> str:
     """Log the actor into the active MLflow run as ``actor/``.
 
     Args:
@@ -203,6 +204,9 @@ def log_actor(cfg: DeployConfig, state: dict[str, Any], registered_model_name: O
         state: the model / actor (/ reward) states.
         registered_model_name: also register it in the model registry under this name.
         description: written on the new registered version (the run's MAR, the fit's errors).
+        example: an observation [d_s] the system starts in: stored as the model's input
+            example (the request `mlflow models serve` shows), which MLflow serves once
+            through the logged model before it returns, so a model that cannot serve is said.
     Returns:
         its ``runs:/<run_id>/actor`` URI.
     """
@@ -215,10 +219,17 @@ def log_actor(cfg: DeployConfig, state: dict[str, Any], registered_model_name: O
         torch.save({"config": cfg, "state": state, "threads": 1}, folder / "actor.pt")
         readable = {k: v for k, v in asdict(cfg).items() if k != "meta"}
         (folder / "actor.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(readable)))
-        info = mlflow.pyfunc.log_model(name=ARTIFACT, python_model=ActorModel(),
-                                       artifacts={ARTIFACT: str(folder)}, signature=signature(cfg),
-                                       pip_requirements=_requirements(),
-                                       registered_model_name=registered_model_name)
+        names = cfg.system.obs_names
+        sample = None if example is None else pd.DataFrame(
+            np.asarray(example, dtype=np.float64).reshape(1, len(names)), columns=names)
+        threads = torch.get_num_threads()  # MLflow's check loads the model here, at 1 thread
+        try:
+            info = mlflow.pyfunc.log_model(name=ARTIFACT, python_model=ActorModel(),
+                                           artifacts={ARTIFACT: str(folder)}, signature=signature(cfg),
+                                           input_example=sample, pip_requirements=_requirements(),
+                                           registered_model_name=registered_model_name)
+        finally:
+            torch.set_num_threads(threads)
     if registered_model_name and description:
         client = mlflow.MlflowClient()
         version = info.registered_model_version
@@ -241,8 +252,9 @@ def log_run_actor(cfg: Any, model: Any, actor: Any, registered_model_name: Optio
     deploy = DeployConfig(system=system_of_env(cfg.env, cfg.budget.T), budget=cfg.budget, model=cfg.model,
                           guide=cfg.guide, explorer=cfg.explorer, planner=cfg.planner, value=cfg.value,
                           actor=cfg.actor, seed=cfg.seed, meta={"agent": actor.name})
+    start = make_system(cfg.env, cfg.budget.T).reset(cfg.seed)  # a state a test starts in
     return log_actor(deploy, {"model": model.state_dict(), "actor": actor.state_dict()},
-                     registered_model_name, description)
+                     registered_model_name, description, example=start)
 
 
 __all__ = ["ARTIFACT", "ActorModel", "decisions_frame", "load_logged_actor", "log_actor", "log_run_actor",
