@@ -662,3 +662,16 @@ def test_curves_drawn_over_their_first_episodes(tmp_path, monkeypatch):
            tmp_path / "c", "unused", "t")
     (line,) = drawn["fig"].axes[0].get_lines()
     assert list(line.get_xdata()) == [0, 1, 2, 3] and len(MR0) > 4
+
+
+def test_curves_in_one_panel_per_label_prefix(tmp_path, monkeypatch):
+    from gne.report import plots
+    drawn = {}
+    monkeypatch.setattr(plots, "_save", lambda fig, path: drawn.setdefault("fig", fig) and path)
+    rows = [TableRow("acrobot", label, pool([MR0, MR1], [0, 1], 1.8, 200), rbar=1.8, histories={0: MR0, 1: MR1})
+            for label in ("RSActor, a", "DQN-G&E, b", "RSActor, c", "other")]
+    figure(Experiment("e", "t", rows=[], kind="curves", options={"panels": ["RSActor", "DQN"]}), rows,
+           tmp_path / "c", "unused", "t")
+    axes = drawn["fig"].axes
+    assert [ax.get_title() for ax in axes] == ["acrobot: RSActor", "acrobot: DQN", "acrobot"]
+    assert [len(ax.get_lines()) for ax in axes] == [2, 1, 1]

@@ -34,18 +34,27 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
+def panel_of(label: str, panels: Sequence[str]) -> str:
+    """The first of ``panels`` (label prefixes) that ``label`` starts with; "" for none."""
+    return next((p for p in panels if label.startswith(p)), "")
+
+
 def learning_curves(rows: Sequence[TableRow], path: Path, title: str = "",
-                    dashed: Sequence[str] = (), episodes: Optional[int] = None) -> Optional[Path]:
+                    dashed: Sequence[str] = (), episodes: Optional[int] = None,
+                    panels: Sequence[str] = ()) -> Optional[Path]:
     """Mean reward per episode, mean over seeds with a 90 % CI band, one curve per row, one
     panel per env; rows named in ``dashed`` are drawn as a dashed line at their MAR;
-    ``episodes``: only τ = 0..episodes (longer runs drawn over their first episodes)."""
+    ``episodes``: only τ = 0..episodes (longer runs drawn over their first episodes);
+    ``panels``: label prefixes, one panel per env and prefix (a row in the first its label
+    starts with), the y axes shared."""
     rows = [r for r in rows if r.histories]
     if not rows:
         return None
-    envs = list(dict.fromkeys(r.env for r in rows))
-    fig, axes = plt.subplots(1, len(envs), figsize=(7 * len(envs), 4.5), squeeze=False)
-    for ax, env in zip(axes[0], envs, strict=True):
-        for r in (r for r in rows if r.env == env):
+    keys = list(dict.fromkeys((r.env, panel_of(r.label, panels)) for r in rows))
+    fig, axes = plt.subplots(1, len(keys), figsize=(7 * len(keys), 4.5), squeeze=False,
+                             sharey=bool(panels))
+    for ax, (env, panel) in zip(axes[0], keys, strict=True):
+        for r in (r for r in rows if (r.env, panel_of(r.label, panels)) == (env, panel)):
             hs = [r.histories[s][:None if episodes is None else episodes + 1] for s in sorted(r.histories)]
             if r.agent in dashed or r.label in dashed:
                 mar, _ = r.pooled.mar_mean_ci
@@ -58,7 +67,7 @@ def learning_curves(rows: Sequence[TableRow], path: Path, title: str = "",
             ax.fill_between(tau, mean - band, mean + band, color=line.get_color(), alpha=0.2)
         ax.set_xlabel("episode τ (0: random)")
         ax.set_ylabel("mean reward")
-        ax.set_title(env)
+        ax.set_title(f"{env}: {panel}" if panel else env)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     if title:

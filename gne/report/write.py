@@ -25,11 +25,12 @@ FigureWriter = Callable[[Experiment, Sequence[TableRow], Path, str, str], Option
 
 def curves(exp: Experiment, table: Sequence[TableRow], png: Path, uri: str, title: str) -> Optional[Path]:
     """Learning curves (Fig. 6); rows named in ``options["dashed"]`` as a line at their MAR,
-    ``options["episodes"]``: the first episodes only."""
+    ``options["episodes"]``: the first episodes only, ``options["panels"]``: label prefixes,
+    a panel each."""
     from gne.report import plots
 
     return plots.learning_curves(table, png, title, dashed=exp.options.get("dashed", ()),
-                                 episodes=exp.options.get("episodes"))
+                                 episodes=exp.options.get("episodes"), panels=exp.options.get("panels", ()))
 
 
 def grid(exp: Experiment, table: Sequence[TableRow], png: Path, uri: str, title: str) -> Optional[Path]:
