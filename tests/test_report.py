@@ -383,6 +383,12 @@ def test_experiment_definitions_compose(store):
     assert h6["DQN"] == hf["MBPO(DQN) 40k"] not in (h1["MBPO(DQN)"], hf["MBPO(DQN) 10k"])
     assert hf["MBPO(DQN) 40k"] == config_hash(compose(
         "env=acrobot", "explorer=none", "guide.real_transitions=false", "seed=0"))
+    # beyond the paper: its paper rows are Table 1's runs, its ensemble rows compose
+    hb = hashes("beyond")
+    assert len(hb) == len(load_experiment("beyond").rows)
+    for label in ("RSActor(n=100,L=10)", "DQN(n=100,L=10)-Guide&Explore", "SAC(n=500,L=20)-Guide&Explore"):
+        assert hb[label] == h1[label]
+    assert hb["RSActor(n=100,L=10), ensemble E=3 mean"] != h1["RSActor(n=100,L=10)"]
     t1 = load_experiment("table1")
     assert t1.quick == ("budget.N=10", "guide.steps_per_episode=2000")
     assert next(r for r in t1.rows if r.label == "RSActor(n=100K,L=20)").gpu

@@ -1,0 +1,40 @@
+"""Beyond the paper: the best uncertainty-aware agent per system next to the paper's agent,
+at the paper's budget (Table 1's N-T-n-L), 5 seeds.
+
+The paper's rows are Table 1's (the same runs). Ours take the ablation's winners
+(experiments/ablation.py, Acrobot over the first 20 episodes): the members' mean of an E = 3
+ensemble for RSActor, and for G&E the ensemble row of the G&E ablation; every member fitted
+with the ablation's capped fit, which is what keeps an E = 3 ensemble's N = 100 episodes on a
+CPU. Cartpole's row takes the Acrobot choice untested (no Cartpole ablation: its seed is
+≈ 1 CPU-hour before the ensemble's E fits). `make beyond` runs what is missing; many cores
+via `hydra/launcher=slurm` (docs/cluster.md).
+"""
+from experiments.ablation import ensemble
+from experiments.common import SEEDS, Experiment, Row
+from experiments.table1 import ACROBOT, CARTPOLE
+
+
+def paper(label: str) -> Row:
+    """Table 1's row of this name: its runs, its paper reference."""
+    return next(r for r in ACROBOT + CARTPOLE if r.label == label)
+
+
+ROWS = (
+    paper("RSActor(n=100,L=10)"),
+    Row("RSActor(n=100,L=10), ensemble E=3 mean", ["explorer=random", *ensemble(3, "mean")]),
+    paper("DQN(n=100,L=10)-Guide&Explore"),
+    Row("DQN(n=100,L=10)-G&E, ensemble E=3 TS1",
+        ["explorer=heating", "value=bootstrap", *ensemble(3)]),
+    paper("SAC(n=500,L=20)-Guide&Explore"),
+    Row("SAC(n=500,L=20)-G&E, ensemble E=3 mean",
+        ["guide=sac", "explorer=heating", "value=bootstrap", "model=ensemble", "model.members=3",
+         "model.propagation=mean"], env="cartpole"),
+)
+
+EXPERIMENT = Experiment(
+    name="beyond",
+    title="Beyond the paper: uncertainty-aware agents at Table 1's budget (MAR ↑, MRCP(r̄) ↓, "
+          "mean ± 90% CI over seeds)",
+    rows=ROWS,
+    seeds=SEEDS,
+)
