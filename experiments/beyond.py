@@ -3,7 +3,7 @@ at the paper's budget (Table 1's N-T-n-L), 5 seeds.
 
 The paper's rows are Table 1's (the same runs). Ours take the ablation's winners
 (experiments/ablation.py, Acrobot over the first 20 episodes): the members' mean of an E = 3
-ensemble for RSActor, and for G&E the ensemble row of the G&E ablation; every member fitted
+ensemble for both RSActor and G&E (the G&E ablation's best row too); every member fitted
 with the ablation's capped fit, which is what keeps an E = 3 ensemble's N = 100 episodes on a
 CPU. Cartpole's row takes the Acrobot choice untested (no Cartpole ablation: its seed is
 ≈ 1 CPU-hour before the ensemble's E fits). `make beyond` runs what is missing; many cores
@@ -23,8 +23,8 @@ ROWS = (
     paper("RSActor(n=100,L=10)"),
     Row("RSActor(n=100,L=10), ensemble E=3 mean", ["explorer=random", *ensemble(3, "mean")]),
     paper("DQN(n=100,L=10)-Guide&Explore"),
-    Row("DQN(n=100,L=10)-G&E, ensemble E=3 TS1",
-        ["explorer=heating", "value=bootstrap", *ensemble(3)]),
+    Row("DQN(n=100,L=10)-G&E, ensemble E=3 mean",
+        ["explorer=heating", "value=bootstrap", *ensemble(3, "mean")]),
     paper("SAC(n=500,L=20)-Guide&Explore"),
     Row("SAC(n=500,L=20)-G&E, ensemble E=3 mean",
         ["guide=sac", "explorer=heating", "value=bootstrap", "model=ensemble", "model.members=3",
