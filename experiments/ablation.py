@@ -1,12 +1,15 @@
-"""Ablation: what each ingredient beyond the paper buys in early learning, Acrobot RSActor.
+"""Ablation: what each ingredient beyond the paper buys in early learning, Acrobot RSActor
+and DQN-G&E.
 
-Every row is RSActor(n=100,L=10) over the first 20 episodes (the part of a campaign a slow
-system affords, and where gne is least ahead of the paper's pace), with one fit for all
-rows: the capped fit of docs/benchmarks.md (1 500 gradient steps, warm patience 10, one lr
-drop), so that an ensemble of E members costs E capped fits and the table runs on a CPU.
-Read down the first column: E (ensemble size, PETS TS1), then propagation and the
-uncertainty score at E = 3, then the planner's aggregation (MPPI) and iCEM's warm start on
-the single model. MAR here is the mean of episodes 11-20, MRCP(1.8) within those 20.
+Every row is RSActor(n=100,L=10) or DQN(n=100,L=10)-G&E over the first 20 episodes (the
+part of a campaign a slow system affords, and where gne is least ahead of the paper's
+pace), with one fit for all rows: the capped fit of docs/benchmarks.md (1 500 gradient
+steps, warm patience 10, one lr drop), so that an ensemble of E members costs E capped fits
+and the table runs on a CPU. Read down the first column: E (ensemble size, PETS TS1), then
+propagation and the uncertainty score at E = 3, then the planner's aggregation (MPPI) and
+iCEM's warm start on the single model; then the same ingredients under G&E (the guide
+heated, bootstrap score; the guide trains on the same model, the ensemble's propagation
+included). MAR here is the mean of episodes 11-20, MRCP(1.8) within those 20.
 """
 from experiments.common import Experiment, Row
 
@@ -21,6 +24,7 @@ def ensemble(members: int, propagation: str = "TS1", *more: str) -> tuple[str, .
 
 
 RS = ("explorer=random", *N20)
+GE = ("explorer=heating", "value=bootstrap", *N20)
 
 ROWS = (
     Row("RSActor, DMDN (E=1)", [*RS, *FIT]),
@@ -34,12 +38,19 @@ ROWS = (
     # weights them all alike; λ = 0.02 leaves an effective sample size of a few rollouts
     Row("RSActor, DMDN, MPPI λ=0.02", [*RS, *FIT, "planner.aggregate=mppi", "planner.temperature=0.02"]),
     Row("RSActor, DMDN, keep best (iCEM)", [*RS, *FIT, "planner.keep_best=true"]),
+    Row("DQN-G&E, DMDN (E=1)", [*GE, *FIT]),
+    Row("DQN-G&E, ensemble E=3 TS1", [*GE, *ensemble(3)]),
+    Row("DQN-G&E, ensemble E=5 TS1", [*GE, *ensemble(5)]),
+    Row("DQN-G&E, ensemble E=3 mean", [*GE, *ensemble(3, "mean")]),
+    Row("DQN-G&E, ensemble E=3 TS1, optimistic κ=1", [*GE, *ensemble(3, "TS1", "value.kappa=1")]),
+    Row("DQN-G&E, ensemble E=3 mean, optimistic κ=1", [*GE, *ensemble(3, "mean", "value.kappa=1")]),
+    Row("DQN-G&E, DMDN, keep best (iCEM)", [*GE, *FIT, "planner.keep_best=true"]),
 )
 
 EXPERIMENT = Experiment(
     name="ablation",
     title="Ablation: ensemble size, propagation, uncertainty score and planner ideas "
-          "(Acrobot RSActor(n=100,L=10), first 20 episodes, capped fit)",
+          "(Acrobot RSActor(n=100,L=10) and DQN(n=100,L=10)-G&E, first 20 episodes, capped fit)",
     rows=ROWS,
     seeds=(0, 1, 2),
 )
