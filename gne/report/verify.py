@@ -57,7 +57,7 @@ DATA = (".md", ".csv", ".series.csv")  # an artifact's data files; its .png is n
 # becomes whole is compared whether listed or not.
 KNOWN_INCOMPLETE: dict[str, str] = {
     "table1": ("only seed 0 of its CPU rows but DQN-G&E was archived (its store was lost); the rest is "
-               "remade row by row (model-free DQN and DQN-G&E: done)"),
+               "remade row by row (model-free DQN and DQN-G&E: done; MBPO(DQN): seeds 1, 3)"),
     "table1.quick": "its seed-0 quick runs were made in a store outside the project, before the archive",
     "fig6": "Table 1's Acrobot rows: whole with table1",
     "fig6b": "Table 1's Cartpole rows: whole with table1",
