@@ -3,10 +3,11 @@ at the paper's budget (Table 1's N-T-n-L), 5 seeds.
 
 The paper's rows are Table 1's (the same runs). Ours take the ablation's winners
 (experiments/ablation.py, Acrobot over the first 20 episodes): the members' mean of an E = 3
-ensemble for both RSActor and G&E (the G&E ablation's best row too); every member fitted
-with the ablation's capped fit, which is what keeps an E = 3 ensemble's N = 100 episodes on a
-CPU. Cartpole's row takes the Acrobot choice untested (no Cartpole ablation: its seed is
-≈ 1 CPU-hour before the ensemble's E fits). `make beyond` runs what is missing; many cores
+ensemble for both RSActor and G&E (the G&E ablation's best row too); every Acrobot member
+fitted with the ablation's capped fit, which is what keeps an E = 3 ensemble's N = 100
+episodes on a CPU. Cartpole's row takes the Acrobot choice untested (no Cartpole ablation: its
+seed is ≈ 1 CPU-hour before the ensemble's E fits), its members with Cartpole's own fit (the
+cap was measured on Acrobot only). `make beyond` runs what is missing; many cores
 via `hydra/launcher=slurm` (docs/cluster.md).
 """
 from experiments.ablation import ensemble
