@@ -13,7 +13,7 @@ venv: .venv/.installed
 .venv/.installed: pyproject.toml
 	test -x $(PY) || python3 -m venv .venv
 	$(PIP) install -q $(TORCH)
-	$(PIP) install -q -e '.[test,lint,cluster]'
+	$(PIP) install -q -e '.[test,lint,cluster,sbx]'
 	touch $@
 
 # A short Acrobot experiment (RSActor, 20 episodes) into the default store ./mlflow.db.

@@ -13,10 +13,15 @@ The guide exposes the squashed Gaussian policy as the explorers need it: ``act(s
 the deterministic action in action-space units (SB3's ``predict(deterministic=True)``:
 tanh of the Gaussian mean, rescaled to the Box), ``dist(s) = Normal(μ(s), σ(s))`` for
 HEATINGEXPLORE's N(μ(s), T_i), and ``value(s) = min(Q_1, Q_2)(s, μ(s))`` for BOOTSTRAP.
+
+``backend`` picks who trains it: ``sb3`` (LeanSAC, bit for bit SB3's SAC) or ``sbx`` (SBX on
+JAX, the optional extra; gne/guides/sbx_sac.py says what differs). The guide's reads are the
+same torch code for both: SBX's weights are copied into a torch policy after every episode.
 """
 from __future__ import annotations
 
 import copy
+import importlib.util
 import io
 import time
 from dataclasses import dataclass, field
@@ -27,6 +32,8 @@ import torch
 from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.sac.policies import SACPolicy
 
 from gne.bricks import GUIDES, Guide
 from gne.config import APPLIED, DYNA, NEUTRAL, ConfigError, GuideConfig, positive, require
@@ -73,6 +80,9 @@ class SACConfig(GuideConfig):
     # torch's fused Adam for the actor and critics (LeanSAC, docs/guide_profile.md): ≈ 1.05x
     # more gradient steps per CPU-second, but not SB3's Adam bit for bit (runs drift apart)
     fused_adam: bool = field(default=False, metadata=NEUTRAL)
+    # who trains the guide: "sb3" (LeanSAC) or "sbx" (SBX on JAX, the `sbx` extra: ≈ 2.5x the
+    # gradient steps per CPU-second at 20 steps a call; its own SAC, so its own runs)
+    backend: str = field(default="sb3", metadata=NEUTRAL)
 
     def check(self) -> None:
         super().check()
@@ -90,6 +100,13 @@ class SACConfig(GuideConfig):
             ent_coef_value(self.ent_coef)
         except ValueError as err:
             raise ConfigError(f"guide.ent_coef {err}") from None
+        require(self.backend in ("sb3", "sbx"),
+                f"guide.backend must be 'sb3' or 'sbx', got {self.backend!r}")
+        if self.backend == "sbx":
+            require(importlib.util.find_spec("sbx") is not None,
+                    "guide.backend=sbx needs the sbx extra: pip install -e '.[sbx]'")
+            require(not self.fused_adam,
+                    "guide.fused_adam is LeanSAC's (backend sb3); SBX trains with optax's Adam")
 
 
 def ent_coef_value(ent_coef: str | float) -> str | float:
@@ -150,7 +167,8 @@ class SACGuide(Guide):
             raise ConfigError(f"guide=sac needs a bounded Box action space (SAC squashes with "
                               f"tanh); {system.name} has {space}")
         self.cfg, self.system, self.seed, self.device = cfg, system, seed, torch.device(device)
-        self.agent: SAC | None = None
+        self.agent: OffPolicyAlgorithm | None = None  # LeanSAC, or SBX's SAC (backend sbx)
+        self._mirror: SACPolicy | None = None  # backend sbx: the torch copy the reads use
         self.episodes = 0  # learn() calls so far
         self._low = torch.as_tensor(space.low, dtype=torch.float32, device=self.device)
         self._half = torch.as_tensor((space.high - space.low) / 2, dtype=torch.float32, device=self.device)
@@ -189,7 +207,7 @@ class SACGuide(Guide):
         env = self._env(model, traces, seed=_seed())
         fresh = self.agent is None or c.from_scratch
         if self.agent is None or c.from_scratch:  # == fresh (spelled out for the type checker)
-            self.agent = agent = self.sb3(c, env, seed=_seed(), device=self.device)
+            self.agent = agent = self._build(env, seed=_seed())
         else:
             agent = self.agent
             agent.set_env(env)  # force_reset: the old env's last obs are not reused
@@ -201,7 +219,11 @@ class SACGuide(Guide):
         rewards = _ModelRewards()
         agent.learn(c.steps_per_episode, callback=rewards, reset_num_timesteps=fresh,
                     progress_bar=False)
-        if not all(torch.isfinite(p).all() for p in agent.policy.parameters()):
+        if c.backend == "sbx":
+            from gne.guides import sbx_sac
+            assert isinstance(agent, sbx_sac.SBXSAC)
+            self._mirror = sbx_sac.mirror(agent, self._mirror, self.device)
+        if not all(torch.isfinite(p).all() for p in self._policy().parameters()):
             raise FloatingPointError(
                 "SAC guide weights became non-finite: check the model's rollouts "
                 f"(guide.horizon={c.horizon}) or lower guide.learning_rate={c.learning_rate}")
@@ -215,24 +237,42 @@ class SACGuide(Guide):
             "guide_ent_coef": self.ent_coef,
         }
 
+    def _build(self, env, seed: int) -> OffPolicyAlgorithm:
+        if self.cfg.backend == "sbx":
+            from gne.guides import sbx_sac
+            return sbx_sac.build(self.cfg, env, seed, ent_coef_value(self.cfg.ent_coef))
+        return self.sb3(self.cfg, env, seed=seed, device=self.device)
+
     @property
     def ent_coef(self) -> float:
         """The entropy coefficient α now (learned or fixed)."""
         a = self._agent()
+        if not isinstance(a, SAC):
+            from gne.guides import sbx_sac
+            assert isinstance(a, sbx_sac.SBXSAC)
+            return sbx_sac.ent_coef(a)
         if a.log_ent_coef is not None:
             return float(torch.exp(a.log_ent_coef.detach()).item())
         return float(a.ent_coef_tensor.item())
 
     # -- the policy and the value, batched: obs [n, d_s] float32, one forward ---------------
-    def _agent(self) -> SAC:
+    def _agent(self) -> OffPolicyAlgorithm:
         if self.agent is None:
             raise RuntimeError("the SAC guide has not learned yet: call learn(model, traces) "
                                "or load_state_dict() first")
         return self.agent
 
+    def _policy(self) -> SACPolicy:
+        """The torch actor and critics the reads use: SB3's own, or SBX's copied."""
+        agent = self._agent()
+        if isinstance(agent, SAC):
+            return agent.policy
+        assert self._mirror is not None
+        return self._mirror
+
     def _gaussian(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The actor's pre-tanh Gaussian: mean and log σ, [n, d_a] each."""
-        mean, log_std, _ = self._agent().actor.get_action_dist_params(
+        mean, log_std, _ = self._policy().actor.get_action_dist_params(
             torch.as_tensor(obs, dtype=torch.float32))
         return mean, log_std
 
@@ -242,7 +282,7 @@ class SACGuide(Guide):
     def _mean(self, obs: torch.Tensor) -> torch.Tensor:
         """The Gaussian's mean m(s) alone: ``get_action_dist_params``' first steps, without
         the log σ head the planner does not read (the same arithmetic, bit for bit)."""
-        actor = self._agent().actor
+        actor = self._policy().actor
         features = actor.extract_features(torch.as_tensor(obs, dtype=torch.float32), actor.features_extractor)
         return actor.mu(actor.latent_pi(features))
 
@@ -276,9 +316,8 @@ class SACGuide(Guide):
         the planner for reaching states the guide knows least.
         """
         obs = torch.as_tensor(obs, dtype=torch.float32)
-        agent = self._agent()
         squashed = torch.tanh(self._mean(obs))  # critics take actions in [-1, 1]
-        return torch.cat(agent.critic(obs, squashed), dim=1).min(dim=1).values
+        return torch.cat(self._policy().critic(obs, squashed), dim=1).min(dim=1).values
 
     # -- checkpoints: the SB3 zip (weights, optimisers, α, counters) and, for a SAC that is
     # continued across episodes, the replay buffer (a fresh one is built every episode
@@ -286,6 +325,11 @@ class SACGuide(Guide):
     def state_dict(self) -> dict | None:
         if self.agent is None:
             return None
+        if not isinstance(self.agent, SAC):
+            from gne.guides import sbx_sac
+            assert isinstance(self.agent, sbx_sac.SBXSAC)
+            return {"backend": "sbx", **sbx_sac.state(self.agent, not self.cfg.from_scratch),
+                    "episodes": self.episodes}
         zipped = io.BytesIO()
         self.agent.save(zipped)
         buf = None
@@ -300,11 +344,20 @@ class SACGuide(Guide):
             return
         # LeanSAC.load builds fresh networks before loading the weights, which draws from the
         # global RNGs: keep them, so a restored run goes on exactly as an uninterrupted one
+        backend = state.get("backend", "sb3")
+        if backend != self.cfg.backend:
+            raise ConfigError(f"this SAC guide checkpoint was trained by guide.backend={backend}, "
+                              f"not {self.cfg.backend}")
         rngs = global_rngs()
         try:
-            self.agent = self.SB3.load(io.BytesIO(state["sb3"]), device=self.device)
-            if state.get("buffer") is not None:
-                self.agent.load_replay_buffer(io.BytesIO(state["buffer"]))
+            if backend == "sbx":
+                from gne.guides import sbx_sac
+                self.agent = sbx_sac.load(state)
+                self._mirror = sbx_sac.mirror(self.agent, None, self.device)
+            else:
+                self.agent = self.SB3.load(io.BytesIO(state["sb3"]), device=self.device)
+                if state.get("buffer") is not None:
+                    self.agent.load_replay_buffer(io.BytesIO(state["buffer"]))
         finally:
             set_global_rngs(rngs)
         self.episodes = int(state.get("episodes", 0))

@@ -32,6 +32,7 @@ from gne.config import Config, RunnerConfig, hashed
 from gne.device import resolve_device
 from gne.errors import ConfigError
 from gne.guides.replay import buffer_state, load_buffer_state
+from gne.guides.sac import SACConfig
 from gne.runners.common import EpisodeLog
 from gne.seeds import global_rngs, set_global_rngs
 from gne.systems import System
@@ -144,6 +145,9 @@ class ModelFreeRunner(Runner):
         if not GUIDES.implemented(cfg.guide):
             raise ConfigError(f"runner=model_free trains a guide's algorithm, and guide={cfg.guide.kind}: "
                               "set guide=dqn_paper or guide=sac_paper")
+        if isinstance(cfg.guide, SACConfig) and cfg.guide.backend != "sb3":
+            raise ConfigError(f"runner=model_free trains SB3's SAC; guide.backend={cfg.guide.backend} "
+                              "is the Dyna guide's only: leave guide.backend=sb3")
         self.guide_cls = GUIDES.get(cfg.guide)
         self.name = self.agent_name(cfg)
         self.state: Optional[dict[str, Any]] = None
