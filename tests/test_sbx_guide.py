@@ -116,3 +116,10 @@ def test_the_backend_keeps_sb3_hashes_and_changes_its_own():
     base = ["env=cartpole", "guide=sac", "explorer=heating", "value=bootstrap"]
     assert config_hash(compose(*base)) == config_hash(compose(*base, "guide.backend=sb3"))
     assert config_hash(compose(*base)) != config_hash(compose(*base, "guide.backend=sbx"))
+
+
+def test_the_preset_is_the_default_guide_on_sbx():
+    from gne.config import config_hash
+    preset = compose("env=cartpole", "guide=sac_sbx")
+    assert preset.guide.backend == "sbx"
+    assert config_hash(preset) == config_hash(compose("env=cartpole", "guide=sac", "guide.backend=sbx"))
