@@ -3,6 +3,7 @@
 The toy system is x' = clip(x + 0.1·a, −1, 1) with reward −|x'| and an asymmetric action
 Box [−1, 2] (so that rescaling mistakes show); its exact dynamics serve as the model.
 """
+import importlib.util
 import random
 
 import gymnasium as gym
@@ -131,10 +132,16 @@ def test_act_dist_value_shapes_and_bounds(toy):
     assert torch.allclose(v, q.min(1).values, atol=1e-5)
 
 
+# every backend of the guide resumes exactly (sbx: the optional extra, tests/test_sbx_guide.py)
+BACKENDS = ["sb3", pytest.param("sbx", marks=pytest.mark.skipif(
+    importlib.util.find_spec("sbx") is None, reason="the sbx extra is not installed"))]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("from_scratch", [False, True])
-def test_state_dict_round_trip_and_exact_resume(toy, from_scratch):
+def test_state_dict_round_trip_and_exact_resume(toy, from_scratch, backend):
     system, traces = toy
-    cfg = small(steps_per_episode=500, from_scratch=from_scratch)
+    cfg = small(steps_per_episode=500, from_scratch=from_scratch, backend=backend)
     model = ToyModel()
     uninterrupted = SACGuide(cfg, system, seed=0)
     reseed(10)

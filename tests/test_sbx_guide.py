@@ -1,6 +1,7 @@
 """The SAC guide on SBX (``guide.backend=sbx``, gne/guides/sbx_sac.py): it learns, its torch
-copy reads as SBX's own networks do, its target critics count SB3's interval, it resumes
-exactly, and the configs it cannot serve say so. The toy system is tests/test_sac.py's."""
+copy reads as SBX's own networks do, its target critics count SB3's interval, its checkpoint
+names it (exact resume: tests/test_sac.py, over both backends), and the configs it cannot
+serve say so. The toy system is tests/test_sac.py's."""
 import numpy as np
 import optax
 import pytest
@@ -72,28 +73,12 @@ def jax_leaves(tree):
     return jax.tree_util.tree_leaves(tree)
 
 
-@pytest.mark.parametrize("from_scratch", [False, True])
-def test_exact_resume(toy, from_scratch):  # noqa: F811 (the fixture imported above)
-    system, traces = toy
-    cfg = small(steps_per_episode=400, from_scratch=from_scratch, backend="sbx")
-    model = ToyModel()
-    uninterrupted = SACGuide(cfg, system, seed=0)
-    reseed(10)
-    uninterrupted.learn(model, traces[:2])
-    state = uninterrupted.state_dict()
-    assert state["backend"] == "sbx" and (state["buffer"] is None) == from_scratch
-    restored = SACGuide(cfg, system, seed=0)
-    restored.load_state_dict(state)
-    obs = torch.rand(9, 1) * 2 - 1
-    assert torch.equal(restored.act(obs), uninterrupted.act(obs))
-    assert restored.ent_coef == uninterrupted.ent_coef
-    for guide in (uninterrupted, restored):  # the next episode, from the same RNG state
-        reseed(11)
-        guide.learn(model, traces)
-    assert torch.equal(restored.act(obs), uninterrupted.act(obs))
-    assert torch.equal(restored.value(obs), uninterrupted.value(obs))
+def test_a_checkpoint_names_its_backend(learned, toy):  # noqa: F811 (the fixture imported above)
+    """Exact resume is tests/test_sac.py's, over both backends."""
+    state = learned[0].state_dict()
+    assert state["backend"] == "sbx" and state["buffer"] is not None
     with pytest.raises(ConfigError, match="trained by guide.backend=sbx, not sb3"):
-        SACGuide(small(), system, seed=0).load_state_dict(state)
+        SACGuide(small(), toy[0], seed=0).load_state_dict(state)
 
 
 @pytest.mark.parametrize("over, key", [
