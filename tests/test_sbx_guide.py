@@ -108,3 +108,12 @@ def test_the_preset_is_the_default_guide_on_sbx():
     preset = compose("env=cartpole", "guide=sac_sbx")
     assert preset.guide.backend == "sbx"
     assert config_hash(preset) == config_hash(compose("env=cartpole", "guide=sac", "guide.backend=sbx"))
+
+
+def test_a_served_actor_on_sbx_requires_it():
+    from types import SimpleNamespace
+
+    from gne.serve.actor_model import _requirements
+    names = [r.split("==")[0] for r in _requirements(SimpleNamespace(guide=SACConfig(backend="sbx")))]
+    assert {"sbx-rl", "jax", "torch", "stable-baselines3"} <= set(names)
+    assert "sbx-rl" not in [r.split("==")[0] for r in _requirements(SimpleNamespace(guide=SACConfig()))]

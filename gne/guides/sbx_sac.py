@@ -24,6 +24,7 @@ XLA runs on one CPU thread unless ``XLA_FLAGS`` says otherwise before jax is fir
 from __future__ import annotations
 
 import io
+import logging
 import math
 import os
 
@@ -31,6 +32,9 @@ import os
 os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
 
 import jax  # noqa: E402
+
+# jax reports every accelerator plugin it does not find (TPU, ...) at INFO: not news in a run's log
+logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)
 import numpy as np  # noqa: E402
 import optax  # noqa: E402
 import sbx  # noqa: E402

@@ -37,6 +37,7 @@ from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
 from omegaconf import OmegaConf
 
 from gne.errors import ConfigError
+from gne.guides.sac import SACConfig
 from gne.logs import DECISION_COLUMNS, PREDICTED
 from gne.serve.decide import Decider, DeployConfig, system_of_env
 from gne.systems import make_system
@@ -185,9 +186,11 @@ def signature(cfg: DeployConfig) -> ModelSignature:
                                               ParamSpec("seed", "long", None)]))
 
 
-def _requirements() -> list[str]:
+def _requirements(cfg: DeployConfig) -> list[str]:
+    """The pinned distributions the served actor loads with (its guide's backend included)."""
     out = []
-    for dist in _REQUIREMENTS:
+    sbx = isinstance(cfg.guide, SACConfig) and cfg.guide.backend == "sbx"  # its checkpoint is SBX's
+    for dist in (*_REQUIREMENTS, *(("sbx-rl", "jax") if sbx else ())):
         try:
             out.append(f"{dist}=={metadata.version(dist)}")
         except metadata.PackageNotFoundError:
@@ -226,7 +229,7 @@ def log_actor(cfg: DeployConfig, state: dict[str, Any], registered_model_name: O
         try:
             info = mlflow.pyfunc.log_model(name=ARTIFACT, python_model=ActorModel(),
                                            artifacts={ARTIFACT: str(folder)}, signature=signature(cfg),
-                                           input_example=sample, pip_requirements=_requirements(),
+                                           input_example=sample, pip_requirements=_requirements(cfg),
                                            registered_model_name=registered_model_name)
         finally:
             torch.set_num_threads(threads)
