@@ -16,9 +16,11 @@ from gne.planning.values import Bootstrap, BootstrapConfig, TotalConfig, TotalRe
 from tests.helpers import linear_system
 
 
-def fitted(E=3, propagation="mean", kind="dmdn", K=1, sampling="det", bootstrap=True, seed=0):
+def fitted(E=3, propagation="mean", kind="dmdn", K=1, sampling="det", bootstrap=True, seed=0,
+           fast_tanh=False):
     cfg = EnsembleConfig(members=E, propagation=propagation, bootstrap=bootstrap,
-                         member=MDNConfig(kind=kind, K=K, hidden=[16, 16], max_epochs=4, sampling=sampling))
+                         member=MDNConfig(kind=kind, K=K, hidden=[16, 16], max_epochs=4, sampling=sampling,
+                                          fast_tanh=fast_tanh))
     model = EnsembleModel.for_dims(cfg, obs_dim=2, act_dim=3, n_actions=3)
     s, a, s2 = linear_system(300)
     torch.manual_seed(seed)
@@ -38,15 +40,20 @@ OBS = torch.as_tensor(linear_system(40, seed=1)[0])
 ACT = torch.as_tensor(linear_system(40, seed=1)[1])
 
 
-@pytest.mark.parametrize("kind,K,sampling", [("dmdn", 1, "det"), ("dmdn", 3, "det"), ("darmdn", 1, "det"),
-                                             ("darmdn", 2, "det")])
-def test_one_batched_forward_is_every_members_own_step(kind, K, sampling):
-    model = fitted(kind=kind, K=K, sampling=sampling)
+@pytest.mark.parametrize("kind,K,sampling,fast", [("dmdn", 1, "det", False), ("dmdn", 3, "det", False),
+                                                  ("darmdn", 1, "det", False), ("darmdn", 2, "det", False),
+                                                  ("darmdn", 1, "det", True)])
+def test_one_batched_forward_is_every_members_own_step(kind, K, sampling, fast):
+    model = fitted(kind=kind, K=K, sampling=sampling, fast_tanh=fast)
     preds = model.predict(OBS, ACT)
     assert preds.shape == (3, 40, 2)
     for e, member in enumerate(model.members):
         torch.testing.assert_close(preds[e], member.step(OBS, ACT), atol=1e-5, rtol=0)
     assert not torch.allclose(preds[0], preds[1])  # bootstrap and init: members differ
+    from gne.models.ensemble import StackedMLP
+    from gne.models.mixture import fast_tanh
+    tanhs = {m.tanh for m in model.net.modules() if isinstance(m, StackedMLP)}
+    assert tanhs == {fast_tanh if fast else torch.tanh}  # the stack keeps the members' tanh
 
 
 def test_propagation_rules():

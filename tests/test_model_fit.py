@@ -117,3 +117,37 @@ def test_model_acrobot_fast_is_the_measured_lever_config():
              "model.warm_from=2400")
     assert config_hash(compose("env=acrobot", "model=acrobot_fast")) == config_hash(compose("env=acrobot", *knobs))
     assert config_hash(compose("env=acrobot", "model=acrobot_fast")) != config_hash(compose("env=acrobot"))
+
+
+# -- model.fast_tanh: the hidden layers' tanh as 2·σ(2x) − 1 ----------------------------------
+
+def test_fast_tanh_is_tanh_to_float_rounding_with_its_gradient():
+    from gne.models.mixture import fast_tanh
+    x = torch.cat([torch.linspace(-30, 30, 20001), torch.randn(20000) * 3]).requires_grad_()
+    y = fast_tanh(x)
+    assert (y - torch.tanh(x)).abs().max() < 2.5e-7 and not torch.equal(y, torch.tanh(x))
+    (g,) = torch.autograd.grad(y.sum(), x)
+    assert (g - (1 - torch.tanh(x) ** 2)).abs().max() < 1e-6
+
+
+@pytest.mark.parametrize("kind", ["dmdn", "darmdn"])
+def test_fast_tanh_builds_the_same_net_with_the_other_tanh(kind):
+    from gne.models.mixture import FastTanh
+    nets = {}
+    for fast in (False, True):
+        torch.manual_seed(0)
+        m = MDNModel.for_dims(MDNConfig(kind=kind, hidden=[16, 16], fast_tanh=fast), obs_dim=2,
+                              act_dim=3, n_actions=3)
+        nets[fast] = m
+        acts = {type(mod) for mod in m.net.modules() if isinstance(mod, (torch.nn.Tanh, FastTanh))}
+        assert acts == {FastTanh if fast else torch.nn.Tanh}
+    s, a, _ = linear_system(50)
+    s, a = torch.as_tensor(s), torch.as_tensor(a)
+    slow, fast = nets[False].step(s, a), nets[True].step(s, a)  # the same initial weights
+    assert (slow - fast).abs().max() < 1e-5
+
+
+def test_fast_tanh_is_in_the_hash_only_when_on():
+    base = config_hash(compose("env=cartpole"))
+    assert config_hash(compose("env=cartpole", "model.fast_tanh=false")) == base
+    assert config_hash(compose("env=cartpole", "model.fast_tanh=true")) != base

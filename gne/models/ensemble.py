@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
-from typing import Optional, TypeVar
+from typing import Callable, Optional, TypeVar
 
 import numpy as np
 import torch
@@ -31,6 +31,7 @@ from torch import nn
 from gne.bricks import MODELS, Model
 from gne.config import ModelConfig, require
 from gne.models.mdn import DARMDN, DMDN, MDNConfig, MDNModel
+from gne.models.mixture import FastTanh, fast_tanh
 
 PROPAGATIONS = ("TS1", "TSinf", "mean")
 Net = TypeVar("Net", bound=nn.Module)
@@ -66,21 +67,23 @@ class StackedMLP(nn.Module):
     def __init__(self, mlps: list[nn.Sequential]):
         super().__init__()
         self.E = len(mlps)
-        self.layers: list[Optional[tuple[torch.Tensor, torch.Tensor]]] = []  # None: tanh
+        self.layers: list[Optional[tuple[torch.Tensor, torch.Tensor]]] = []  # None: the tanh
+        self.tanh: Callable[[torch.Tensor], torch.Tensor] = torch.tanh
         for mods in zip(*mlps, strict=True):
             if isinstance(mods[0], nn.Linear):
                 w = torch.stack([m.weight.detach().T for m in mods])  # [E, in, out]
                 b = torch.stack([m.bias.detach() for m in mods]).unsqueeze(1)  # [E, 1, out]
                 self.layers.append((w, b))
-            elif isinstance(mods[0], nn.Tanh):
+            elif isinstance(mods[0], (nn.Tanh, FastTanh)):
                 self.layers.append(None)
+                self.tanh = fast_tanh if isinstance(mods[0], FastTanh) else torch.tanh
             else:
                 raise TypeError(f"StackedMLP stacks Linear and Tanh layers, got {type(mods[0]).__name__}")
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         h = x.reshape(self.E, -1, x.shape[-1])
         for layer in self.layers:
-            h = torch.tanh(h) if layer is None else torch.baddbmm(layer[1], h, layer[0])
+            h = self.tanh(h) if layer is None else torch.baddbmm(layer[1], h, layer[0])
         return h.reshape(-1, h.shape[-1])
 
 

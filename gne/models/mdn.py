@@ -41,10 +41,10 @@ from gne.models.mixture import (  # noqa: F401
 class DMDN(nn.Module):
     """Deep mixture density network: x -> (logits [B,K], μ [B,K,D], log σ [B,K,D])."""
 
-    def __init__(self, d_in: int, d_out: int, K: int, hidden: list[int]):
+    def __init__(self, d_in: int, d_out: int, K: int, hidden: list[int], fast_tanh: bool = False):
         super().__init__()
         self.K, self.D = K, d_out
-        self.net = _mlp(d_in, hidden, K * (1 + 2 * d_out))
+        self.net = _mlp(d_in, hidden, K * (1 + 2 * d_out), fast_tanh)
 
     def params(self, x: torch.Tensor) -> Mixture:
         out = self.net(x)
@@ -79,10 +79,10 @@ class DMDN(nn.Module):
 class DARMDN(nn.Module):
     """Deep autoregressive MDN: p(y | x) = Π_j p(y_j | x, y_{<j}), each a univariate K-mixture."""
 
-    def __init__(self, d_in: int, d_out: int, K: int, hidden: list[int]):
+    def __init__(self, d_in: int, d_out: int, K: int, hidden: list[int], fast_tanh: bool = False):
         super().__init__()
         self.K, self.D = K, d_out
-        self.nets = nn.ModuleList(_mlp(d_in + j, hidden, 3 * K) for j in range(d_out))
+        self.nets = nn.ModuleList(_mlp(d_in + j, hidden, 3 * K, fast_tanh) for j in range(d_out))
 
     def _params_j(self, j: int, xj: torch.Tensor) -> Mixture:
         out = self.nets[j](xj)
@@ -171,6 +171,9 @@ class MDNConfig(ModelConfig):
     # lr, patience and lr_drops, even when warm): the first episodes' fits are cheap and are
     # what the pace of learning (MRCP) rides on (docs/benchmarks.md)
     warm_from: int = field(default=0, metadata=NEUTRAL)
+    # the hidden layers' tanh as 2·σ(2x) − 1 (gne/models/mixture.py): the same function to float32
+    # rounding in about half the CPU time; other bits, so a run with it is its own
+    fast_tanh: bool = field(default=False, metadata=NEUTRAL)
 
     def check(self) -> None:
         require(self.kind in ("dmdn", "darmdn"), f"model.kind={self.kind!r} is not one of dmdn, darmdn")
@@ -227,7 +230,8 @@ class MDNModel(Model):
         nets: dict[str, type[DMDN] | type[DARMDN]] = {"dmdn": DMDN, "darmdn": DARMDN}
         cls = nets[cfg.kind]
         # built on the CPU (the same initial weights whatever the device), then moved
-        self._new_net = lambda: cls(obs_dim + act_dim, obs_dim, cfg.K, list(cfg.hidden)).to(device)
+        self._new_net = lambda: cls(obs_dim + act_dim, obs_dim, cfg.K, list(cfg.hidden),
+                                    cfg.fast_tanh).to(device)
         self.net: DMDN | DARMDN = self._new_net()
         self.det = cfg.sampling == "det"
         self.fitted = False

@@ -38,10 +38,24 @@ def beta_weight(var: torch.Tensor, beta: float) -> torch.Tensor:
     return var.detach().clamp_min(1e-12) ** beta if beta else torch.ones_like(var)
 
 
-def _mlp(d_in: int, hidden: list[int], d_out: int) -> nn.Sequential:
+def fast_tanh(x: torch.Tensor) -> torch.Tensor:
+    """tanh(x) as 2·σ(2x) − 1: the same function to float32 rounding (|Δ| < 2.5e-7), in about half
+    of torch.tanh's CPU time (torch 2.13's float tanh costs ≈ 3.5× its sigmoid on this AVX2 CPU;
+    bench/bench_fast_tanh.py)."""
+    return torch.sigmoid(x * 2.0).mul(2.0).sub_(1.0)  # in place on mul's output: autograd-safe
+
+
+class FastTanh(nn.Module):
+    """``nn.Tanh`` through :func:`fast_tanh` (``model.fast_tanh``)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return fast_tanh(x)
+
+
+def _mlp(d_in: int, hidden: list[int], d_out: int, fast: bool = False) -> nn.Sequential:
     layers: list[nn.Module] = []
     for h in hidden:
-        layers += [nn.Linear(d_in, h), nn.Tanh()]
+        layers += [nn.Linear(d_in, h), FastTanh() if fast else nn.Tanh()]
         d_in = h
     layers.append(nn.Linear(d_in, d_out))
     return nn.Sequential(*layers)
