@@ -57,7 +57,7 @@ DATA = (".md", ".csv", ".series.csv")  # an artifact's data files; its .png is n
 # becomes whole is compared whether listed or not.
 KNOWN_INCOMPLETE: dict[str, str] = {
     "table1": ("only seed 0 of its CPU rows but DQN-G&E was archived (its store was lost); the rest is "
-               "remade row by row (Acrobot: done; Cartpole: seeds 1-4 of its four CPU rows to run)"),
+               "remade row by row (Acrobot: done; Cartpole: the missing seeds of its four CPU rows)"),
     "table1.quick": "its seed-0 quick runs were made in a store outside the project, before the archive",
     "fig6b": "Table 1's Cartpole rows: whole with table1",
     "fig9": "drawn from the lost store; its CPU cells are to be remade",
