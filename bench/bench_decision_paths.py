@@ -24,7 +24,7 @@ from __future__ import annotations
 import time
 
 import torch
-from common import alternation_parser, compared, guide_and_explore
+from common import alternation_main, compared, guide_and_explore
 
 import gne.models.mdn as mdn
 from gne.bricks import EXPLORERS
@@ -108,11 +108,8 @@ def bench(env: str, reps: int, decisions: int) -> None:
 
 
 def main() -> None:
-    args = alternation_parser(__doc__, CASES, reps=6).parse_args()
-    torch.set_num_threads(1)
-    print(f"torch threads=1; {args.decisions} decisions a chunk, {args.reps} chunks each, alternated")
-    for env in (CASES if args.env == "both" else (args.env,)):
-        bench(env, args.reps, args.decisions)
+    alternation_main(__doc__, CASES, bench, "torch threads=1; {args.decisions} decisions a chunk, "
+                     "{args.reps} chunks each, alternated")
 
 
 if __name__ == "__main__":

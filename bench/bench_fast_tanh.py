@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 import torch
-from common import alternation_parser, compared, guide_and_explore
+from common import alternation_main, compared, guide_and_explore
 from torch import nn
 
 from gne.bricks import EXPLORERS
@@ -101,11 +101,8 @@ def bench(env: str, reps: int, decisions: int) -> None:
 
 
 def main() -> None:
-    args = alternation_parser(__doc__, CASES, reps=6).parse_args()
-    torch.set_num_threads(1)
-    print(f"torch {torch.__version__} threads=1; {args.reps} chunks each, alternated")
-    for env in (CASES if args.env == "both" else (args.env,)):
-        bench(env, args.reps, args.decisions)
+    alternation_main(__doc__, CASES, bench, "torch {torch.__version__} threads=1; {args.reps} chunks each, "
+                     "alternated")
 
 
 if __name__ == "__main__":

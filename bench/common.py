@@ -85,6 +85,17 @@ def alternation_parser(doc: str, envs, reps: int) -> argparse.ArgumentParser:
     return ap
 
 
+def alternation_main(doc: str, envs, bench: Callable[[str, int, int], None], header: str,
+                     reps: int = 6) -> None:
+    """Parse :func:`alternation_parser`'s line, set one torch thread, print ``header``
+    (``str.format``-ed with ``args``) and run ``bench(env, reps, decisions)`` per env."""
+    args = alternation_parser(doc, envs, reps=reps).parse_args()
+    torch.set_num_threads(1)
+    print(header.format(args=args, torch=torch))
+    for env in (envs if args.env == "both" else (args.env,)):
+        bench(env, args.reps, args.decisions)
+
+
 def compared(cpu: dict[str, list[float]], wall: dict[str, list[float]], a: str, b: str) -> str:
     """"CPU a x b y ratio r; wall ..." of two variants' chunk times (medians, ms)."""
     out = []
