@@ -109,6 +109,16 @@ class SACConfig(GuideConfig):
                     "guide.fused_adam is LeanSAC's (backend sb3); SBX trains with optax's Adam")
 
 
+def sac_knobs(cfg: SACConfig, seed: int) -> dict:
+    """The SAC constructor arguments of the config (Table 5 names), shared by every backend."""
+    return dict(learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
+                learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau,
+                gamma=cfg.gamma, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
+                target_update_interval=cfg.target_update_interval,
+                ent_coef=ent_coef_value(cfg.ent_coef), policy_kwargs={"net_arch": list(cfg.net_arch)},
+                seed=seed, verbose=0)
+
+
 def ent_coef_value(ent_coef: str | float) -> str | float:
     """SB3's ``ent_coef`` from the config string: "auto" / "auto_<init>" (learned α) or a
     fixed α >= 0 (as a float: SB3 reads any other string as a learned α's spec)."""
@@ -180,14 +190,8 @@ class SACGuide(Guide):
         runner trains it on the real system), as LeanSAC: SB3's learning rule without its
         per-step overhead (bit for bit SB3's SAC unless ``fused_adam``;
         gne/guides/sb3_lean_sac.py). Seeding reseeds python/numpy/torch (SB3)."""
-        return LeanSAC("MlpPolicy", env, fused_adam=cfg.fused_adam,
-                       learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
-                       learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau,
-                       gamma=cfg.gamma, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
-                       target_update_interval=cfg.target_update_interval,
-                       ent_coef=ent_coef_value(cfg.ent_coef),
-                       policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=seed, device=device,
-                       verbose=0)
+        return LeanSAC("MlpPolicy", env, fused_adam=cfg.fused_adam, device=device,
+                       **sac_knobs(cfg, seed))
 
     def _env(self, model, traces, seed: int) -> ModelVecEnv:
         starts = np.concatenate([tr.obs for tr in traces])  # MBPO: start from real states
@@ -240,7 +244,7 @@ class SACGuide(Guide):
     def _build(self, env, seed: int) -> OffPolicyAlgorithm:
         if self.cfg.backend == "sbx":
             from gne.guides import sbx_sac
-            return sbx_sac.build(self.cfg, env, seed, ent_coef_value(self.cfg.ent_coef))
+            return sbx_sac.SBXSAC("MlpPolicy", env, **sac_knobs(self.cfg, seed))
         return self.sb3(self.cfg, env, seed=seed, device=self.device)
 
     @property

@@ -66,15 +66,6 @@ class SBXSAC(sbx.SAC):
         self.policy.qf_state = qf.replace(target_params=target)
 
 
-def build(cfg, env, seed: int, ent_coef) -> SBXSAC:
-    """SBX SAC with the SAC guide's knobs (Table 5 names) on ``env``."""
-    return SBXSAC("MlpPolicy", env, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
-                  learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau,
-                  gamma=cfg.gamma, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
-                  target_update_interval=cfg.target_update_interval, ent_coef=ent_coef,
-                  policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=seed, verbose=0)
-
-
 def _linears(module: torch.nn.Module) -> list[torch.nn.Linear]:
     return [m for m in module.modules() if isinstance(m, torch.nn.Linear)]
 
@@ -108,7 +99,6 @@ def mirror(agent: SBXSAC, policy: SACPolicy | None, device: torch.device) -> SAC
     actor = agent.policy.actor_state.params["params"]
     layers = _dense(actor)  # hidden layers, then the mean head, then the log σ head
     torch_actor: list = _linears(policy.actor.latent_pi) + [policy.actor.mu, policy.actor.log_std]
-    assert len(layers) == len(torch_actor), (len(layers), len(torch_actor))
     for lin, dense in zip(torch_actor, layers, strict=True):
         _copy(lin, dense)
     (vmapped,) = agent.policy.qf_state.params["params"].values()  # the critics, stacked on axis 0
