@@ -162,3 +162,22 @@ def test_committed_records_hold_no_machine_path():
     bad = [f"{p.relative_to(runs)}: {m.group(0) if (m := FOREIGN.search(t)) else base}"
            for p in files if base in (t := p.read_text()) or FOREIGN.search(t)]
     assert not bad, f"{len(bad)} archived file(s) hold absolute paths: {bad[:5]}"
+
+
+def test_a_fresh_sqlite_store_is_made_under_the_schema_lock(tmp_path):
+    """Two report processes opening one fresh store at once raced on MLflow's migrations
+    ("duplicate column name: step"): building a client waits for the schema lock."""
+    import threading
+
+    from gne.store.location import _schema_lock, store_client
+
+    store_client(f"sqlite:///{tmp_path / 'warm.db'}")  # MLflow's store modules imported: a start is quick
+    uri = f"sqlite:///{tmp_path / 'fresh.db'}"
+    made: list[Any] = []
+    with _schema_lock(uri):
+        t = threading.Thread(target=lambda: made.append(store_client(uri)))
+        t.start()
+        t.join(1.0)
+        assert t.is_alive() and not made and not (tmp_path / "fresh.db").exists()
+    t.join(120)
+    assert made and made[0].get_experiment_by_name("Default") is not None

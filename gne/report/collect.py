@@ -9,7 +9,6 @@ import tempfile
 from typing import Sequence
 
 import numpy as np
-from mlflow.tracking import MlflowClient
 
 from gne.bricks import RUNNERS
 from gne.config import Config
@@ -19,7 +18,7 @@ from gne.report.plan import RowPlan, reason
 from gne.report.spec import PAPER_RBAR
 from gne.report.store import BUDGET_KEYS, runs_by_id
 from gne.report.table import TableRow
-from gne.store import previous_runs
+from gne.store import previous_runs, store_client
 from gne.store.archive import epoch_episodes
 
 
@@ -96,7 +95,7 @@ def selected_param_series(tr: TableRow, uri: str, epochs: Sequence[str]) -> tupl
         return {}, ["no finished runs"]
     N = tr.budget["N"]
     where = epoch_episodes(N)
-    client = MlflowClient(tracking_uri=uri)
+    client = store_client(uri)
     series: dict[str, np.ndarray] = {}
     notes: list[str] = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -9,12 +9,11 @@ from __future__ import annotations
 from typing import Optional, Sequence
 
 import pandas as pd
-from mlflow.tracking import MlflowClient
 
 from gne.report.aggregate import pool
 from gne.report.store import budget_of, col, fingerprint, histories
 from gne.report.table import TableRow
-from gne.store import resolve_uri, run_cost
+from gne.store import run_cost, store_client
 
 MAX_VARIANT_KEYS = 4
 
@@ -61,7 +60,7 @@ def group_runs(df: pd.DataFrame, uri: Optional[str], group: Sequence[str] = ("gn
     df["_budget"] = [str(budget_of(r)) for _, r in df.iterrows()]
     df["_fp"] = [fingerprint(r) for _, r in df.iterrows()]
     hist = histories(uri, list(df["run_id"]))
-    client = MlflowClient(tracking_uri=resolve_uri(uri))
+    client = store_client(uri)
 
     rows: list[TableRow] = []
     for (env, name, _budget), same in df.groupby(["_env", "_name", "_budget"], sort=False):

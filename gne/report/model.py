@@ -21,10 +21,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from mlflow.tracking import MlflowClient  # noqa: E402
 
 from gne.models.errors import HELDOUT  # noqa: E402
-from gne.store import resolve_uri  # noqa: E402
+from gne.store import store_client  # noqa: E402
 
 
 def run_id_of(ref: str) -> str:
@@ -105,7 +104,7 @@ def model_report(ref: str, out: Path, uri: Optional[str] = None) -> Path:
     Returns:
         the markdown file.
     """
-    client = MlflowClient(tracking_uri=resolve_uri(uri))
+    client = store_client(uri)
     rid = run_id_of(ref)
     run = client.get_run(rid)
     if run.data.tags.get("gne.kind") != "fit":

@@ -11,7 +11,7 @@ import pandas as pd
 from mlflow.tracking import MlflowClient
 
 from gne.config import UNHASHED_PREFIXES
-from gne.store import mean_rewards, resolve_uri
+from gne.store import mean_rewards, resolve_uri, store_client
 
 HASH = "tags.gne.config_hash"
 BUDGET_KEYS = ("N", "T", "n", "L")
@@ -46,7 +46,7 @@ def search(uri: Optional[str], experiments: Sequence[str], filter_string: str = 
     runs (``tracking.rerun=true``), the newest FINISHED one stands for it (else the newest).
     """
     uri = resolve_uri(uri)
-    client = MlflowClient(tracking_uri=uri)
+    client = store_client(uri)
     names = with_systems(client, experiments)
     if not names:
         return pd.DataFrame(columns=["run_id", "status", "start_time", HASH])
@@ -75,7 +75,7 @@ def runs_by_id(uri: Optional[str], experiments: Sequence[str], run_ids: Sequence
 
 def histories(uri: Optional[str], run_ids: Sequence[str]) -> dict[str, list[float]]:
     """``mean_reward`` per episode τ = 0..N for each run (the last value per step)."""
-    client = MlflowClient(tracking_uri=resolve_uri(uri))
+    client = store_client(uri)
     return {rid: mean_rewards(client, rid) for rid in run_ids}
 
 

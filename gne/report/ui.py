@@ -18,10 +18,8 @@ from pathlib import Path
 from typing import Optional, Sequence
 from urllib.parse import quote
 
-from mlflow.tracking import MlflowClient
-
 from gne.store import archive as run_archive
-from gne.store import resolve_uri, safe_uri
+from gne.store import resolve_uri, safe_uri, store_client
 
 # the runs table sorted by MAR, best first (its column shows after Columns → mar)
 RUNS_VIEW = "runs?orderByKey=" + quote("metrics.`mar`") + "&orderByAsc=false"
@@ -30,7 +28,7 @@ RUNS_VIEW = "runs?orderByKey=" + quote("metrics.`mar`") + "&orderByAsc=false"
 def experiment_urls(uri: str, base: str) -> list[tuple[str, str]]:
     """(experiment name, the UI's address of its runs table) for each experiment of the
     store, by name; ``base`` is the UI's root address (``http://127.0.0.1:5000``)."""
-    client = MlflowClient(tracking_uri=uri)
+    client = store_client(uri)
     exps = sorted((e for e in client.search_experiments() if e.name != "Default"), key=lambda e: e.name)
     return [(e.name, f"{base}/#/experiments/{e.experiment_id}/{RUNS_VIEW}") for e in exps]
 

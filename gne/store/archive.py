@@ -61,7 +61,7 @@ from gne.store.display import (
     portable_values,
     system_experiment,
 )
-from gne.store.location import prepare_store, project_root, resolve_uri
+from gne.store.location import prepare_store, project_root, resolve_uri, store_client
 from gne.store.owners import CLAIM_TAGS
 from gne.store.rehash import HASH_TAG, Rehasher, stale
 from gne.store.runs import previous_runs
@@ -219,7 +219,7 @@ def _save_locked(client: MlflowClient, run: Run, folder: Path) -> Optional[Path]
 def save(uri: Optional[str], run_ids: Sequence[str], root: Optional[Path] = None) -> list[Path]:
     """Archive these runs (those not yet archived); returns the folders written."""
     root = root or default_dir()
-    client = MlflowClient(tracking_uri=resolve_uri(uri))
+    client = store_client(uri)
     return [f for rid in dict.fromkeys(run_ids) if (f := save_run(client, rid, root)) is not None]
 
 
@@ -288,7 +288,7 @@ def restore(uri: Optional[str], root: Optional[Path] = None) -> int:
     if not root.is_dir():
         return 0
     uri = resolve_uri(uri)
-    client = MlflowClient(tracking_uri=uri)
+    client = store_client(uri)
     n = 0
     with _locked(root):
         todo = []
@@ -377,7 +377,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"restored {restore(uri, root)} run(s) from {root} into {uri}")
         return 0
     mlflow.set_tracking_uri(uri)
-    names = [e.name for e in MlflowClient(tracking_uri=uri).search_experiments()
+    names = [e.name for e in store_client(uri).search_experiments()
              if e.name == a.experiment or e.name.startswith(a.experiment + "/")]
     found = mlflow.search_runs(experiment_names=names, filter_string=a.filter,
                                output_format="list") if names else []

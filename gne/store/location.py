@@ -205,6 +205,15 @@ def _schema_lock(uri: str) -> Iterator[None]:
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
+def store_client(uri: Optional[str]) -> MlflowClient:
+    """An MLflow client of the store; a fresh sqlite store's tables are made under
+    :func:`_schema_lock` (MLflow creates them as the client is built, and two report
+    processes started together failed on "duplicate column name")."""
+    uri = resolve_uri(uri)
+    with _schema_lock(uri):
+        return MlflowClient(tracking_uri=uri)
+
+
 def prepare_store(uri: Optional[str], experiment: str) -> str:
     """Check the store (:func:`check_store`), create its schema and the experiment (a
     model-training experiment, tag ``mlflow.experimentKind``) if missing; return its id."""
@@ -215,7 +224,7 @@ def prepare_store(uri: Optional[str], experiment: str) -> str:
 
 
 def _prepare(uri: str, experiment: str) -> str:
-    client = MlflowClient(tracking_uri=uri)
+    client = MlflowClient(tracking_uri=uri)  # under _schema_lock already (flock: not reentrant)
     exp = client.get_experiment_by_name(experiment)
     if exp is None:
         try:

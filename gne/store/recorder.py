@@ -20,7 +20,6 @@ from typing import Optional
 import mlflow
 import torch
 from mlflow.entities import Run
-from mlflow.tracking import MlflowClient
 
 from gne import provenance
 from gne.config import Config, config_hash, flatten, group_hash
@@ -28,7 +27,7 @@ from gne.errors import OwnerLost, describe
 from gne.store import owners
 from gne.store.display import display_tags, lookup_experiments, portable_values
 from gne.store.lifecycle import ERROR_TAG, RunLifecycle
-from gne.store.location import prepare_store, project_root, resolve_uri
+from gne.store.location import prepare_store, project_root, resolve_uri, store_client
 from gne.store.owners import HEARTBEAT_TAG, OWNER_TAG, TOKEN_TAG, Owner, live_owner, slurm_job
 from gne.store.resume import Resumable
 from gne.store.runs import find_runs, previous_runs
@@ -56,7 +55,7 @@ class Recorder(Resumable, RunLifecycle):
         self.cfg, self.agent, self.sweep = cfg, agent, sweep
         self.uri = resolve_uri(cfg.tracking.uri)
         self.experiment_id = prepare_store(self.uri, cfg.tracking.experiment)
-        self.client = MlflowClient(tracking_uri=self.uri)
+        self.client = store_client(self.uri)
         self.chash = config_hash(cfg)
         self.resolved_yaml = resolved_yaml
         self.run_id: Optional[str] = None

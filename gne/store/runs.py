@@ -7,6 +7,7 @@ from typing import Optional
 from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
+from gne.store.location import store_client
 from gne.store.owners import live_owner
 
 CHECKPOINT = "checkpoint/state.pt"
@@ -14,7 +15,7 @@ CHECKPOINT = "checkpoint/state.pt"
 
 def find_runs(uri: str, experiment: str, chash: str) -> list[Run]:
     """Runs of this exact config (and seed), newest first."""
-    client = MlflowClient(tracking_uri=uri)
+    client = store_client(uri)
     exp = client.get_experiment_by_name(experiment)
     if exp is None:
         return []
@@ -30,7 +31,7 @@ def previous_runs(uri: str, experiment: str, chash: str) -> tuple[Optional[Run],
     """(the newest FINISHED run of this config and seed, the newest unfinished one with a
     checkpoint or with a live owner): what ``gne.run`` reuses, and what it resumes (a run
     with a live owner is returned so that resuming it is refused, see :func:`live_owner`)."""
-    client = MlflowClient(tracking_uri=uri)
+    client = store_client(uri)
     finished, resumable = None, None
     for run in find_runs(uri, experiment, chash):
         if run.info.status == "FINISHED":
