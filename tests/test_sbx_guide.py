@@ -117,3 +117,51 @@ def test_a_served_actor_on_sbx_requires_it():
     names = [r.split("==")[0] for r in _requirements(SimpleNamespace(guide=SACConfig(backend="sbx")))]
     assert {"sbx-rl", "jax", "torch", "stable-baselines3"} <= set(names)
     assert "sbx-rl" not in [r.split("==")[0] for r in _requirements(SimpleNamespace(guide=SACConfig()))]
+
+
+POOL_PROBE = """
+import json, os, sys
+from gne.guides import sbx_sac
+import jax, jax.numpy as jnp
+sbx_sac.start_xla(int(sys.argv[1]))
+jax.jit(lambda a: a @ a)(jnp.ones((64, 64))).block_until_ready()
+pool, widths = 0, set()
+for t in os.listdir("/proc/self/task"):
+    stat = open(f"/proc/self/task/{t}/stat").read()
+    pool += stat[stat.index("(") + 1:stat.rindex(")")] == "tf_XLAEigen"
+    widths.add(len(os.sched_getaffinity(int(t))))
+try:
+    sbx_sac.start_xla(int(sys.argv[1]) + 1)
+    again = "accepted"
+except Exception as err:
+    again = type(err).__name__
+print(json.dumps({"pool": pool, "widths": sorted(widths), "again": again}))
+"""
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "sched_setaffinity"), reason="Linux affinity")
+@pytest.mark.parametrize("threads", [1, 0])
+def test_xla_threads_sizes_xlas_pool_and_gives_the_cpus_back(threads):
+    """XLA's flags do not bound its pool (one thread per CPU): guide.xla_threads does, and
+    every thread keeps the process's CPUs; a second size in one process is refused."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    cpus = len(os.sched_getaffinity(0))
+    if threads == 0 and cpus < 2:
+        pytest.skip("one CPU: XLA's own pool is one thread too")
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    out = subprocess.run([sys.executable, "-c", POOL_PROBE, str(threads)], capture_output=True,
+                         text=True, env=env, check=True, timeout=300).stdout
+    got = json.loads(out.strip().splitlines()[-1])
+    assert got == {"pool": threads or cpus, "widths": [cpus], "again": "ConfigError"}
+
+
+def test_xla_threads_is_the_sbx_backends_knob():
+    with pytest.raises(ConfigError, match="guide.xla_threads is XLA's"):
+        compose("env=cartpole", "guide=sac", "guide.xla_threads=1")
+    with pytest.raises(ConfigError, match="guide.xla_threads must be >= 0"):
+        compose("env=cartpole", "guide=sac_sbx", "guide.xla_threads=-1")
+    assert compose("env=cartpole", "guide=sac_sbx").guide.xla_threads == 1

@@ -83,6 +83,10 @@ class SACConfig(GuideConfig):
     # who trains the guide: "sb3" (LeanSAC) or "sbx" (SBX on JAX, the `sbx` extra: ≈ 2.5x the
     # gradient steps per CPU-second at 20 steps a call; its own SAC, so its own runs)
     backend: str = field(default="sb3", metadata=NEUTRAL)
+    # backend sbx: XLA's CPU thread pool (0: XLA's own, one thread per CPU). Its matrix
+    # products split over the pool, so the size is in the bits; 1 also saves its spinning
+    # threads (≈ 25 % of an update's CPU). Once a process (gne/guides/sbx_sac.py:start_xla)
+    xla_threads: int = field(default=0, metadata=NEUTRAL)
 
     def check(self) -> None:
         super().check()
@@ -107,6 +111,9 @@ class SACConfig(GuideConfig):
                     "guide.backend=sbx needs the sbx extra: pip install -e '.[sbx]'")
             require(not self.fused_adam,
                     "guide.fused_adam is LeanSAC's (backend sb3); SBX trains with optax's Adam")
+        require(self.xla_threads >= 0, f"guide.xla_threads must be >= 0, got {self.xla_threads}")
+        require(self.xla_threads == 0 or self.backend == "sbx",
+                "guide.xla_threads is XLA's (backend sbx); LeanSAC's threads are `threads`")
 
 
 def sac_knobs(cfg: SACConfig, seed: int) -> dict:
@@ -244,6 +251,7 @@ class SACGuide(Guide):
     def _build(self, env, seed: int) -> OffPolicyAlgorithm:
         if self.cfg.backend == "sbx":
             from gne.guides import sbx_sac
+            sbx_sac.start_xla(self.cfg.xla_threads)
             return sbx_sac.SBXSAC("MlpPolicy", env, **sac_knobs(self.cfg, seed))
         return self.sb3(self.cfg, env, seed=seed, device=self.device)
 
@@ -356,6 +364,7 @@ class SACGuide(Guide):
         try:
             if backend == "sbx":
                 from gne.guides import sbx_sac
+                sbx_sac.start_xla(self.cfg.xla_threads)
                 self.agent = sbx_sac.load(state)
                 self._mirror = sbx_sac.mirror(self.agent, None, self.device)
             else:

@@ -17,12 +17,13 @@ in the config hash):
   the flax parameters are copied into an SB3 ``SACPolicy`` of the same shape (:func:`mirror`),
   whose arithmetic is SB3's; it equals SBX's own forward to float32 rounding.
 
-XLA runs on one CPU thread unless ``XLA_FLAGS`` says otherwise before jax is first imported
-(gne's default: one thread a job); JAX picks its own device (the torch mirror follows
-``device``).
+XLA's flags ask for one CPU thread unless the user's ``XLA_FLAGS`` say otherwise before jax
+is first imported, but its pool's size is ``guide.xla_threads`` (:func:`start_xla`; the
+``sac_sbx`` preset: 1); JAX picks its own device (the torch mirror follows ``device``).
 """
 from __future__ import annotations
 
+import contextlib
 import io
 import logging
 import math
@@ -41,6 +42,44 @@ import sbx  # noqa: E402
 import torch  # noqa: E402
 from sbx.common.type_aliases import RLTrainState  # noqa: E402
 from stable_baselines3.sac.policies import SACPolicy  # noqa: E402
+
+from gne.config import ConfigError  # noqa: E402
+
+_POOL: list[int] = []  # the xla_threads this process's XLA CPU client was started with
+
+
+def start_xla(threads: int) -> None:
+    """Start this process's XLA CPU client with a thread pool of ``threads`` (0: XLA's own
+    size, the process's CPU count). XLA sizes its pool from the CPU affinity and its flags do
+    not bound it; its matrix products split over the pool, so the pool's size is in the
+    bits, and two of its threads spun ≈ 100 CPU-s each over a Cartpole seed. For threads > 0
+    the client starts while this thread's affinity is narrowed to that many CPUs; the threads
+    it made then get the process's CPUs back. Once a process: a second size is an error.
+
+    Args:
+        threads: ``guide.xla_threads``.
+    Raises:
+        ConfigError: the client was started with another size.
+    """
+    if _POOL:
+        if _POOL[0] != threads:
+            raise ConfigError(f"guide.xla_threads={threads}: this process's XLA client was started "
+                              f"with xla_threads={_POOL[0]} (once a process; run them apart)")
+        return
+    mask = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
+    if threads == 0 or len(mask) <= threads:
+        jax.devices("cpu")
+    else:
+        before = set(os.listdir("/proc/self/task"))
+        os.sched_setaffinity(0, set(sorted(mask)[:threads]))
+        try:
+            jax.devices("cpu")
+        finally:
+            for tid in set(os.listdir("/proc/self/task")) - before:
+                with contextlib.suppress(OSError):  # a thread that has exited meanwhile
+                    os.sched_setaffinity(int(tid), mask)
+            os.sched_setaffinity(0, mask)
+    _POOL.append(threads)
 
 
 class SBXSAC(sbx.SAC):

@@ -61,6 +61,7 @@ guide:
   real_transitions: true
   fused_adam: false
   backend: sbx
+  xla_threads: 0
 explorer:
   kind: heating
   schedule: logistic
