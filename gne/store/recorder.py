@@ -225,11 +225,12 @@ class Recorder(Resumable, RunLifecycle):
 
     def _archive(self, root: Path) -> None:
         """Save the FINISHED run to the run archive; a failure is a warning, the run stands."""
-        # imported here: the package would otherwise import the archive, and
-        # `python -m gne.store.archive` would run a module already imported (runpy's warning)
-        from gne.store.archive import save_run
-
         try:
+            # imported here: the package would otherwise import the archive, and
+            # `python -m gne.store.archive` would run a module already imported (runpy's
+            # warning); inside the try: a long run's worker may meet newer code on disk
+            from gne.store.archive import save_run
+
             save_run(self.client, self.rid, root if root.is_absolute() else project_root() / root)
         except Exception as err:  # noqa: BLE001 - a full disk must not fail a finished run
             log.warning("run %s is FINISHED but could not be archived in %s: %s", self.run_id, root,
