@@ -85,7 +85,7 @@ class SACConfig(GuideConfig):
     backend: str = field(default="sb3", metadata=NEUTRAL)
     # backend sbx: XLA's CPU thread pool (0: XLA's own, one thread per CPU). Its matrix
     # products split over the pool, so the size is in the bits; 1 also saves its spinning
-    # threads (≈ 25 % of an update's CPU). Once a process (gne/guides/sbx_sac.py:start_xla)
+    # threads (1.16x less CPU a learn(): bench/bench_xla_pool.py). Once a process (gne/guides/sbx_sac.py:start_xla)
     xla_threads: int = field(default=0, metadata=NEUTRAL)
 
     def check(self) -> None:
