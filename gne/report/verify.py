@@ -63,8 +63,8 @@ KNOWN_INCOMPLETE: dict[str, str] = {
     "fig9": "drawn from the lost store; its CPU cells are to be remade",
     "fig10": "drawn from the lost store at 1 seed; its CPU cells are to be remade at 3 seeds",
     "frontier": "drawn from the lost store; its 10k and 160k rows are to be remade (its 40k rows are table1's)",
-    "beyond": ("its Acrobot G&E rows are whole; RSActor on the ensemble (seeds 3-4, ≈ 14 CPU-min each) "
-               "and Cartpole's rows (SAC-G&E seed 4, the ensemble's 5 seeds) are to be run"),
+    "beyond": ("its Acrobot rows are whole; "
+               "Cartpole's rows (SAC-G&E seed 4, the ensemble's 5 seeds) are to be run"),
 }
 
 # Committed files that no artifact makes again by design: a record of runs that are lost.
