@@ -21,8 +21,7 @@ import subprocess
 import sys
 import time
 
-import common
-from common import machine, random_traces
+from common import machine, random_traces  # also MUJOCO_GL, before gne imports dm_control
 
 CHILD = "child"
 
@@ -86,7 +85,6 @@ def main() -> None:
 
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == CHILD:
-        assert common  # the bench's shared set-up (MUJOCO_GL) is imported
         print(json.dumps(child(int(sys.argv[2]), int(sys.argv[3]))))
     else:
         main()

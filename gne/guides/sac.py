@@ -186,6 +186,9 @@ class SACGuide(Guide):
         self.cfg, self.system, self.seed, self.device = cfg, system, seed, torch.device(device)
         self.agent: OffPolicyAlgorithm | None = None  # LeanSAC, or SBX's SAC (backend sbx)
         self._mirror: SACPolicy | None = None  # backend sbx: the torch copy the reads use
+        if cfg.backend == "sbx":  # before any SBX agent is built or loaded
+            from gne.guides import sbx_sac
+            sbx_sac.start_xla(cfg.xla_threads)
         self.episodes = 0  # learn() calls so far
         self._low = torch.as_tensor(space.low, dtype=torch.float32, device=self.device)
         self._half = torch.as_tensor((space.high - space.low) / 2, dtype=torch.float32, device=self.device)
@@ -251,7 +254,6 @@ class SACGuide(Guide):
     def _build(self, env, seed: int) -> OffPolicyAlgorithm:
         if self.cfg.backend == "sbx":
             from gne.guides import sbx_sac
-            sbx_sac.start_xla(self.cfg.xla_threads)
             return sbx_sac.SBXSAC("MlpPolicy", env, **sac_knobs(self.cfg, seed))
         return self.sb3(self.cfg, env, seed=seed, device=self.device)
 
@@ -364,7 +366,6 @@ class SACGuide(Guide):
         try:
             if backend == "sbx":
                 from gne.guides import sbx_sac
-                sbx_sac.start_xla(self.cfg.xla_threads)
                 self.agent = sbx_sac.load(state)
                 self._mirror = sbx_sac.mirror(self.agent, None, self.device)
             else:

@@ -45,7 +45,7 @@ from stable_baselines3.sac.policies import SACPolicy  # noqa: E402
 
 from gne.config import ConfigError  # noqa: E402
 
-_POOL: list[int] = []  # the xla_threads this process's XLA CPU client was started with
+_pool: int | None = None  # the xla_threads this process's XLA CPU client was started with
 
 
 def start_xla(threads: int) -> None:
@@ -61,10 +61,11 @@ def start_xla(threads: int) -> None:
     Raises:
         ConfigError: the client was started with another size.
     """
-    if _POOL:
-        if _POOL[0] != threads:
+    global _pool
+    if _pool is not None:
+        if _pool != threads:
             raise ConfigError(f"guide.xla_threads={threads}: this process's XLA client was started "
-                              f"with xla_threads={_POOL[0]} (once a process; run them apart)")
+                              f"with xla_threads={_pool} (once a process; run them apart)")
         return
     mask = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
     if threads == 0 or len(mask) <= threads:
@@ -79,7 +80,7 @@ def start_xla(threads: int) -> None:
                 with contextlib.suppress(OSError):  # a thread that has exited meanwhile
                     os.sched_setaffinity(int(tid), mask)
             os.sched_setaffinity(0, mask)
-    _POOL.append(threads)
+    _pool = threads
 
 
 class SBXSAC(sbx.SAC):
