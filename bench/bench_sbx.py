@@ -48,7 +48,8 @@ from common import Lines, machine, random_traces  # noqa: E402
 
 from gne.bricks import GUIDES, MODELS  # noqa: E402
 from gne.config import compose  # noqa: E402
-from gne.guides.sac import ent_coef_value  # noqa: E402
+from gne.guides.dqn import dqn_knobs  # noqa: E402
+from gne.guides.sac import sac_knobs  # noqa: E402
 from gne.systems import make_system  # noqa: E402
 
 try:
@@ -63,17 +64,11 @@ NAMES = ("SB3", "Lean", "SBX")
 
 def knobs(kind: str, c: Any) -> dict:
     """The SB3 constructor arguments of the guide's ``sb3()`` builder (gne/guides), shared by
-    SB3's and SBX's classes."""
-    kw = dict(learning_rate=c.learning_rate, buffer_size=c.buffer_size,
-              learning_starts=c.learning_starts, batch_size=c.batch_size, tau=c.tau, gamma=c.gamma,
-              train_freq=c.train_freq, gradient_steps=c.gradient_steps,
-              policy_kwargs={"net_arch": list(c.net_arch)}, seed=0, verbose=0)
+    SB3's and SBX's classes; SBX's SAC has no ``target_update_interval`` (given to SB3's alone)."""
     if kind == "dqn":
-        kw.update(target_update_interval=c.target_update_interval,
-                  exploration_fraction=c.exploration_fraction,
-                  exploration_final_eps=c.exploration_final_eps)
-    else:
-        kw.update(ent_coef=ent_coef_value(c.ent_coef))
+        return dqn_knobs(c, seed=0)
+    kw = sac_knobs(c, seed=0)
+    del kw["target_update_interval"]
     return kw
 
 

@@ -74,6 +74,18 @@ def q_tilde(q: torch.Tensor) -> torch.Tensor:
     return q / q.max(-1, keepdim=True).values.abs().clamp_min(1e-8)
 
 
+def dqn_knobs(cfg: DQNConfig, seed: int) -> dict:
+    """The DQN constructor arguments of the config (Table 3 names), shared by SB3's and SBX's
+    classes (LeanDQN adds ``fused_adam``)."""
+    return dict(learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
+                learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau,
+                gamma=cfg.gamma, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
+                target_update_interval=cfg.target_update_interval,
+                exploration_fraction=cfg.exploration_fraction,
+                exploration_final_eps=cfg.exploration_final_eps,
+                policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=seed, verbose=0)
+
+
 @GUIDES.register(DQNConfig, name="dqn")
 class DQNGuide(Guide):
     NAME = "DQN"
@@ -94,15 +106,7 @@ class DQNGuide(Guide):
         """SB3 DQN with every knob from the guide config (Table 3 names), as LeanDQN: SB3's
         learning rule without its per-step overhead (bit for bit SB3's DQN unless
         ``fused_adam``; gne/guides/sb3_fast.py)."""
-        return LeanDQN("MlpPolicy", env, fused_adam=c.fused_adam,
-                       learning_rate=c.learning_rate, buffer_size=c.buffer_size,
-                       learning_starts=c.learning_starts, batch_size=c.batch_size, tau=c.tau,
-                       gamma=c.gamma, train_freq=c.train_freq, gradient_steps=c.gradient_steps,
-                       target_update_interval=c.target_update_interval,
-                       exploration_fraction=c.exploration_fraction,
-                       exploration_final_eps=c.exploration_final_eps,
-                       policy_kwargs={"net_arch": list(c.net_arch)}, seed=seed, device=device,
-                       verbose=0)
+        return LeanDQN("MlpPolicy", env, fused_adam=c.fused_adam, device=device, **dqn_knobs(c, seed))
 
     def _env(self, model, traces, seed: int) -> ModelVecEnv:
         starts = np.concatenate([tr.obs for tr in traces])
