@@ -160,6 +160,19 @@ def test_table_renders_odd_rows():
     assert math.isinf(df.loc[1, "mrcp"]) and df.loc[0, "N"] == 10
 
 
+def test_table_says_how_it_scored():
+    """A table of oracle rows (every episode after τ = 0 a test episode) defines MAR as their
+    mean; a table of learning rows, as the last ⌊N/2⌋ episodes' (a row not run is neither)."""
+    learned = TableRow("acrobot", "learned", pool([MR0], [0], 1.8, 200), rbar=1.8)
+    oracle = TableRow("acrobot", "oracle", pool([[0.1, 1.0, 2.0, 3.0]], [0], None, 200, test_episodes=True))
+    not_run = TableRow("acrobot", "gpu", status="not run (needs GPU)")
+    md = markdown([oracle, not_run])
+    assert "| oracle | 2.000 ± – |" in md and "MAR: mean reward of the test episodes" in md
+    assert "⌊N/2⌋" not in md
+    for rows in ([learned, oracle], [learned]):
+        assert "MAR: mean reward over the last ⌊N/2⌋ episodes" in markdown(rows)
+
+
 def test_collect_pools_a_planned_row_as_the_report_cli_does(filled):
     """gne.report.make's rows come from group_runs too: same seeds, numbers, runs."""
     row = Row("A as the paper names it", ["explorer=random"], paper=Ref(2.0, 0.1, 900, 50))

@@ -104,9 +104,15 @@ def markdown(rows: Sequence[TableRow], title: str = "", notes: Sequence[str] = (
         lines += [f"### {env}", ""] + _md_table(records) + [""]
     if notes:
         lines += [f"- {n}" for n in notes] + [""]
-    lines.append("MAR: mean reward over the last ⌊N/2⌋ episodes, per seed; MRCP(r̄): system-access "
+    scored = [r for r in rows if r.pooled.m]
+    if scored and all(r.pooled.test for r in scored):  # planning on the true dynamics (model=oracle)
+        score = ("MAR: mean reward of the test episodes (every episode after the random one: "
+                 "nothing is learned), per seed; MRCP: not meaningful. Cells:")
+    else:
+        score = ("MAR: mean reward over the last ⌊N/2⌋ episodes, per seed; MRCP(r̄): system-access "
                  "steps before the first episode whose centred 5-episode mean exceeds r̄, per seed "
-                 "(inf: never). Cells: mean ± 1.645·s/√m over the m seeds (– : one seed). min/seed: "
+                 "(inf: never). Cells:")
+    lines.append(score + " mean ± 1.645·s/√m over the m seeds (– : one seed). min/seed: "
                  "median over seeds of a run's wall minutes (its episodes' summed: not the time an "
                  "interrupted run lay stopped); ms/step: median over seeds of the mean decision "
                  "time per real step.")
