@@ -60,7 +60,6 @@ KNOWN_INCOMPLETE: dict[str, str] = {
                "remade row by row (Acrobot: done; Cartpole: the missing seeds of its four CPU rows)"),
     "table1.quick": "its seed-0 quick runs were made in a store outside the project, before the archive",
     "fig6b": "Table 1's Cartpole rows: whole with table1",
-    "fig9": "drawn from the lost store; its CPU cells are to be remade",
     "fig10": "drawn from the lost store at 1 seed; its CPU cells are to be remade at 3 seeds",
     "frontier": "drawn from the lost store; its 10k and 160k rows are to be remade (its 40k rows are table1's)",
     "beyond": ("its Acrobot rows are whole; "
