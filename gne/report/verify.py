@@ -62,8 +62,7 @@ KNOWN_INCOMPLETE: dict[str, str] = {
     "fig6b": "Table 1's Cartpole rows: whole with table1",
     "fig10": "drawn from the lost store at 1 seed; its CPU cells are to be remade at 3 seeds",
     "frontier": "drawn from the lost store; its 10k and 160k rows are to be remade (its 40k rows are table1's)",
-    "beyond": ("its Acrobot rows are whole; "
-               "Cartpole's rows (SAC-G&E seed 4, the ensemble's 5 seeds) are to be run"),
+    "beyond": "all but one row whole; Cartpole's ensemble row (5 seeds) is to be run",
 }
 
 # Committed files that no artifact makes again by design: a record of runs that are lost.
