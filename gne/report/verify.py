@@ -61,7 +61,8 @@ KNOWN_INCOMPLETE: dict[str, str] = {
     "table1.quick": "its seed-0 quick runs were made in a store outside the project, before the archive",
     "fig6b": "Table 1's Cartpole rows: whole with table1",
     "fig10": "drawn from the lost store at 1 seed; its CPU cells are to be remade at 3 seeds",
-    "frontier": "drawn from the lost store; its 10k and 160k rows are to be remade (its 40k rows are table1's)",
+    "frontier": ("drawn from the lost store; its 10k and 160k rows and G&E's 40k (model rollouts alone) "
+                 "are to be remade (MBPO(DQN) 40k is Table 6's, the real-transition rows table1's)"),
     "beyond": "all but one row whole; Cartpole's ensemble row (5 seeds) is to be run",
 }
 
