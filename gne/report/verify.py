@@ -57,7 +57,7 @@ DATA = (".md", ".csv", ".series.csv")  # an artifact's data files; its .png is n
 # becomes whole is compared whether listed or not.
 KNOWN_INCOMPLETE: dict[str, str] = {
     "table1": ("only seed 0 of its CPU rows but DQN-G&E was archived (its store was lost); the rest is "
-               "remade row by row (Acrobot: done; Cartpole: the missing seeds of its four CPU rows)"),
+               "remade row by row (every CPU row done but model-free SAC's missing seeds)"),
     "table1.quick": "its seed-0 quick runs were made in a store outside the project, before the archive",
     "fig6b": "Table 1's Cartpole rows: whole with table1",
     "fig10": "drawn from the lost store at 1 seed; its CPU cells are to be remade at 3 seeds",
