@@ -16,7 +16,7 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from gne.report.aggregate import curve, seeds_label  # noqa: E402
-from gne.report.table import TableRow  # noqa: E402
+from gne.report.table import TableRow, on_test_episodes  # noqa: E402
 
 
 def _title(ax: Axes, title: str) -> None:
@@ -135,7 +135,7 @@ def grid(rows: Sequence[TableRow], path: Path, title: str = "") -> Optional[Path
                         ls=styles[k % len(styles)], color=colour[L], label=label)
     ax.set_xscale("log")
     ax.set_xlabel("rollouts per decision n")
-    ax.set_ylabel("MAR (model=oracle: mean reward of the test episodes)" if all(r.pooled.test for r in pts)
+    ax.set_ylabel("MAR (model=oracle: mean reward of the test episodes)" if on_test_episodes(pts)
                   else "MAR (mean reward of the last ⌊N/2⌋ episodes)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8 if len(families) > 1 else None)

@@ -86,6 +86,13 @@ def sections(rows: Sequence[TableRow]) -> list[tuple[str, list[TableRow]]]:
     return list(out.items())
 
 
+def on_test_episodes(rows: Sequence[TableRow]) -> bool:
+    """Every row with seeds was scored on test episodes (planning on the true dynamics,
+    model=oracle: nothing learned); a row not run counts neither way."""
+    scored = [r for r in rows if r.pooled.m]
+    return bool(scored) and all(r.pooled.test for r in scored)
+
+
 def markdown(rows: Sequence[TableRow], title: str = "", notes: Sequence[str] = (),
              with_paper: bool = True) -> str:
     """One table per env; the MRCP header names r̄ when the env's rows agree on it."""
@@ -104,8 +111,7 @@ def markdown(rows: Sequence[TableRow], title: str = "", notes: Sequence[str] = (
         lines += [f"### {env}", ""] + _md_table(records) + [""]
     if notes:
         lines += [f"- {n}" for n in notes] + [""]
-    scored = [r for r in rows if r.pooled.m]
-    if scored and all(r.pooled.test for r in scored):  # planning on the true dynamics (model=oracle)
+    if on_test_episodes(rows):
         score = ("MAR: mean reward of the test episodes (every episode after the random one: "
                  "nothing is learned), per seed; MRCP: not meaningful. Cells:")
     else:
