@@ -328,6 +328,10 @@ def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path
     assert "unavailable: MissingConfigException" in md and "not run (needs GPU)" in md
     assert (tmp_path / "res" / "t.csv").exists()
     assert "- big: what its steps mean" in md  # a row's footnote, under the table
+    # ... which speaks of the paper-protocol runs: a quick or custom table has other budgets
+    make(exp, store, EXP, dry_run=True, quick=True, out=str(tmp_path / "res" / "q"))
+    make(exp, store, EXP, dry_run=True, extra=["budget.N=5"], out=str(tmp_path / "res" / "c"))
+    assert all("what its steps mean" not in (tmp_path / "res" / f"{q}.md").read_text() for q in "qc")
     assert f"- run time: 1 run(s) behind this table, {rows[0].wall_min[0]:.1f} min summed" in md
     # without --out a dry run prints the table and leaves the artifact as it was
     artifact = outputs_prefix(exp, False, (), None).with_suffix(".md")

@@ -98,7 +98,8 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
         print(f"{exp.name}: {left}", flush=True)
     notes = [f"seeds {seeds_txt}; {store_label(uri)}, experiment {experiment!r}",
              "rows marked 'needs GPU' are run with --gpu (make ... GPU=1)"]
-    notes += [f"{rp.row.label}: {rp.row.footnote}" for rp in plans if rp.row.footnote]
+    if not quick and not extra:  # a row's footnote speaks of its paper-protocol runs
+        notes += [f"{rp.row.label}: {rp.row.footnote}" for rp in plans if rp.row.footnote]
     if timed := _timed(table):
         # the table's cost: what its runs took, however many interruptions and cores they spanned
         notes.append(f"run time: {len(timed)} run(s) behind this table, {_duration(sum(timed))} summed "

@@ -47,7 +47,7 @@ class Row:
     unavailable: Optional[str] = None  # force "unavailable: <reason>" (normally detected)
     seeds: Optional[tuple[int, ...]] = None  # None: the experiment's seeds
     note: str = ""  # what its heavy cost needs (the status of a row skipped as 'needs GPU')
-    footnote: str = ""  # printed under the table: "<label>: <footnote>"
+    footnote: str = ""  # under a paper-protocol table (not a quick or custom one): "<label>: <footnote>"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "overrides", tuple(self.overrides))
