@@ -51,6 +51,13 @@ def test_verify_catches_a_changed_committed_file(new_store, tmp_path, capsys):
     assert out.strip().splitlines()[-1].startswith("verify: FAILED: 1 artifact(s): 1 differs")
     csv.write_text(good)
 
+    # a table committed at fewer seeds than its experiment's (`make --seeds 0`) is made at those
+    make(exp, new_store("one.db"), seeds=(0,), out=str(results / "t0"), archive=archive)
+    capsys.readouterr()
+    code = verify([Target("t0", exp)], results, archive, uri=new_store("v0.db"), known={})
+    out = capsys.readouterr().out
+    assert code == 0 and "t0: identical: 1 run(s) reused" in out, out
+
     shutil.rmtree(second)  # seed 1's run is no longer archived
     code, out = check()
     assert code == 1 and "t: incomplete: 1 run(s) missing from the archive (rows: RSActor(n=16,L=4))" in out

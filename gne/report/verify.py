@@ -5,9 +5,9 @@ On a clean copy — a fresh temporary sqlite store, the run archive ``experiment
 results ``experiments/results`` as committed (``git archive HEAD``; ``--worktree``: the files
 as they lie now, e.g. before committing them) — it restores the archive, then makes every
 committed artifact as ``make <name> DRY=1 OUT=<temporary prefix>`` does
-(:func:`gne.report.make.make` with the experiment's own seeds: the same plan, collect and
-write) and compares each committed ``<name>.md``, ``<name>.csv`` and ``<name>.series.csv``
-with the one made. ``<name>.quick`` files are made with ``--quick``.
+(:func:`gne.report.make.make` at the seeds its first note names, as ``SEEDS=`` would: the
+same plan, collect and write) and compares each committed ``<name>.md``, ``<name>.csv`` and
+``<name>.series.csv`` with the one made. ``<name>.quick`` files are made with ``--quick``.
 
 Ignored, and nothing else: the store's name in the first note (``- seeds …; <store>,
 experiment …``), since the committed file names the store it was made from and this one reads
@@ -58,7 +58,6 @@ DATA = (".md", ".csv", ".series.csv")  # an artifact's data files; its .png is n
 KNOWN_INCOMPLETE: dict[str, str] = {
     "table1": ("only seed 0 of its CPU rows but DQN-G&E was archived (its store was lost); the rest is "
                "remade row by row (every CPU row done but model-free SAC's missing seeds)"),
-    "table1.quick": "its seed-0 quick runs were made in a store outside the project, before the archive",
     "fig6b": "Table 1's Cartpole rows: whole with table1",
     "fig10": "drawn from the lost store at 1 seed; its CPU cells are to be remade at 3 seeds",
     "frontier": ("drawn from the lost store; its 10k and 160k rows and G&E's 40k (model rollouts alone) "
@@ -73,6 +72,7 @@ FROZEN: dict[str, str] = {
 
 # the first note of every artifact: "seeds 0,1,2; <store>, experiment 'gne'"
 _STORE_NOTE = re.compile(r"^(- seeds [^;\n]*; ).*(, experiment '[^'\n]*')$", re.MULTILINE)
+_SEEDS_NOTE = re.compile(r"^- seeds ([0-9,]+); ", re.MULTILINE)
 
 
 @dataclass
@@ -127,6 +127,16 @@ def targets(names: Sequence[str], frozen: Mapping[str, str]) -> tuple[list[Targe
     return out, unknown
 
 
+def committed_seeds(target: Target, results: Path) -> Optional[tuple[int, ...]]:
+    """The seeds a committed artifact was made at (its first note) where they are not its
+    experiment's (``make --seeds``, e.g. a one-seed quick table); None: the experiment's own,
+    rows with seeds of their own keeping them, as ``make`` without ``--seeds``."""
+    md = results / f"{target.stem}.md"
+    found = _SEEDS_NOTE.search(md.read_text(encoding="utf-8")) if md.is_file() else None
+    seeds = tuple(int(s) for s in found.group(1).split(",")) if found else None
+    return seeds if seeds != tuple(target.experiment.seeds) else None
+
+
 def compare(results: Path, made: Path, stem: str) -> list[str]:
     """A unified diff per data file of ``stem`` that differs (or exists on one side only)."""
     diffs = []
@@ -154,13 +164,15 @@ def missing_runs(plans: Sequence[RowPlan]) -> tuple[int, list[str]]:
 
 def check(target: Target, uri: str, archive: Path, results: Path, made: Path,
           known: Mapping[str, str], verbose: bool = False) -> Outcome:
-    """Make one artifact from the archive (dry run into ``made``) and compare it."""
+    """Make one artifact from the archive (dry run into ``made``) at the seeds it was committed
+    with, and compare it."""
     t0 = time.perf_counter()
     plans: list[RowPlan] = []
     log = io.StringIO()
     try:
         with contextlib.redirect_stdout(sys.stdout if verbose else log):
-            make(target.experiment, uri, quick=target.quick, dry_run=True,
+            make(target.experiment, uri, seeds=committed_seeds(target, results),
+                 quick=target.quick, dry_run=True,
                  out=str(made / target.stem), archive=archive, plans_out=plans)
     except (Exception, SystemExit) as err:  # noqa: BLE001  (reported; the other artifacts go on)
         tail = "\n".join(log.getvalue().splitlines()[-20:])
