@@ -56,9 +56,6 @@ DATA = (".md", ".csv", ".series.csv")  # an artifact's data files; its .png is n
 # not compared, and do not fail. The goal (issue #32) is to empty this; an artifact that
 # becomes whole is compared whether listed or not.
 KNOWN_INCOMPLETE: dict[str, str] = {
-    "table1": ("only seed 0 of its CPU rows but DQN-G&E was archived (its store was lost); the rest is "
-               "remade row by row (every CPU row done but model-free SAC's missing seeds)"),
-    "fig6b": "Table 1's Cartpole rows: whole with table1",
     "fig10": "drawn from the lost store at 1 seed; its CPU cells are to be remade at 3 seeds",
     "frontier": ("drawn from the lost store; its 10k and 160k rows and G&E's 40k (model rollouts alone) "
                  "are to be remade (MBPO(DQN) 40k is Table 6's, the real-transition rows table1's)"),
