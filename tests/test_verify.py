@@ -54,7 +54,7 @@ def test_verify_catches_a_changed_committed_file(new_store, tmp_path, capsys):
     # a table committed at fewer seeds than its experiment's (`make --seeds 0`) is made at those
     make(exp, new_store("one.db"), seeds=(0,), out=str(results / "t0"), archive=archive)
     capsys.readouterr()
-    code = verify([Target("t0", exp)], results, archive, uri=new_store("v0.db"), known={})
+    code = verify([Target("t0", exp)], results, archive, uri=new_store("verify-one.db"), known={})
     out = capsys.readouterr().out
     assert code == 0 and "t0: identical: 1 run(s) reused" in out, out
 
