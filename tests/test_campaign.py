@@ -194,11 +194,10 @@ def test_logged_reward_is_fitted_from_the_logs(tmp_path):
                           reward(None, None, probe), atol=1e-3)
 
 
-def test_deadline_trajopt_is_trajopt_until_the_deadline():
+def test_trajopt_with_a_deadline_is_trajopt_until_it_passes():
     from gne.explorers.random import Pi0
     from gne.planning.shooting import trajopt
     from gne.planning.values import total_reward
-    from gne.serve.decide import deadline_trajopt
     from gne.systems.acrobot import dynamics, reward
     from gne.systems.spec import spec_system
 
@@ -212,11 +211,12 @@ def test_deadline_trajopt_is_trajopt_until_the_deadline():
     torch.manual_seed(3)
     full = trajopt(s, dynamics, reward, Pi0(space), 64, 6, score)
     torch.manual_seed(3)
-    ours = deadline_trajopt(s, dynamics, reward, Pi0(space), 64, 6, score, deadline=None)
-    assert (int(ours.action), ours.best, ours.steps) == (int(full.action), full.best, 6)
-    assert ours.value == pytest.approx(float(full.values[full.best]))
-    cut = deadline_trajopt(s, dynamics, reward, Pi0(space), 64, 6, score, deadline=time.perf_counter())
-    assert cut.steps == 1 and torch.equal(cut.next_obs, dynamics(s.reshape(1, -1), cut.action.reshape(1))[0])
+    ours = trajopt(s, dynamics, reward, Pi0(space), 64, 6, score, deadline=time.perf_counter() + 1e3)
+    assert (int(ours.action), ours.best, ours.steps, full.steps) == (int(full.action), full.best, 6, 6)
+    assert torch.equal(ours.values, full.values)
+    cut = trajopt(s, dynamics, reward, Pi0(space), 64, 6, score, deadline=time.perf_counter())
+    assert cut.steps == 1 and cut.second is not None
+    assert torch.equal(cut.second[cut.best], dynamics(s.reshape(1, -1), cut.action.reshape(1))[0])
 
 
 def test_fit_records_a_run_whose_actor_reproduces_the_fitted_policy(tmp_path):

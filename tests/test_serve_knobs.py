@@ -87,7 +87,7 @@ def test_served_requests_plan_as_the_loop_within_and_across_episodes(knob_run):
 
 
 def test_a_deadline_that_does_not_pass_plans_as_the_loop(knob_run):
-    """The deadline path (deadline_plan) is RandomShooting.plan with every knob; a deadline
+    """The deadline path (RandomShooting.shoot) is RandomShooting.plan with every knob; a deadline
     that passes plans a step and still answers."""
     _, _, model, actor, states, served = knob_run
     expected = loop_actions(actor, model, states, 7)

@@ -7,8 +7,9 @@ model step and one batched reward; nothing loops over rollouts.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
-from typing import NamedTuple, Optional, Protocol
+from typing import NamedTuple, Optional
 
 import gymnasium as gym
 import numpy as np
@@ -27,25 +28,10 @@ class Shot(NamedTuple):
     best: int  # i*, the index of the best rollout (which temperature / ε won)
     values: torch.Tensor  # [n] score of every rollout
     first: torch.Tensor  # [n, ...] the first action of every rollout
-    seq: Optional[torch.Tensor] = None  # [L, ...] the best rollout's actions (keep_seq)
+    seq: Optional[torch.Tensor] = None  # [steps, ...] the best rollout's actions (keep_seq)
     spread: Optional[torch.Tensor] = None  # [n] each rollout's summed disagreement (when read)
-
-
-class AShot(Protocol):
-    """What :meth:`RandomShooting.conclude` reads of a shot (:class:`Shot`, the deadline's)."""
-
-    @property
-    def action(self) -> torch.Tensor: ...
-    @property
-    def best(self) -> int: ...
-    @property
-    def values(self) -> torch.Tensor: ...
-    @property
-    def first(self) -> torch.Tensor: ...
-    @property
-    def seq(self) -> Optional[torch.Tensor]: ...
-    @property
-    def spread(self) -> Optional[torch.Tensor]: ...
+    second: Optional[torch.Tensor] = None  # [n, d_s] every rollout's predicted s_2 (trajopt)
+    steps: int = 0  # rollout steps done (trajopt: L unless its deadline passed)
 
 
 def best_rollout(values: torch.Tensor) -> int:
@@ -116,7 +102,8 @@ def spread_info(info: dict[str, float], summed: Optional[torch.Tensor], best: in
 @torch.inference_mode()
 def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolicies, n: int,
             L: int, score: Score, spread: Optional[Spread] = None,
-            warm: Optional[torch.Tensor] = None, keep_seq: bool = False) -> Shot:
+            warm: Optional[torch.Tensor] = None, keep_seq: bool = False,
+            deadline: Optional[float] = None) -> Shot:
     """Random shooting from state ``s`` [d_s]: the first action of the best-scored rollout.
 
     Ties go to the lowest index (torch.argmax); a non-finite best score (a diverged model or
@@ -128,12 +115,17 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
         warm: [L', ...] an open-loop sequence the last row plays for its first L' <= L steps
             instead of its policy (iCEM's warm start), the policy after.
         keep_seq: also return the best rollout's actions (``Shot.seq``).
+        deadline: a ``time.perf_counter`` value (the served actor's ``deadline_ms``): the
+            rollouts end after the step that crosses it and are scored on the steps done (at
+            least one); until then the same calls in the same order (None: all L steps).
     """
     obs = s.reshape(1, -1).expand(n, -1)
     rewards = torch.empty(n, L, device=obs.device)
     first: Optional[torch.Tensor] = None
+    second: Optional[torch.Tensor] = None
     spreads: Optional[list[torch.Tensor]] = [] if spread is not None and wants_spread(score) else None
     acts: list[torch.Tensor] = []
+    done = 0
     for t in range(L):
         act = policies(obs)
         if warm is not None and t < len(warm):
@@ -143,16 +135,18 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
         rewards[:, t] = reward(obs, act, nxt)
         read_spread(spreads, spread)
         if first is None:
-            first = act
+            first, second = act, nxt
         if keep_seq:
             acts.append(act)
-        obs = nxt
-    values = score_rollouts(score, rewards, obs, spreads)
+        obs, done = nxt, t + 1
+        if deadline is not None and time.perf_counter() >= deadline:
+            break
+    values = score_rollouts(score, rewards if done == L else rewards[:, :done], obs, spreads)
     best = best_rollout(values)
     assert first is not None, "trajopt needs L >= 1"
     seq = torch.stack([a[best] for a in acts]) if keep_seq else None
     summed = torch.stack(spreads, -1).sum(-1) if spreads else None
-    return Shot(first[best], best, values, first, seq, summed)
+    return Shot(first[best], best, values, first, seq, summed, second, done)
 
 
 @dataclass
@@ -193,9 +187,9 @@ class RandomShooting(Planner):
         """The row ``keep_best`` replays this decision: the last best actions shifted (or None)."""
         return shifted(self._best) if self.cfg.keep_best else None
 
-    def conclude(self, shot: AShot, warm: Optional[torch.Tensor]) -> Plan:
+    def conclude(self, shot: Shot, warm: Optional[torch.Tensor]) -> Plan:
         """The plan of a shot (its info, MPPI's action) and the state the next decision
-        reads (``keep_best``'s sequence); also the deadline planner's (gne/serve/decide.py)."""
+        reads (``keep_best``'s sequence)."""
         cfg = self.cfg
         info: dict[str, float] = {"winner": shot.best}
         if self.params is not None:
@@ -211,8 +205,7 @@ class RandomShooting(Planner):
 
     def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score,
              spread: Optional[Spread] = None) -> Plan:
-        cfg, warm = self.cfg, self.warm()
-        if cfg.compile:
+        if self.cfg.compile:
             if self._roll is None:
                 if wants_spread(score):
                     raise ConfigError("planner.compile=true compiles the plain rollout: it does not "
@@ -220,8 +213,21 @@ class RandomShooting(Planner):
                 self._roll = compiled_rollout(self.explorer, step, reward, score, self.n, self.L, s.device)
             values, first = compiled_trajopt(self._roll, s)
             best = best_rollout(values)
-            shot = Shot(first[best], best, values, first)
-        else:
-            shot = trajopt(s, step, reward, self.explorer, self.n, self.L, score, spread=spread,
-                           warm=warm, keep_seq=cfg.keep_best)
-        return self.conclude(shot, warm)
+            return self.conclude(Shot(first[best], best, values, first), None)  # no keep_best (check)
+        return self.shoot(s, step, reward, score, spread)[0]
+
+    def shoot(self, s: torch.Tensor, step: Step, reward: Reward, score: Score,
+              spread: Optional[Spread] = None, deadline: Optional[float] = None) -> tuple[Plan, Shot]:
+        """``plan`` by the eager TRAJOPT (every knob: ``aggregate``, ``temperature``,
+        ``keep_best``), with a deadline (the served actor's), and the shot it came from.
+
+        Args:
+            s, step, reward, score, spread: as for ``plan``.
+            deadline: as for :func:`trajopt`; None plans as ``plan`` does without ``compile``.
+        Returns:
+            the plan and its shot (``steps``: the rollout steps done; ``second``: every s_2).
+        """
+        warm = self.warm()
+        shot = trajopt(s, step, reward, self.explorer, self.n, self.L, score, spread=spread,
+                       warm=warm, keep_seq=self.cfg.keep_best, deadline=deadline)
+        return self.conclude(shot, warm), shot

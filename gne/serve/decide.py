@@ -5,23 +5,23 @@ next observation).
 Without a deadline a decision is the loop's own call, ``planner.plan(s, model.step, reward,
 score, spread=model.disagreement)`` on the episode's planner, so every planner and value
 knob (``aggregate``, ``temperature``, ``keep_best``, ``kappa``, CEM's warm start) acts as
-in the loop. With one, :func:`deadline_plan` is ``RandomShooting.plan`` over
-:func:`deadline_trajopt`, which is TRAJOPT (``gne.planning.shooting.trajopt``) step for
-step — the same calls in the same order, so the same RNG draws and the same action for the
-same seed — that stops after the rollout step during which the deadline passed and scores
-the rollouts on the steps done (at least one): the best action so far.
+in the loop. With one, random shooting plans by ``RandomShooting.shoot``: TRAJOPT
+(``gne.planning.shooting.trajopt``) with the same calls in the same order, so the same RNG
+draws and the same action for the same seed, that stops after the rollout step during which
+the deadline passed and scores the rollouts on the steps done (at least one): the best
+action so far.
 """
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple, Optional
+from typing import Any, Optional
 
 import numpy as np
 import torch
 
 from gne.actors import PlanningActor, make_actor
-from gne.bricks import EXPLORERS, MODELS, PLANNERS, Plan, Reward, Score, Spread, Step
+from gne.bricks import EXPLORERS, MODELS, PLANNERS, Score
 from gne.config import (
     ActorConfig,
     BudgetConfig,
@@ -33,14 +33,7 @@ from gne.config import (
     ValueConfig,
 )
 from gne.loop import seed_everything
-from gne.planning.shooting import (
-    RandomShooting,
-    ShootingPolicies,
-    best_rollout,
-    read_spread,
-    score_rollouts,
-    wants_spread,
-)
+from gne.planning.shooting import RandomShooting, wants_spread
 from gne.systems import System
 from gne.systems.spec import LOGGED, ActionsConfig, ObservableConfig, SystemConfig, spec_system
 
@@ -91,87 +84,6 @@ def system_of_env(env: EnvConfig, T: int) -> SystemConfig:
         actions = ActionsConfig(low=[float(v) for v in low], high=[float(v) for v in high],
                                 names=[f"action_{j}" for j in range(len(low))])
     return SystemConfig(name=env.name, observations=obs, actions=actions, T=T, reward=env.reward, rbar=env.rbar)
-
-
-class Shot(NamedTuple):
-    action: torch.Tensor  # a_1 of the best rollout
-    best: int
-    value: float  # its score
-    next_obs: torch.Tensor  # the model's s_2 of the best rollout
-    steps: int  # rollout steps done (L unless the deadline passed)
-    values: torch.Tensor  # [n] every rollout's score
-    first: torch.Tensor  # [n, ...] every rollout's first action
-    seq: Optional[torch.Tensor] = None  # [steps, ...] the best rollout's actions (keep_seq)
-    spread: Optional[torch.Tensor] = None  # [n] each rollout's summed disagreement (when read)
-
-
-@torch.inference_mode()
-def deadline_trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolicies, n: int,
-                     L: int, score: Score, deadline: Optional[float] = None, spread: Optional[Spread] = None,
-                     warm: Optional[torch.Tensor] = None, keep_seq: bool = False) -> Shot:
-    """Random shooting from ``s`` as ``trajopt``, with a deadline.
-
-    Args:
-        s: the observation [d_s].
-        step, reward, policies, score: the model, the reward, the explorer and the score.
-        n, L: the budget.
-        deadline: a ``time.perf_counter`` value: the rollouts end after the step that
-            crosses it (None: all L steps).
-        spread, warm, keep_seq: as for ``trajopt`` (the disagreement, the last row's
-            open-loop start, the best rollout's actions returned).
-    Returns:
-        the best rollout's first action, index, score and predicted s_2, the steps done,
-        and what ``trajopt``'s Shot holds (every score and first action, the best sequence,
-        the summed disagreements).
-    """
-    obs = s.reshape(1, -1).expand(n, -1)
-    rewards = torch.empty(n, L, device=obs.device)
-    first: Optional[torch.Tensor] = None
-    second: Optional[torch.Tensor] = None
-    spreads: Optional[list[torch.Tensor]] = [] if spread is not None and wants_spread(score) else None
-    acts: list[torch.Tensor] = []
-    done = 0
-    for t in range(L):
-        act = policies(obs)
-        if warm is not None and t < len(warm):
-            act = act.clone()
-            act[-1] = warm[t]
-        nxt = step(obs, act)
-        rewards[:, t] = reward(obs, act, nxt)
-        read_spread(spreads, spread)
-        if first is None:
-            first, second = act, nxt
-        if keep_seq:
-            acts.append(act)
-        obs, done = nxt, t + 1
-        if deadline is not None and time.perf_counter() >= deadline:
-            break
-    values = score_rollouts(score, rewards[:, :done], obs, spreads)
-    best = best_rollout(values)
-    assert first is not None and second is not None, "trajopt needs L >= 1"
-    seq = torch.stack([a[best] for a in acts]) if keep_seq else None
-    summed = torch.stack(spreads, -1).sum(-1) if spreads else None
-    return Shot(first[best], best, float(values[best]), second[best], done, values, first, seq, summed)
-
-
-def deadline_plan(planner: RandomShooting, s: torch.Tensor, step: Step, reward: Reward, score: Score,
-                  spread: Optional[Spread], deadline: Optional[float]) -> tuple[Plan, Shot]:
-    """``RandomShooting.plan`` with a deadline: the same knobs (``aggregate``, ``temperature``,
-    ``keep_best``), the same info and the same state carried to the next decision, so
-    that without a deadline hit it is ``planner.plan`` (tests/test_serve_knobs.py).
-
-    Args:
-        planner: the episode's random-shooting planner (its ``keep_best`` sequence is
-            read and replaced, as its own ``plan`` does).
-        s, step, reward, score, spread: as for ``Planner.plan``.
-        deadline: as for :func:`deadline_trajopt`.
-    Returns:
-        the plan and the shot it came from.
-    """
-    warm = planner.warm()
-    shot = deadline_trajopt(s, step, reward, planner.explorer, planner.n, planner.L, score, deadline,
-                            spread=spread, warm=warm, keep_seq=planner.cfg.keep_best)
-    return planner.conclude(shot, warm), shot
 
 
 class Recorded(Score):
@@ -246,7 +158,7 @@ class Decider:
 
         Args:
             s: the observation [d_s].
-            deadline: as for :func:`deadline_trajopt`.
+            deadline: as for :func:`gne.planning.shooting.trajopt`.
         Returns:
             the action, ``winner_param``, ``predicted_return``, ``predicted_next`` [d_s],
             ``planned_steps``, ``deadline_hit`` and ``decision_ms``.
@@ -263,11 +175,11 @@ class Decider:
         else:
             score = Recorded(self.actor.score)  # type: ignore[attr-defined]
             if deadline is not None and isinstance(self.planner, RandomShooting):
-                plan, shot = deadline_plan(self.planner, obs, self.model.step, sysm.reward, score,
-                                           self.model.disagreement, deadline)
+                plan, shot = self.planner.shoot(obs, self.model.step, sysm.reward, score,
+                                                self.model.disagreement, deadline)
                 steps = shot.steps
-                if self.planner.cfg.aggregate == "best":
-                    nxt = shot.next_obs  # the played rollout's own s_2
+                if self.planner.cfg.aggregate == "best" and shot.second is not None:
+                    nxt = shot.second[shot.best]  # the played rollout's own s_2
             else:  # the loop's own call (PlanningActor.policy)
                 plan = self.planner.plan(obs, self.model.step, sysm.reward, score, spread=self.model.disagreement)
                 steps = b.L
@@ -286,4 +198,4 @@ class Decider:
                 "decision_ms": 1e3 * (time.perf_counter() - t0)}
 
 
-__all__ = ["Decider", "DeployConfig", "Recorded", "Shot", "deadline_plan", "deadline_trajopt", "system_of_env"]
+__all__ = ["Decider", "DeployConfig", "Recorded", "system_of_env"]
