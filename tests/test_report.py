@@ -3,6 +3,7 @@
 Runs are written with MlflowClient (tags + a ``mean_reward`` history chosen by hand) or by
 one real smoke run of ``gne.run``; nothing is mocked.
 """
+import dataclasses
 import json
 import math
 import time
@@ -216,6 +217,13 @@ def test_figure_kinds_dispatch_through_the_registry(tmp_path, capsys):
            rows, tmp_path / "budget", "unused", "t")
     assert (tmp_path / "budget.png").stat().st_size > 1000
     from gne.report import plots
+    # where every point has CPU minutes, a second panel against them: a wider figure
+    import matplotlib.image
+    timed = [dataclasses.replace(r, cpu_min=[r.wall_min[0] / 2]) for r in rows]
+    plots.frontier(timed, tmp_path / "cpu.png", x=x)
+    plots.frontier(rows, tmp_path / "one.png", x=x)
+    width = {k: matplotlib.image.imread(tmp_path / f"{k}.png").shape[1] for k in ("cpu", "one")}
+    assert width["cpu"] > 1.5 * width["one"]
     assert plots.frontier(rows, tmp_path / "none.png", x={"no such row": 1.0}) is None
     figure(Experiment("e", "t", rows=[]), rows, tmp_path / "table", "unused", "t")
     assert not (tmp_path / "table.png").exists()
@@ -485,6 +493,8 @@ def test_cost_columns_are_medians_over_seeds():
 
     untimed = TableRow("cartpole", "SAC", wall_min=[61.0], decision_ms=[0.0, 0.0])
     assert cells(untimed, False)["ms/step"] == "–" and cells(untimed, False)["min/seed"] == "61.0"
+    assert cells(untimed, False)["CPU min/seed"] == "–"
+    assert cells(TableRow("cartpole", "SAC", cpu_min=[40.0, 50.0, float("nan")]), False)["CPU min/seed"] == "45.0"
 
 
 def test_dry_run_says_how_many_runs_are_left_and_about_how_long():
@@ -520,13 +530,17 @@ def test_run_minutes_are_its_episodes_not_the_time_it_lay_stopped(store):
     client.log_batch(rid, metrics=[Metric("decision_ms", v, t0 + ts, s) for s, v, ts in [
         (0, 0.0, 1), (1, 2.0, 2), (2, 9.0, 3), (2, 4.0, 5), (3, 6.0, 6)]])  # episode 2 twice
     client.set_terminated(rid, end_time=t0 + 5 * 3600 * 1000)  # five hours later
-    minutes, ms = run_cost(client, client.get_run(rid))
+    client.log_batch(rid, metrics=[Metric("episode_cpu_seconds", v, t0 + ts, s) for s, v, ts in [
+        (0, 30.0, 1), (1, 60.0, 2), (2, 15.0, 3), (2, 45.0, 5), (3, 45.0, 6)]])
+    minutes, ms, cpu = run_cost(client, client.get_run(rid))
     assert minutes == pytest.approx((60 + 120 + 90 + 90) / 60)
     assert ms == pytest.approx(4.0)  # τ ≥ 1 only, the resumed episode 2's value once
+    assert cpu == pytest.approx((30 + 60 + 45 + 45) / 60)  # the resumed episode 2's once
     # a store without episode_seconds: start to end
     old = client.create_run(exp_id, start_time=t0).info.run_id
     client.set_terminated(old, end_time=t0 + 90_000)
-    assert run_cost(client, client.get_run(old))[0] == pytest.approx(1.5)
+    assert run_cost(client, client.get_run(old)).wall_min == pytest.approx(1.5)
+    assert math.isnan(run_cost(client, client.get_run(old)).cpu_min)  # not recorded: not guessed
 
 
 @pytest.mark.slow
@@ -573,6 +587,7 @@ def test_an_archived_table_outlives_its_store(store, tmp_path, capsys):
     assert describe(plan(exp, other, EXP)[0]) == "reuse 2 / run 0"
     assert back.histories == first.histories and back.pooled.mar == first.pooled.mar
     assert back.wall_min == first.wall_min and back.decision_ms == first.decision_ms
+    assert back.cpu_min == first.cpu_min and all(m > 0 for m in back.cpu_min)
     assert run_archive.restore(other, runs) == 0  # once
     client = MlflowClient(tracking_uri=other)
     rid = back.run_ids[0]

@@ -87,7 +87,8 @@ def group_runs(df: pd.DataFrame, uri: Optional[str], group: Sequence[str] = ("gn
                 env=env or "?", agent=name or "?", pooled=pool(hs, seeds, r_bar, T, test), rbar=r_bar,
                 budget=budget, variant=variants[fp],
                 histories={s: h for s, h in zip(seeds, hs, strict=True) if h}, run_ids=ids,
-                wall_min=[c[0] for c in costs], decision_ms=[c[1] for c in costs],
+                wall_min=[c.wall_min for c in costs], decision_ms=[c.decision_ms for c in costs],
+                cpu_min=[c.cpu_min for c in costs],
                 status=("some runs have no mean_reward" if not all(h for h in hs) else
                         "test episodes: MAR = mean over τ ≥ 1, no MRCP" if test else ""),
             ))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import textwrap
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import matplotlib
 
@@ -16,7 +16,7 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from gne.report.aggregate import curve, seeds_label  # noqa: E402
-from gne.report.table import TableRow, on_test_episodes  # noqa: E402
+from gne.report.table import TableRow, finite_median, on_test_episodes  # noqa: E402
 
 
 def _title(ax: Axes, title: str) -> None:
@@ -152,20 +152,38 @@ def frontier(rows: Sequence[TableRow], path: Path, title: str = "",
     value). ``lines``: row label -> (line, point label); rows not in it are their own line.
     The cost is ``x[label]`` where given (e.g. the guide's budget: exact where minutes
     measured under different loads are not comparable), on a log axis labelled ``xlabel``,
-    each point then annotated with its measured minutes; else the median wall minutes of a
-    seed (summed episodes)."""
+    each point then annotated with its measured minutes, and beside it a second panel of
+    the same lines against the median CPU minutes of a seed where every point has them;
+    else the median wall minutes of a seed (summed episodes)."""
     lines = lines or {}
     pts = [r for r in rows if r.pooled.m and (r.label in x if x else r.wall_min)]
     if not pts:
         return None
     line = {r.label: lines.get(r.label, (r.label, ""))[0] for r in pts}
     point = {r.label: lines.get(r.label, (r.label, ""))[1] for r in pts}
+    cpu = {r.label: finite_median(r.cpu_min) for r in pts}
+    by_cpu = bool(x) and all(v is not None for v in cpu.values())
+    fig, axes = plt.subplots(1, 2 if by_cpu else 1, figsize=(13, 4.8) if by_cpu else (7.5, 4.8), squeeze=False)
+    if x:
+        _frontier_panel(axes[0][0], pts, line, point, lambda r: float(x[r.label]), annotate=True)
+        axes[0][0].set_xscale("log")
+        axes[0][0].set_xlabel(xlabel or "cost")
+    else:
+        _frontier_panel(axes[0][0], pts, line, point, lambda r: float(np.median(r.wall_min)), annotate=False)
+        axes[0][0].set_xlabel("minutes per seed (threads=1)")
+    if by_cpu:
+        _frontier_panel(axes[0][1], pts, line, point, lambda r: float(cpu[r.label] or 0.0), annotate=False)
+        axes[0][1].set_xlabel("CPU minutes per seed (median; threads=1: what a seed cost, whatever shared the cores)")
+    if title:
+        _title(axes[0][0], title)
+    return _save(fig, path)
 
-    def cost(r: TableRow) -> float:
-        return float(x[r.label]) if x else float(np.median(r.wall_min))
 
+def _frontier_panel(ax: Axes, pts: Sequence[TableRow], line: dict[str, str], point: dict[str, str],
+                    cost: Callable[[TableRow], float], annotate: bool) -> None:
+    """One panel of :func:`frontier`: each agent's points by ``cost``, its paper MAR dashed;
+    ``annotate``: each point's label carries its median wall minutes."""
     cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    fig, ax = plt.subplots(figsize=(7.5, 4.8))
     drawn: set[float] = set()
     for k, agent in enumerate(dict.fromkeys(line[r.label] for r in pts)):
         sel = sorted((r for r in pts if line[r.label] == agent), key=cost)
@@ -177,7 +195,7 @@ def frontier(rows: Sequence[TableRow], path: Path, title: str = "",
                     color=colour, label=f"{agent} ({sel[0].pooled.m} seeds)" if len(sel) == 1 else agent)
         for xi, yi, r in zip(xs, mean, sel, strict=True):
             text = point[r.label]
-            if x and r.wall_min:
+            if annotate and r.wall_min:
                 text = f"{text} · {float(np.median(r.wall_min)):.0f} min".lstrip(" ·")
             if text:
                 ax.annotate(text, (xi, yi), fontsize=8, xytext=(5, -12), textcoords="offset points")
@@ -185,14 +203,6 @@ def frontier(rows: Sequence[TableRow], path: Path, title: str = "",
         if paper is not None and paper.mar is not None and paper.mar not in drawn:
             drawn.add(paper.mar)
             ax.axhline(paper.mar, ls="--", color=colour, alpha=0.7, label=f"{agent}: paper")
-    if x:
-        ax.set_xscale("log")
-        ax.set_xlabel(xlabel or "cost")
-    else:
-        ax.set_xlabel("minutes per seed (threads=1)")
     ax.set_ylabel("MAR")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    if title:
-        _title(ax, title)
-    return _save(fig, path)

@@ -27,6 +27,7 @@ class TableRow:
     run_ids: dict[int, str] = field(default_factory=dict)  # seed -> MLflow run id
     wall_min: list[float] = field(default_factory=list)  # per seed: its episodes' summed wall minutes
     decision_ms: list[float] = field(default_factory=list)  # per seed, mean per real step
+    cpu_min: list[float] = field(default_factory=list)  # per seed: its episodes' summed CPU minutes
 
     @property
     def budget_str(self) -> str:
@@ -54,8 +55,9 @@ def cells(row: TableRow, with_paper: bool) -> dict[str, str]:
     if with_paper:
         out["paper MAR"], out["paper MRCP"] = _paper_cells(row.paper)
     out["budget (N,T,n,L)"] = row.budget_str
-    wall, ms = finite_median(row.wall_min), finite_median(row.decision_ms)
+    wall, ms, cpu = finite_median(row.wall_min), finite_median(row.decision_ms), finite_median(row.cpu_min)
     out["min/seed"] = DASH if wall is None else f"{wall:.1f}"
+    out["CPU min/seed"] = DASH if cpu is None else f"{cpu:.1f}"
     # 0: nothing timed the decisions (model-free rows: SB3's own loop acts)
     out["ms/step"] = DASH if ms is None or ms == 0 else f"{ms:.2f}"
     out["status"] = row.status
@@ -120,8 +122,9 @@ def markdown(rows: Sequence[TableRow], title: str = "", notes: Sequence[str] = (
                  "(inf: never). Cells:")
     lines.append(score + " mean ± 1.645·s/√m over the m seeds (– : one seed). min/seed: "
                  "median over seeds of a run's wall minutes (its episodes' summed: not the time an "
-                 "interrupted run lay stopped); ms/step: median over seeds of the mean decision "
-                 "time per real step.")
+                 "interrupted run lay stopped); CPU min/seed: the same of its process's CPU minutes "
+                 "(at threads=1 what a run cost where others shared the cores, which its wall "
+                 "minutes are not); ms/step: median over seeds of the mean decision time per real step.")
     return "\n".join(lines) + "\n"
 
 
@@ -149,6 +152,7 @@ def dataframe(rows: Sequence[TableRow]) -> pd.DataFrame:
             "N": b.get("N"), "T": b.get("T"), "n": b.get("n"), "L": b.get("L"),
             "status": r.status,
             "wall_min_median": finite_median(r.wall_min), "decision_ms_median": finite_median(r.decision_ms),
+            "cpu_min_median": finite_median(r.cpu_min),
             "mar_per_seed": " ".join(f"{v:.6g}" for v in p.mar),
             "mrcp_per_seed": " ".join(f"{v:.6g}" for v in p.mrcp),
         })

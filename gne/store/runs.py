@@ -2,7 +2,7 @@
 read back as the last value logged per step (a resumed run logs an episode twice)."""
 from __future__ import annotations
 
-from typing import Optional
+from typing import NamedTuple, Optional
 
 from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
@@ -51,13 +51,23 @@ def last_per_step(client: MlflowClient, run_id: str, key: str) -> dict[int, floa
     return by_step
 
 
-def run_cost(client: MlflowClient, run: Run) -> tuple[float, float]:
-    """(wall minutes of the run's work, mean ``decision_ms`` over the learning episodes).
+class Cost(NamedTuple):
+    """What a run cost (NaN: not recorded)."""
 
-    Both read the last value logged per episode, so an episode a resumed run played again
+    wall_min: float  # its episodes' summed wall minutes
+    decision_ms: float  # mean ``decision_ms`` over the learning episodes (τ ≥ 1)
+    cpu_min: float  # its episodes' summed CPU minutes (``episode_cpu_seconds``)
+
+
+def run_cost(client: MlflowClient, run: Run) -> Cost:
+    """The wall minutes, decision milliseconds and CPU minutes of a run's work.
+
+    All read the last value logged per episode, so an episode a resumed run played again
     counts once. The minutes are the sum of its episodes' ``episode_seconds``, so a run
     interrupted and resumed later does not count the time it lay stopped; a run without them
-    (older stores) counts start to end."""
+    (older stores) counts start to end. The CPU minutes are the process's own
+    (``episode_cpu_seconds``): at threads=1 what the run cost where other runs shared the
+    cores, which its wall minutes are not."""
     info = run.info
     per_episode = last_per_step(client, info.run_id, "episode_seconds")
     if per_episode:
@@ -65,7 +75,9 @@ def run_cost(client: MlflowClient, run: Run) -> tuple[float, float]:
     else:
         wall = (info.end_time - info.start_time) / 60e3 if info.end_time else float("nan")
     ms = [v for step, v in last_per_step(client, info.run_id, "decision_ms").items() if step > 0]
-    return wall, (sum(ms) / len(ms) if ms else float("nan"))
+    cpu = last_per_step(client, info.run_id, "episode_cpu_seconds")
+    return Cost(wall, sum(ms) / len(ms) if ms else float("nan"),
+                sum(cpu.values()) / 60 if cpu else float("nan"))
 
 
 def mean_rewards(client: MlflowClient, run_id: str) -> list[float]:
