@@ -216,10 +216,11 @@ def test_figure_kinds_dispatch_through_the_registry(tmp_path, capsys):
     figure(Experiment("e", "t", rows=[], kind="frontier", options={"x": x, "xlabel": "steps"}),
            rows, tmp_path / "budget", "unused", "t")
     assert (tmp_path / "budget.png").stat().st_size > 1000
-    # where every point has CPU minutes, a second panel against them: a wider figure
     import matplotlib.image
 
     from gne.report import plots
+
+    # where every point has CPU minutes, a second panel against them: a wider figure
     timed = [dataclasses.replace(r, cpu_min=[r.wall_min[0] / 2]) for r in rows]
     plots.frontier(timed, tmp_path / "cpu.png", x=x)
     plots.frontier(rows, tmp_path / "one.png", x=x)
