@@ -12,21 +12,15 @@ via `hydra/launcher=slurm` (docs/cluster.md).
 """
 from experiments.ablation import ensemble
 from experiments.common import SEEDS, Experiment, Row
-from experiments.table1 import ACROBOT, CARTPOLE
-
-
-def paper(label: str) -> Row:
-    """Table 1's row of this name: its runs, its paper reference."""
-    return next(r for r in ACROBOT + CARTPOLE if r.label == label)
-
+from experiments.table1 import table1_row
 
 ROWS = (
-    paper("RSActor(n=100,L=10)"),
+    table1_row("RSActor(n=100,L=10)"),
     Row("RSActor(n=100,L=10), ensemble E=3 mean", ["explorer=random", *ensemble(3, "mean")]),
-    paper("DQN(n=100,L=10)-Guide&Explore"),
+    table1_row("DQN(n=100,L=10)-Guide&Explore"),
     Row("DQN(n=100,L=10)-G&E, ensemble E=3 mean",
         ["explorer=heating", "value=bootstrap", *ensemble(3, "mean")]),
-    paper("SAC(n=500,L=20)-Guide&Explore"),
+    table1_row("SAC(n=500,L=20)-Guide&Explore"),
     Row("SAC(n=500,L=20)-G&E, ensemble E=3 mean",
         ["guide=sac", "explorer=heating", "value=bootstrap", "model=ensemble", "model.members=3",
          "model.propagation=mean"], env="cartpole"),

@@ -13,18 +13,12 @@ becomes the default only if its MAR / MRCP stay within the CIs of Table 1's row.
 a seed on a 2-core CPU: `make levers` runs what is missing (resumable), 9 runs.
 """
 from experiments.common import Experiment, Row
-from experiments.table1 import CARTPOLE
+from experiments.table1 import table1_row
 
 GE = ["guide=sac", "explorer=heating", "value=bootstrap"]
 
-
-def paper_row() -> Row:
-    """Table 1's SAC(n=500,L=20)-G&E: its runs, its paper reference."""
-    return next(r for r in CARTPOLE if r.label == "SAC(n=500,L=20)-Guide&Explore")
-
-
 ROWS = (
-    paper_row(),
+    table1_row("SAC(n=500,L=20)-Guide&Explore"),
     Row("SAC(n=500,L=20)-G&E, SBX guide", ["guide=sac_sbx", *GE[1:]], env="cartpole"),
     Row("SAC(n=500,L=20)-G&E, fast tanh", [*GE, "model.fast_tanh=true"], env="cartpole"),
     Row("SAC(n=500,L=20)-G&E, SBX guide + fast tanh", ["guide=sac_sbx", *GE[1:], "model.fast_tanh=true"],

@@ -40,6 +40,14 @@ CARTPOLE = (
                  "its last 74 episodes, MRCP in real steps"),
 )
 
+
+
+def table1_row(label: str) -> Row:
+    """Table 1's row of this name (its runs, its paper reference), for the tables that put
+    their rows beside it."""
+    return next(r for r in ACROBOT + CARTPOLE if r.label == label)
+
+
 EXPERIMENT = Experiment(
     name="table1",
     title="Table 1: agent evaluation (MAR ↑, MRCP(r̄) ↓, mean ± 90% CI over seeds)",
