@@ -41,7 +41,6 @@ CARTPOLE = (
 )
 
 
-
 def table1_row(label: str) -> Row:
     """Table 1's row of this name (its runs, its paper reference), for the tables that put
     their rows beside it."""
