@@ -416,10 +416,11 @@ def test_experiment_definitions_compose(store):
     for label in ("RSActor(n=100,L=10)", "DQN(n=100,L=10)-Guide&Explore", "SAC(n=500,L=20)-Guide&Explore"):
         assert hb[label] == h1[label]
     assert hb["RSActor(n=100,L=10), ensemble E=3 mean"] != h1["RSActor(n=100,L=10)"]
-    # the Cartpole levers: the paper row is Table 1's runs, each lever a config of its own
+    # the levers: the paper rows are Table 1's runs, each lever a config of its own
     hl = hashes("levers")
-    assert len(hl) == 4 and hl["SAC(n=500,L=20)-Guide&Explore"] == h1["SAC(n=500,L=20)-Guide&Explore"]
-    assert len(set(hl.values())) == 4
+    assert len(hl) == 6 and len(set(hl.values())) == 6
+    for label in ("DQN(n=100,L=10)-Guide&Explore", "SAC(n=500,L=20)-Guide&Explore"):
+        assert hl[label] == h1[label]
     t1 = load_experiment("table1")
     assert t1.quick == ("budget.N=10", "guide.steps_per_episode=2000")
     assert next(r for r in t1.rows if r.label == "RSActor(n=100K,L=20)").gpu
