@@ -1,0 +1,91 @@
+env:
+  name: acrobot
+  id: Acrobot-v1
+  reward: gne.systems.acrobot:reward
+  kwargs: {}
+  ignore_termination: true
+  rbar: 1.8
+  dynamics: gne.systems.acrobot:dynamics
+budget:
+  'N': 100
+  T: 200
+  'n': 100
+  L: 10
+model:
+  kind: dmdn
+  K: 1
+  hidden:
+  - 128
+  - 128
+  sampling: det
+  lr: 0.001
+  beta: 0.5
+  batch_size: 256
+  epoch_steps: 30
+  min_batch: 32
+  fused_adam: true
+  max_epochs: 300
+  patience: 30
+  lr_drops: 2
+  lr_factor: 0.3
+  valid_frac: 0.1
+  first: 2000
+  last: 3000
+  warm_start: true
+  max_steps: 0
+  min_delta: 0.0001
+  warm_lr: null
+  warm_patience: null
+  warm_lr_drops: null
+  warm_optimizer: false
+  warm_from: 0
+  fast_tanh: false
+guide:
+  kind: dqn
+  gamma: 0.99
+  bootstrap_gamma: 0.95
+  steps_per_episode: 160000
+  n_envs: 16
+  horizon: 200
+  real_transitions: false
+  learning_rate: 0.001
+  buffer_size: 100000
+  learning_starts: 1000
+  batch_size: 256
+  tau: 0.5
+  train_freq: 1
+  gradient_steps: 1
+  target_update_interval: 1000
+  exploration_fraction: 0.1
+  exploration_final_eps: 0.01
+  net_arch:
+  - 128
+  - 128
+  fused_adam: false
+explorer:
+  kind: none
+planner:
+  kind: rs
+  aggregate: best
+  temperature: 1.0
+  keep_best: false
+  compile: false
+value:
+  kind: total
+  kappa: 0.0
+actor:
+  kind: greedy
+runner:
+  kind: iterated
+tracking:
+  uri: sqlite:///mlflow.db
+  experiment: gne/acrobot
+  log_traces: true
+  rerun: false
+  archive: experiments/runs
+  log_actor: false
+  registered_model_name: null
+seed: 2
+threads: 1
+device: cpu
+progress: true
