@@ -53,6 +53,6 @@ EXPERIMENT = Experiment(
     seeds=(0, 1, 2),
     quick=QUICK,
     options={"lines": LINES, "x": X,
-             "xlabel": "guide model steps per episode (one gradient step of batch 256 per 16); "
-                       "points: minutes per seed"},
+             "xlabel": "guide model steps per episode (one gradient step of batch 256 per 16);\n"
+                       "points: wall minutes per seed"},
 )

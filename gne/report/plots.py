@@ -173,7 +173,12 @@ def frontier(rows: Sequence[TableRow], path: Path, title: str = "",
         axes[0][0].set_xlabel("minutes per seed (threads=1)")
     if by_cpu:
         _frontier_panel(axes[0][1], pts, line, point, lambda r: float(cpu[r.label] or 0.0), annotate=False)
-        axes[0][1].set_xlabel("CPU minutes per seed (median; threads=1: what a seed cost, whatever shared the cores)")
+        axes[0][1].set_xlabel("CPU minutes per seed (median, threads=1):\nwhat a seed cost, whatever shared the cores")
+        # the panels draw the same lines: one legend under both, off the points
+        for ax in axes[0]:
+            ax.get_legend().remove()
+        fig.legend(*axes[0][0].get_legend_handles_labels(), loc="upper center", bbox_to_anchor=(0.5, -0.04),
+                   ncol=3, fontsize=8)
     if title:
         _title(axes[0][0], title)
     return _save(fig, path)

@@ -57,9 +57,6 @@ DATA = (".md", ".csv", ".series.csv")  # an artifact's data files; its .png is n
 # becomes whole is compared whether listed or not.
 KNOWN_INCOMPLETE: dict[str, str] = {
     "fig10": "drawn from the lost store at 1 seed; its CPU cells are to be remade at 3 seeds",
-    "frontier": ("drawn from the lost store; every row but the two 160k ones is whole in the archive "
-                 "(MBPO(DQN) 40k is Table 6's runs, the real-transition rows table1's); 160k: seeds 0-1 "
-                 "of both remade, seed 2 to be"),
     "beyond": "all but one row whole; Cartpole's ensemble row (5 seeds) is to be run",
 }
 
