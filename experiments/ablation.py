@@ -9,7 +9,8 @@ and the table runs on a CPU. Read down the first column: E (ensemble size, PETS 
 propagation and the uncertainty score at E = 3, then the planner's aggregation (MPPI) and
 iCEM's warm start on the single model; then the same ingredients under G&E (the guide
 heated, bootstrap score; the guide trains on the same model, the ensemble's propagation
-included). MAR here is the mean of episodes 11-20, MRCP(1.8) within those 20.
+included), POPLIN-A's CEM refinement of G&E's proposals at the same n·L budget, and POPLIN-A on
+the ensemble's mean. MAR here is the mean of episodes 11-20, MRCP(1.8) within those 20.
 """
 from experiments.common import Experiment, Row
 
@@ -45,6 +46,12 @@ ROWS = (
     Row("DQN-G&E, ensemble E=3 TS1, optimistic κ=1", [*GE, *ensemble(3, "TS1", "value.kappa=1")]),
     Row("DQN-G&E, ensemble E=3 mean, optimistic κ=1", [*GE, *ensemble(3, "mean", "value.kappa=1")]),
     Row("DQN-G&E, DMDN, keep best (iCEM)", [*GE, *FIT, "planner.keep_best=true"]),
+    # the same λ as RSActor's: G&E's bootstrap value adds α·V(s_L) to every score alike
+    Row("DQN-G&E, DMDN, MPPI λ=0.02", [*GE, *FIT, "planner.aggregate=mppi", "planner.temperature=0.02"]),
+    # POPLIN-A: half of n are G&E's proposals, then 2 CEM iterations of 25 (n·L model steps)
+    Row("DQN-G&E, DMDN, POPLIN-A (i=2)", [*GE, *FIT, "planner=poplin"]),
+    # the best model (the members' mean) with the best single-model planner idea
+    Row("DQN-G&E, ensemble E=3 mean, POPLIN-A (i=2)", [*GE, *ensemble(3, "mean"), "planner=poplin"]),
 )
 
 EXPERIMENT = Experiment(
