@@ -58,6 +58,7 @@ DATA = (".md", ".csv", ".series.csv")  # an artifact's data files; its .png is n
 KNOWN_INCOMPLETE: dict[str, str] = {
     "fig10": "drawn from the lost store at 1 seed; its CPU cells are to be remade at 3 seeds",
     "beyond": "all but one row whole; Cartpole's ensemble row (5 seeds) is to be run",
+    "levers": "Acrobot's rows whole; Cartpole's three lever rows (9 runs of ≈ 1 CPU-hour) are to be run",
 }
 
 # Committed files that no artifact makes again by design: a record of runs that are lost.
