@@ -56,7 +56,6 @@ DATA = (".md", ".csv", ".series.csv")  # an artifact's data files; its .png is n
 # not compared, and do not fail. The goal (issue #32) is to empty this; an artifact that
 # becomes whole is compared whether listed or not.
 KNOWN_INCOMPLETE: dict[str, str] = {
-    "fig10": "drawn from the lost store at 1 seed; its CPU cells are to be remade at 3 seeds",
     "beyond": "all but one row whole; Cartpole's ensemble row (5 seeds) is to be run",
     "levers": "Acrobot's rows whole; Cartpole's three lever rows (9 runs of ≈ 1 CPU-hour) are to be run",
 }
