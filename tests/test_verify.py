@@ -10,7 +10,7 @@ import shutil
 
 from gne.report.make import make
 from gne.report.spec import Experiment, Row
-from gne.report.verify import FROZEN, KNOWN_INCOMPLETE, Target, normalized, stems, targets, verify
+from gne.report.verify import FROZEN, KNOWN_INCOMPLETE, Target, normalized, same_data, stems, targets, verify
 from gne.store import project_root
 from tests.test_archive import SMOKE, synthetic_record
 
@@ -73,6 +73,15 @@ def test_only_the_store_name_is_ignored():
     assert normalized(made.replace("0,1;", "0;")) != normalized(committed)  # the seeds count
     assert normalized(made.replace("'gne'", "'other'")) != normalized(committed)
     assert normalized(made.replace("1.0", "1.1")) != normalized(committed)
+
+
+def test_numbers_compare_but_for_their_last_bits():
+    # a mean over seeds as numpy's AVX2 and AVX512 reductions round it
+    committed = "last epoch,182,0.2062346481507546\nlast epoch,183,-1.8257136668661682\n"
+    assert same_data(committed, committed.replace("0.2062346481507546", "0.20623464815075462"))
+    assert not same_data(committed, committed.replace("0.2062346481507546", "0.2062346481607546"))
+    assert not same_data(committed, committed.replace("183", "184"))  # the text between them counts
+    assert not same_data(committed, committed + "last epoch,184,1.0\n")
 
 
 def test_every_committed_file_is_an_artifact_or_listed():

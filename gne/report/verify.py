@@ -11,7 +11,9 @@ same plan, collect and write) and compares each committed ``<name>.md``, ``<name
 
 Ignored, and nothing else: the store's name in the first note (``- seeds …; <store>,
 experiment …``), since the committed file names the store it was made from and this one reads
-a temporary store. The run-time note and the min/seed and ms/step columns are compared: they
+a temporary store, and a number's last bits: numbers are compared to a relative 1e-12
+(:func:`same_data`), since numpy's SIMD reductions round the 17th digit of a mean differently
+on AVX2 and AVX512 CPUs. The run-time note and the min/seed and ms/step columns are compared: they
 are read from the archived runs' metrics, the same on every machine. The PNGs are not
 compared (their bytes depend on matplotlib's version and fonts; their data are the CSVs).
 
@@ -31,6 +33,7 @@ import argparse
 import contextlib
 import difflib
 import io
+import math
 import re
 import shutil
 import subprocess
@@ -132,6 +135,19 @@ def committed_seeds(target: Target, results: Path) -> Optional[tuple[int, ...]]:
     return seeds if seeds != tuple(target.experiment.seeds) else None
 
 
+_NUMBER = re.compile(r"-?\d+\.\d+(?:[eE][-+]?\d+)?")
+
+
+def same_data(a: str, b: str, rel: float = 1e-12) -> bool:
+    """Two data files' texts equal but for their numbers' last bits: the same text between
+    the decimal numbers, and each pair of numbers within ``rel`` of each other."""
+    if a == b:
+        return True
+    xs, ys = _NUMBER.findall(a), _NUMBER.findall(b)
+    return (_NUMBER.split(a) == _NUMBER.split(b) and len(xs) == len(ys)
+            and all(math.isclose(float(x), float(y), rel_tol=rel, abs_tol=1e-300) for x, y in zip(xs, ys, strict=True)))
+
+
 def compare(results: Path, made: Path, stem: str) -> list[str]:
     """A unified diff per data file of ``stem`` that differs (or exists on one side only)."""
     diffs = []
@@ -142,7 +158,7 @@ def compare(results: Path, made: Path, stem: str) -> list[str]:
             continue
         a = normalized(old.read_text(encoding="utf-8")) if old.is_file() else ""
         b = normalized(new.read_text(encoding="utf-8")) if new.is_file() else ""
-        if a != b:
+        if not same_data(a, b):
             lines = difflib.unified_diff(a.splitlines(), b.splitlines(), lineterm="",
                                          fromfile=f"committed/{name}" if old.is_file() else "/dev/null",
                                          tofile=f"from-archive/{name}" if new.is_file() else "/dev/null")
