@@ -9,12 +9,14 @@ the paper's budget. Cartpole (N=35, T=1000, n=500, L=20), seeds 0-2:
 
 Acrobot (N=100, T=200, n=100, L=10), seeds 0-4: ``model=acrobot_fast`` (the fit capped after
 the first 11 fits) with ``planner.compile=true`` (the rollout as one compiled graph: the G&E
-decision 1.65x), ≈ 7 CPU-min a seed against Table 1's ≈ 20.
+decision 1.65x): 6.9 CPU-min a seed against 10.1 for Table 1's config on the same CPU (1.46x;
+docs/results.md).
 
 Each is its own config hash (none is bit for bit the default), so its seeds are new runs;
 the paper's row is Table 1's runs. The table's CPU min/seed is the cost to compare; a lever
 becomes the default only if its MAR / MRCP stay within the CIs of Table 1's row. ≈ 1 CPU-hour
-a Cartpole seed on a 2-core CPU: `make levers` runs what is missing (resumable), 14 runs.
+a Cartpole seed on a 2-core CPU: `make levers` runs what is missing (resumable), 14 runs
+beyond Table 1's (Acrobot's 5 archived, Cartpole's 9 not yet run).
 """
 import dataclasses
 
