@@ -60,7 +60,7 @@ DATA = (".md", ".csv", ".series.csv")  # an artifact's data files; its .png is n
 # becomes whole is compared whether listed or not.
 KNOWN_INCOMPLETE: dict[str, str] = {
     "beyond": "all but one row whole; Cartpole's ensemble row (5 seeds) is to be run",
-    "levers": "Acrobot's rows whole; Cartpole's three lever rows (9 runs of ≈ 1 CPU-hour) are to be run",
+    "levers": "Acrobot's rows whole; Cartpole's three lever rows at seed 0 but the SBX row's, 7 runs to be run",
 }
 
 # Committed files that no artifact makes again by design: a record of runs that are lost.
