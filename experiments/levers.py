@@ -24,6 +24,8 @@ from experiments.common import Experiment, Row
 from experiments.table1 import table1_row
 
 GE = ["guide=sac", "explorer=heating", "value=bootstrap"]
+# why a Cartpole lever row is short of seeds in the committed table
+TODO = "seeds still to run (≈ 15-25 CPU min each on a 2-core AVX512 EPYC): `make levers` runs them, resumable"
 
 SEEDS5 = (0, 1, 2, 3, 4)
 
@@ -32,10 +34,10 @@ ROWS = (
     Row("DQN(n=100,L=10)-G&E, fast fit + compiled rollout",
         ["explorer=heating", "value=bootstrap", "model=acrobot_fast", "planner.compile=true"], seeds=SEEDS5),
     table1_row("SAC(n=500,L=20)-Guide&Explore"),
-    Row("SAC(n=500,L=20)-G&E, SBX guide", ["guide=sac_sbx", *GE[1:]], env="cartpole"),
-    Row("SAC(n=500,L=20)-G&E, fast tanh", [*GE, "model.fast_tanh=true"], env="cartpole"),
+    Row("SAC(n=500,L=20)-G&E, SBX guide", ["guide=sac_sbx", *GE[1:]], env="cartpole", footnote=TODO),
+    Row("SAC(n=500,L=20)-G&E, fast tanh", [*GE, "model.fast_tanh=true"], env="cartpole", footnote=TODO),
     Row("SAC(n=500,L=20)-G&E, SBX guide + fast tanh", ["guide=sac_sbx", *GE[1:], "model.fast_tanh=true"],
-        env="cartpole"),
+        env="cartpole", footnote=TODO),
 )
 
 EXPERIMENT = Experiment(
