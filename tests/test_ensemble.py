@@ -95,8 +95,16 @@ def test_routed_rows_are_their_members_predictions(kind, K):
     model.step(OBS, ACT)
     assert model._spread is None
     torch.testing.assert_close(model.disagreement(), model._spread_of(full))
-    model.step(OBS, ACT)  # read once: the next steps compute it on the way
-    torch.testing.assert_close(model._spread, model._spread_of(full))
+    model.step(OBS, ACT)  # read once: the next steps run every member on the way
+    torch.testing.assert_close(model._means, full)
+    torch.testing.assert_close(model.disagreement(), model._spread_of(full))
+
+
+def test_mean_propagation_reduces_the_disagreement_only_when_read():
+    model = fitted(kind="dmdn", K=1, propagation="mean")
+    model.step(OBS, ACT)
+    assert model._spread is None and model._means is not None  # most scores never read it
+    torch.testing.assert_close(model.disagreement(), model._spread_of(model.predict(OBS, ACT, det=True)))
 
 
 def test_disagreement_is_the_members_std_in_increment_units():

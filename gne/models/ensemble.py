@@ -143,6 +143,7 @@ class EnsembleModel(Model):
         self._assign: dict[int, tuple[torch.Tensor, Route]] = {}  # TSinf: batch size -> rows' members
         self._reads = False  # whether the disagreement is read (until the next fit or load)
         self._last: Optional[tuple[torch.Tensor, torch.Tensor]] = None  # the last step's inputs
+        self._means: Optional[torch.Tensor] = None  # the last step's members' means, when it had them
         self._spread: Optional[torch.Tensor] = None
 
     # -- learning ---------------------------------------------------------------------------
@@ -229,11 +230,11 @@ class EnsembleModel(Model):
         and once it has been read every step runs all members and selects the rows' own.
         """
         E, n = len(self.members), obs.shape[0]
-        self._last, self._spread = (obs, act), None
+        self._last, self._means, self._spread = (obs, act), None, None
         if self.cfg.propagation == "mean" or E == 1:
             preds = self.predict(obs, act)
-            if self.det:
-                self._spread = self._spread_of(preds)
+            if self.det:  # kept for the disagreement, reduced only when read (most scores do not)
+                self._means = preds
             return preds.mean(0)
         if self.cfg.propagation == "TS1":
             who = torch.randint(E, (n,)).to(obs.device)
@@ -246,7 +247,7 @@ class EnsembleModel(Model):
         if self._reads:  # the disagreement is read: all members on all rows, then select
             preds = self.predict(obs, act)
             if self.det:
-                self._spread = self._spread_of(preds)
+                self._means = preds
             return preds[who, torch.arange(n, device=obs.device)]
         return self.routed(obs, act, route if route is not None else self._route(n, who))
 
@@ -262,7 +263,8 @@ class EnsembleModel(Model):
         """The members' disagreement at the last :meth:`step`'s inputs, [n] (module
         docstring); None before any step."""
         if self._spread is None and self._last is not None:
-            self._spread = self._spread_of(self.predict(*self._last, det=True))
+            means = self._means if self._means is not None else self.predict(*self._last, det=True)
+            self._spread = self._spread_of(means)
             self._reads = True  # read once, read every step: the next steps compute it on the way
         return self._spread
 
