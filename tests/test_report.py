@@ -709,6 +709,22 @@ def test_curves_drawn_over_their_first_episodes(tmp_path, monkeypatch):
     assert list(line.get_xdata()) == [0, 1, 2, 3] and len(MR0) > 4
 
 
+def test_curves_over_each_envs_first_episodes_y_shared_within_an_env(tmp_path, monkeypatch):
+    from gne.report import plots
+    drawn = {}
+    monkeypatch.setattr(plots, "_save", lambda fig, path: drawn.setdefault("fig", fig) and path)
+    rows = [TableRow(env, label, pool([MR0, MR1], [0, 1], 1.8, 200), rbar=1.8,
+                     histories={0: MR0, 1: [x * scale for x in MR1]})
+            for env, label, scale in (("acrobot", "RS, a", 1), ("acrobot", "DQN, b", 1), ("cartpole", "SAC, c", 100))]
+    figure(Experiment("e", "t", rows=[], kind="curves",
+                      options={"episodes": {"acrobot": 3}, "panels": ["RS", "DQN", "SAC"]}), rows,
+           tmp_path / "c", "unused", "t")
+    rs, dqn, sac = drawn["fig"].axes
+    assert [len(ax.get_lines()[0].get_xdata()) for ax in (rs, dqn, sac)] == [4, 4, len(MR0)]
+    assert rs.get_shared_y_axes().joined(rs, dqn) and not rs.get_shared_y_axes().joined(rs, sac)
+    assert rs.get_ylim() == dqn.get_ylim() != sac.get_ylim()
+
+
 def test_curves_in_one_panel_per_label_prefix(tmp_path, monkeypatch):
     from gne.report import plots
     drawn = {}

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import textwrap
 from pathlib import Path
-from typing import Callable, Optional, Sequence
+from typing import Callable, Mapping, Optional, Sequence, Union
 
 import matplotlib
 
@@ -40,22 +40,27 @@ def panel_of(label: str, panels: Sequence[str]) -> str:
 
 
 def learning_curves(rows: Sequence[TableRow], path: Path, title: str = "",
-                    dashed: Sequence[str] = (), episodes: Optional[int] = None,
+                    dashed: Sequence[str] = (), episodes: Union[int, Mapping[str, int], None] = None,
                     panels: Sequence[str] = ()) -> Optional[Path]:
     """Mean reward per episode, mean over seeds with a 90 % CI band, one curve per row, one
     panel per env; rows named in ``dashed`` are drawn as a dashed line at their MAR;
-    ``episodes``: only τ = 0..episodes (longer runs drawn over their first episodes);
+    ``episodes``: only τ = 0..episodes (longer runs drawn over their first episodes), one
+    count for every env or one per env (an env not named: all its episodes);
     ``panels``: label prefixes, one panel per env and prefix (a row in the first its label
-    starts with), the y axes shared."""
+    starts with), the y axes shared within an env (rewards of two systems do not compare)."""
     rows = [r for r in rows if r.histories]
     if not rows:
         return None
     keys = list(dict.fromkeys((r.env, panel_of(r.label, panels)) for r in rows))
-    fig, axes = plt.subplots(1, len(keys), figsize=(7 * len(keys), 4.5), squeeze=False,
-                             sharey=bool(panels))
+    fig, axes = plt.subplots(1, len(keys), figsize=(7 * len(keys), 4.5), squeeze=False)
+    first: dict[str, Axes] = {}
     for ax, (env, panel) in zip(axes[0], keys, strict=True):
+        if env in first:
+            ax.sharey(first[env])
+        first.setdefault(env, ax)
+        last = episodes.get(env) if isinstance(episodes, Mapping) else episodes
         for r in (r for r in rows if (r.env, panel_of(r.label, panels)) == (env, panel)):
-            hs = [r.histories[s][:None if episodes is None else episodes + 1] for s in sorted(r.histories)]
+            hs = [r.histories[s][:None if last is None else last + 1] for s in sorted(r.histories)]
             if r.agent in dashed or r.label in dashed:
                 mar, _ = r.pooled.mar_mean_ci
                 if math.isfinite(mar):

@@ -59,7 +59,8 @@ DATA = (".md", ".csv", ".series.csv")  # an artifact's data files; its .png is n
 # not compared, and do not fail. The goal (issue #32) is to empty this; an artifact that
 # becomes whole is compared whether listed or not.
 KNOWN_INCOMPLETE: dict[str, str] = {
-    "beyond": "all but one row whole; Cartpole's ensemble row (5 seeds) is to be run",
+    "beyond": "all but one row whole; Cartpole's ensemble row (seeds 0-2) is short of seeds",
+    "early": "all but one row whole; Cartpole's ensemble row (beyond's, seeds 0-2) is short of seeds",
     "levers": "Acrobot's rows whole; Cartpole's three lever rows at seed 0 but the SBX row's, 7 runs to be run",
 }
 
