@@ -3,8 +3,8 @@ the paper's budget. Cartpole (N=35, T=1000, n=500, L=20), seeds 0-2:
 
 - ``guide=sac_sbx``: the SAC guide trained by SBX on JAX (≈ 2.5x its gradient steps per
   CPU-second, docs/guide_profile.md "SBX"), XLA's pool at one thread;
-- ``model.fast_tanh=true``: the DARMDN's tanh as a rational approximation (the G&E decision
-  1.32x, bench/bench_fast_tanh.py; rollout scores within 4e-6 of torch.tanh's);
+- ``model.fast_tanh=true``: the DARMDN's tanh as 2·σ(2x) − 1 (the G&E decision 1.32-1.74x,
+  bench/bench_fast_tanh.py; rollout scores within 4e-6 of torch.tanh's);
 - both: the faster Cartpole preset, if it keeps the numbers.
 
 Acrobot (N=100, T=200, n=100, L=10), seeds 0-4: ``model=acrobot_fast`` (the fit capped after
@@ -14,9 +14,10 @@ docs/results.md).
 
 Each is its own config hash (none is bit for bit the default), so its seeds are new runs;
 the paper's row is Table 1's runs. The table's CPU min/seed is the cost to compare; a lever
-becomes the default only if its MAR / MRCP stay within the CIs of Table 1's row. ≈ 1 CPU-hour
-a Cartpole seed on a 2-core CPU: `make levers` runs what is missing (resumable), 14 runs
-beyond Table 1's (Acrobot's 5 archived, Cartpole's 9 not yet run).
+becomes the default only if its MAR / MRCP stay within the CIs of Table 1's row. 15-31 CPU
+min a Cartpole seed on a 2-core AVX512 EPYC: `make levers` runs what is missing (resumable),
+14 runs beyond Table 1's (Acrobot's 5 and Cartpole's fast tanh rows' 6 archived, the SBX
+row's 3 to run).
 """
 import dataclasses
 
@@ -24,8 +25,8 @@ from experiments.common import Experiment, Row
 from experiments.table1 import table1_row
 
 GE = ["guide=sac", "explorer=heating", "value=bootstrap"]
-# why a Cartpole lever row is short of seeds in the committed table
-TODO = "seeds still to run (≈ 15-25 CPU min each on a 2-core AVX512 EPYC): `make levers` runs them, resumable"
+# why the SBX row is short of seeds in the committed table
+TODO = "seeds still to run (≈ 20-30 CPU min each on a 2-core AVX512 EPYC): `make levers` runs them, resumable"
 
 SEEDS5 = (0, 1, 2, 3, 4)
 
@@ -35,9 +36,9 @@ ROWS = (
         ["explorer=heating", "value=bootstrap", "model=acrobot_fast", "planner.compile=true"], seeds=SEEDS5),
     table1_row("SAC(n=500,L=20)-Guide&Explore"),
     Row("SAC(n=500,L=20)-G&E, SBX guide", ["guide=sac_sbx", *GE[1:]], env="cartpole", footnote=TODO),
-    Row("SAC(n=500,L=20)-G&E, fast tanh", [*GE, "model.fast_tanh=true"], env="cartpole", footnote=TODO),
+    Row("SAC(n=500,L=20)-G&E, fast tanh", [*GE, "model.fast_tanh=true"], env="cartpole"),
     Row("SAC(n=500,L=20)-G&E, SBX guide + fast tanh", ["guide=sac_sbx", *GE[1:], "model.fast_tanh=true"],
-        env="cartpole", footnote=TODO),
+        env="cartpole"),
 )
 
 EXPERIMENT = Experiment(

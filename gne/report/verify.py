@@ -61,7 +61,7 @@ DATA = (".md", ".csv", ".series.csv")  # an artifact's data files; its .png is n
 KNOWN_INCOMPLETE: dict[str, str] = {
     "beyond": "all but one row whole; Cartpole's ensemble row (seeds 0-2) is short of seeds",
     "early": "all but one row whole; Cartpole's ensemble row (beyond's, seeds 0-2) is short of seeds",
-    "levers": "Acrobot's rows whole; Cartpole's three lever rows at seed 0 but the SBX row's, 7 runs to be run",
+    "levers": "all but one row whole; Cartpole's SBX-guide row (seeds 0-2) is to be run",
 }
 
 # Committed files that no artifact makes again by design: a record of runs that are lost.
