@@ -16,8 +16,7 @@ Each is its own config hash (none is bit for bit the default), so its seeds are 
 the paper's row is Table 1's runs. The table's CPU min/seed is the cost to compare; a lever
 becomes the default only if its MAR / MRCP stay within the CIs of Table 1's row. 15-31 CPU
 min a Cartpole seed on a 2-core AVX512 EPYC: `make levers` runs what is missing (resumable),
-14 runs beyond Table 1's (Acrobot's 5 and Cartpole's fast tanh rows' 6 archived, the SBX
-row's 3 to run).
+14 runs beyond Table 1's (all archived but the SBX row's seed 2).
 """
 import dataclasses
 
@@ -25,8 +24,8 @@ from experiments.common import Experiment, Row
 from experiments.table1 import table1_row
 
 GE = ["guide=sac", "explorer=heating", "value=bootstrap"]
-# why the SBX row is short of seeds in the committed table
-TODO = "seeds still to run (≈ 20-30 CPU min each on a 2-core AVX512 EPYC): `make levers` runs them, resumable"
+# why the SBX row is short of a seed in the committed table
+TODO = "seed 2 still to run (≈ 21 CPU min on a 2-core AVX512 EPYC): `make levers` runs it, resumable"
 
 SEEDS5 = (0, 1, 2, 3, 4)
 
