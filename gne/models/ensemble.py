@@ -265,7 +265,7 @@ class EnsembleModel(Model):
         if self._spread is None and self._last is not None:
             means = self._means if self._means is not None else self.predict(*self._last, det=True)
             self._spread = self._spread_of(means)
-            self._reads = True  # read once, read every step: the next steps compute it on the way
+            self._reads = True  # read once, read every step: the next steps keep every member's prediction
         return self._spread
 
     # -- checkpoints ------------------------------------------------------------------------

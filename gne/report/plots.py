@@ -180,10 +180,10 @@ def frontier(rows: Sequence[TableRow], path: Path, title: str = "",
         _frontier_panel(axes[0][1], pts, line, point, lambda r: float(cpu[r.label] or 0.0), annotate=False)
         axes[0][1].set_xlabel("CPU minutes per seed (median, threads=1):\nwhat a seed cost, whatever shared the cores")
         # the panels draw the same lines: one legend under both, off the points
-        for ax in axes[0]:
-            ax.get_legend().remove()
         fig.legend(*axes[0][0].get_legend_handles_labels(), loc="upper center", bbox_to_anchor=(0.5, -0.04),
                    ncol=3, fontsize=8)
+    else:
+        axes[0][0].legend(fontsize=8)
     if title:
         _title(axes[0][0], title)
     return _save(fig, path)
@@ -215,4 +215,3 @@ def _frontier_panel(ax: Axes, pts: Sequence[TableRow], line: dict[str, str], poi
             ax.axhline(paper.mar, ls="--", color=colour, alpha=0.7, label=f"{agent}: paper")
     ax.set_ylabel("MAR")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)

@@ -146,7 +146,7 @@ def same_data(a: str, b: str, rel: float = 1e-12) -> bool:
         return True
     xs, ys = _NUMBER.findall(a), _NUMBER.findall(b)
     return (_NUMBER.split(a) == _NUMBER.split(b) and len(xs) == len(ys)
-            and all(math.isclose(float(x), float(y), rel_tol=rel, abs_tol=1e-300) for x, y in zip(xs, ys, strict=True)))
+            and all(math.isclose(float(x), float(y), rel_tol=rel) for x, y in zip(xs, ys, strict=True)))
 
 
 def compare(results: Path, made: Path, stem: str) -> list[str]:
