@@ -73,7 +73,7 @@ def run(cfg: DictConfig) -> float:
     if c.tracking.log_actor and runner.deployable() is None:
         raise ConfigError(f"tracking.log_actor=true: runner={c.runner.kind} deploys no actor on a model")
     rec = Recorder(c, runner.name, OmegaConf.to_yaml(OmegaConf.structured(c)), sweep=_sweep())
-    tag = f"[{c.env.name} {runner.name} seed={c.seed}]"
+    tag = f"[{c.env.name} {rec.label} seed={c.seed}]"  # the run's name in the UI, overrides included
 
     finished, resumable = rec.previous()
     if finished is not None and not c.tracking.rerun:
@@ -105,7 +105,7 @@ def _log_actor(c: Config, rec: Recorder, runner: Runner, mar: float) -> None:
     with mlflow.start_run(run_id=rec.rid):
         uri = log_run_actor(c, model, actor, c.tracking.registered_model_name,
                             f"{rec.agent} on {c.env.name}, seed {c.seed}: MAR {mar:.4f} over {c.budget.N} episodes")
-    log.info("[%s %s seed=%d] actor logged: %s", c.env.name, rec.agent, c.seed, uri)
+    log.info("[%s %s seed=%d] actor logged: %s", c.env.name, rec.label, c.seed, uri)
 
 
 def _finish(c: Config, rec: Recorder, mr: list[float], test: bool = False,

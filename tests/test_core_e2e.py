@@ -36,6 +36,10 @@ def test_cli_multirun_seed_range(store, tmp_path):
     client, runs = store_runs(store)
     assert sorted(r.data.tags["gne.seed"] for r in runs) == ["0", "1", "2"]
     assert all(len(mean_rewards(client, r.info.run_id)) == 2 for r in runs)
+    # the log lines name a run as the UI does: its label, the overrides that set it apart
+    label = runs[0].data.tags["gne.label"]
+    assert label == "RSActor(n=16,L=4) [budget=smoke budget.N=1]"
+    assert all(f"[acrobot {label} seed={s}] episode 1/1" in out.stdout + out.stderr for s in range(3))
 
 
 GE = ("budget=smoke", "explorer=heating", "value=bootstrap", "guide.steps_per_episode=600",

@@ -25,7 +25,7 @@ from gne import provenance
 from gne.config import Config, config_hash, flatten, group_hash
 from gne.errors import OwnerLost, describe
 from gne.store import owners
-from gne.store.display import display_tags, lookup_experiments, portable_values
+from gne.store.display import LABEL_TAG, display_tags, lookup_experiments, portable_values
 from gne.store.lifecycle import ERROR_TAG, RunLifecycle
 from gne.store.location import prepare_store, project_root, resolve_uri, store_client
 from gne.store.owners import HEARTBEAT_TAG, OWNER_TAG, TOKEN_TAG, Owner, live_owner, slurm_job
@@ -58,6 +58,11 @@ class Recorder(Resumable, RunLifecycle):
         self.client = store_client(self.uri)
         self.chash = config_hash(cfg)
         self.resolved_yaml = resolved_yaml
+        # the config as strings, paths relative to the project root (no machine's folders)
+        self._flat = portable_values({k: str(v) for k, v in flatten(cfg).items()})
+        # how the UI names the run (gne.label, the run name): the log lines name it the same way
+        self._shown = display_tags(agent, self._flat, provenance.job_overrides(), cfg.env.name, cfg.seed)
+        self.label = self._shown[LABEL_TAG]
         self.run_id: Optional[str] = None
         self.owner: Optional[Owner] = None  # set while this process owns the run
         self._ended = False
@@ -114,14 +119,13 @@ class Recorder(Resumable, RunLifecycle):
         if resume is not None:
             return self._take_over(resume)
         cfg = self.cfg
-        # the config as strings, paths relative to the project root (no machine's folders)
-        flat = portable_values({k: str(v) for k, v in flatten(cfg).items()})
+        flat = self._flat
         tags = {
             "gne.env": cfg.env.name, "gne.agent": self.agent, "gne.seed": str(cfg.seed),
             "gne.config_hash": self.chash, "gne.group": group_hash(cfg), "gne.value": cfg.value.kind,
             "gne.sweep": self.sweep,
             # how the UI names it: gne.label, gne.overrides, the run name
-            **display_tags(self.agent, flat, provenance.job_overrides(), cfg.env.name, cfg.seed),
+            **self._shown,
             **(tags or {}),
         }
         root = str(project_root())
