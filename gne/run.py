@@ -118,7 +118,7 @@ def _finish(c: Config, rec: Recorder, mr: list[float], test: bool = False,
     if c.tracking.log_actor and runner is not None:
         _log_actor(c, rec, runner, summary["mar"])
     rec.end("FINISHED")
-    log.info("[%s %s seed=%d] done: MAR %.3f MRCP(%g) %s", c.env.name, rec.agent, c.seed,
+    log.info("[%s %s seed=%d] done: MAR %.3f MRCP(%g) %s", c.env.name, rec.label, c.seed,
              summary["mar"], c.env.rbar, summary["mrcp"])
     return summary["mar"]
 

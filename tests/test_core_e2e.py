@@ -39,7 +39,8 @@ def test_cli_multirun_seed_range(store, tmp_path):
     # the log lines name a run as the UI does: its label, the overrides that set it apart
     label = runs[0].data.tags["gne.label"]
     assert label == "RSActor(n=16,L=4) [budget=smoke budget.N=1]"
-    assert all(f"[acrobot {label} seed={s}] episode 1/1" in out.stdout + out.stderr for s in range(3))
+    logged = out.stdout + out.stderr
+    assert all(f"[acrobot {label} seed={s}] {what}" in logged for s in range(3) for what in ("episode 1/1", "done: MAR"))
 
 
 GE = ("budget=smoke", "explorer=heating", "value=bootstrap", "guide.steps_per_episode=600",
