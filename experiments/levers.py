@@ -5,7 +5,9 @@ the paper's budget. Cartpole (N=35, T=1000, n=500, L=20), seeds 0-2:
   CPU-second, docs/guide_profile.md "SBX"), XLA's pool at one thread;
 - ``model.fast_tanh=true``: the DARMDN's tanh as 2·σ(2x) − 1 (the G&E decision 1.32-1.74x,
   bench/bench_fast_tanh.py; rollout scores within 4e-6 of torch.tanh's);
-- both: the faster Cartpole preset, if it keeps the numbers.
+- both: the faster Cartpole preset, if it keeps the numbers;
+- MBPO(SAC) with ``guide=sac_sbx``: MBPO's seed is its guide (the greedy guide acts, no
+  planner), so the SBX guide is its whole lever.
 
 Acrobot (N=100, T=200, n=100, L=10), seeds 0-4: ``model=acrobot_fast`` (the fit capped after
 the first 11 fits) with ``planner.compile=true`` (the rollout as one compiled graph: the G&E
@@ -15,8 +17,8 @@ docs/results.md).
 Each is its own config hash (none is bit for bit the default), so its seeds are new runs;
 the paper's row is Table 1's runs. The table's CPU min/seed is the cost to compare; a lever
 becomes the default only if its MAR / MRCP stay within the CIs of Table 1's row. 15-31 CPU
-min a Cartpole seed on a 2-core AVX512 EPYC: `make levers` runs what is missing (resumable),
-14 runs beyond Table 1's (all archived but the SBX row's seed 2).
+min a Cartpole G&E seed, 6 an MBPO seed, on a 2-core AVX512 EPYC: `make levers` runs what is
+missing (resumable); the 17 runs beyond Table 1's are archived.
 """
 import dataclasses
 
@@ -24,8 +26,6 @@ from experiments.common import Experiment, Row
 from experiments.table1 import table1_row
 
 GE = ["guide=sac", "explorer=heating", "value=bootstrap"]
-# why the SBX row is short of a seed in the committed table
-TODO = "seed 2 still to run (≈ 21 CPU min on a 2-core AVX512 EPYC): `make levers` runs it, resumable"
 
 SEEDS5 = (0, 1, 2, 3, 4)
 
@@ -34,10 +34,12 @@ ROWS = (
     Row("DQN(n=100,L=10)-G&E, fast fit + compiled rollout",
         ["explorer=heating", "value=bootstrap", "model=acrobot_fast", "planner.compile=true"], seeds=SEEDS5),
     table1_row("SAC(n=500,L=20)-Guide&Explore"),
-    Row("SAC(n=500,L=20)-G&E, SBX guide", ["guide=sac_sbx", *GE[1:]], env="cartpole", footnote=TODO),
+    Row("SAC(n=500,L=20)-G&E, SBX guide", ["guide=sac_sbx", *GE[1:]], env="cartpole"),
     Row("SAC(n=500,L=20)-G&E, fast tanh", [*GE, "model.fast_tanh=true"], env="cartpole"),
     Row("SAC(n=500,L=20)-G&E, SBX guide + fast tanh", ["guide=sac_sbx", *GE[1:], "model.fast_tanh=true"],
         env="cartpole"),
+    table1_row("MBPO(SAC)"),
+    Row("MBPO(SAC), SBX guide", ["guide=sac_sbx", "explorer=none"], env="cartpole"),
 )
 
 EXPERIMENT = Experiment(

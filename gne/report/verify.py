@@ -61,7 +61,6 @@ DATA = (".md", ".csv", ".series.csv")  # an artifact's data files; its .png is n
 KNOWN_INCOMPLETE: dict[str, str] = {
     "beyond": "all but one row whole; Cartpole's ensemble row (seeds 0-2) is short of seeds",
     "early": "all but one row whole; Cartpole's ensemble row (beyond's, seeds 0-2) is short of seeds",
-    "levers": "all but one row whole; Cartpole's SBX-guide row is short of seed 2",
 }
 
 # Committed files that no artifact makes again by design: a record of runs that are lost.
