@@ -418,8 +418,8 @@ def test_experiment_definitions_compose(store):
     assert hb["RSActor(n=100,L=10), ensemble E=3 mean"] != h1["RSActor(n=100,L=10)"]
     # the levers: the paper rows are Table 1's runs, each lever a config of its own
     hl = hashes("levers")
-    assert len(hl) == 6 and len(set(hl.values())) == 6
-    for label in ("DQN(n=100,L=10)-Guide&Explore", "SAC(n=500,L=20)-Guide&Explore"):
+    assert len(hl) == 8 and len(set(hl.values())) == 8
+    for label in ("DQN(n=100,L=10)-Guide&Explore", "SAC(n=500,L=20)-Guide&Explore", "MBPO(SAC)"):
         assert hl[label] == h1[label]
     t1 = load_experiment("table1")
     assert t1.quick == ("budget.N=10", "guide.steps_per_episode=2000")
