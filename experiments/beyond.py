@@ -7,7 +7,7 @@ ensemble for both RSActor and G&E (the G&E ablation's best row too); every Acrob
 fitted with the ablation's capped fit, which is what keeps an E = 3 ensemble's N = 100
 episodes on a CPU. Cartpole's row takes the Acrobot choice untested (no Cartpole ablation: its
 seed is ≈ 1 CPU-hour before the ensemble's E fits), its members with Cartpole's own fit (the
-cap was measured on Acrobot only), seeds 0-2: ≈ 80 CPU min a seed on a 2-core CPU. `make beyond`
+cap was measured on Acrobot only), seeds 0-2: 64-83 CPU min a seed on a 2-core CPU. `make beyond`
 runs what is missing; many cores via `hydra/launcher=slurm` (docs/cluster.md).
 """
 from experiments.ablation import ensemble
@@ -24,8 +24,8 @@ ROWS = (
     Row("SAC(n=500,L=20)-G&E, ensemble E=3 mean",
         ["guide=sac", "explorer=heating", "value=bootstrap", "model=ensemble", "model.members=3",
          "model.propagation=mean"], env="cartpole", seeds=(0, 1, 2),
-        footnote="3 seeds, not 5: a seed costs ≈ 80 CPU min on a 2-core AVX512 EPYC "
-                 "(E fits, and E models in every decision); seed 2 still to run (`make beyond`, resumable)"),
+        footnote="3 seeds, not 5: a seed costs 64-83 CPU min on a 2-core AVX512 EPYC "
+                 "(E fits, and E models in every decision)"),
 )
 
 EXPERIMENT = Experiment(

@@ -58,10 +58,7 @@ DATA = (".md", ".csv", ".series.csv")  # an artifact's data files; its .png is n
 # Committed artifacts whose runs are not all in the archive yet, and why: they are reported,
 # not compared, and do not fail. The goal (issue #32) is to empty this; an artifact that
 # becomes whole is compared whether listed or not.
-KNOWN_INCOMPLETE: dict[str, str] = {
-    "beyond": "all but one row whole; Cartpole's ensemble row (seeds 0-2) is short of seeds",
-    "early": "all but one row whole; Cartpole's ensemble row (beyond's, seeds 0-2) is short of seeds",
-}
+KNOWN_INCOMPLETE: dict[str, str] = {}
 
 # Committed files that no artifact makes again by design: a record of runs that are lost.
 FROZEN: dict[str, str] = {
