@@ -40,7 +40,8 @@ def test_cli_multirun_seed_range(store, tmp_path):
     label = runs[0].data.tags["gne.label"]
     assert label == "RSActor(n=16,L=4) [budget=smoke budget.N=1]"
     logged = out.stdout + out.stderr
-    assert all(f"[acrobot {label} seed={s}] {what}" in logged for s in range(3) for what in ("episode 1/1", "done: MAR"))
+    assert all(f"[acrobot {label} seed={s}] {what}" in logged
+               for s in range(3) for what in ("episode 1/1", "done: MAR"))
 
 
 GE = ("budget=smoke", "explorer=heating", "value=bootstrap", "guide.steps_per_episode=600",
