@@ -62,13 +62,17 @@ class Recorder(Resumable, RunLifecycle):
         self._flat = portable_values({k: str(v) for k, v in flatten(cfg).items()})
         # how the UI names the run (gne.label, the run name): the log lines name it the same way
         self._shown = display_tags(agent, self._flat, provenance.job_overrides(), cfg.env.name, cfg.seed)
-        self.label = self._shown[LABEL_TAG]
         self.run_id: Optional[str] = None
         self.owner: Optional[Owner] = None  # set while this process owns the run
         self._ended = False
         self._in_running = False
         self._beat_stop: Optional[threading.Event] = None
         self._beat_thread: Optional[threading.Thread] = None
+
+    @property
+    def label(self) -> str:
+        """Tag ``gne.label``: the run's name as the tables and the UI show it."""
+        return self._shown[LABEL_TAG]
 
     # -- finding earlier work -------------------------------------------------------------
     def previous(self) -> tuple[Optional[Run], Optional[Run]]:
@@ -119,7 +123,6 @@ class Recorder(Resumable, RunLifecycle):
         if resume is not None:
             return self._take_over(resume)
         cfg = self.cfg
-        flat = self._flat
         tags = {
             "gne.env": cfg.env.name, "gne.agent": self.agent, "gne.seed": str(cfg.seed),
             "gne.config_hash": self.chash, "gne.group": group_hash(cfg), "gne.value": cfg.value.kind,
@@ -136,7 +139,7 @@ class Recorder(Resumable, RunLifecycle):
         if not cfg.tracking.rerun:
             self._yield_to_earlier(run)
         self._hold(run.info.run_id)
-        params = [mlflow.entities.Param(k, v[:6000]) for k, v in flat.items()]
+        params = [mlflow.entities.Param(k, v[:6000]) for k, v in self._flat.items()]
         self.client.log_batch(self.rid, params=params)  # split into MLflow's 100-a-request by the client
         self.client.log_text(self.rid, portable_values({"yaml": self.resolved_yaml})["yaml"], "config.yaml")
         if tags.get("mlflow.source.git.dirty") == "true":
