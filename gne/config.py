@@ -19,21 +19,88 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 from gne.errors import ConfigError
 
+# field metadata of a guide knob that only the Dyna schedule on the model uses
+DYNA = {"dyna": True}
+# field metadata of a knob added after runs were stored whose default reproduces the
+# earlier behaviour: at its default it is left out of the config hash, so those runs stay
+# reusable and resumable (:func:`relevant`)
+NEUTRAL = {"neutral": True}
+# field metadata of a knob whose whole effect is written into another field by validate()
+# (a brick's ``adjust``): that field is hashed, so this one never is (:func:`relevant`)
+APPLIED = {"applied": True}
+
+
+LOGGED = "logged"  # a system's reward: the one it logs, learned by a reward model from the traces
+
 
 @dataclass
-class EnvConfig:
-    """A system: any gymnasium env id plus a batched reward named by import path."""
+class RewardModelConfig:
+    """The reward model that learns a ``reward: logged`` system's reward from the traces so
+    far (gne/systems/reward.py): ``mlp`` (an MLP on the normalised (s, a, s'), for shapes like
+    dm_control's tolerances: bumps, plateaus, ramps) or ``quadratic`` (least squares on
+    quadratic features: one solve; exact for heights, distances and costs)."""
+
+    kind: str = "mlp"
+    hidden: int = 64  # mlp: the width of each hidden layer
+    layers: int = 2  # mlp: hidden layers
+    steps: int = 1000  # mlp: Adam steps of each fit (the fit starts afresh every episode)
+    batch: int = 256  # mlp: transitions per step (all of them when fewer)
+    lr: float = 3e-3  # mlp: Adam's learning rate
+    ridge: float = 1e-6  # quadratic: the ridge term, relative to the number of transitions
+
+    def check(self, where: str) -> None:
+        """Range checks; ``where`` is the key's prefix (``env.reward_model``)."""
+        kinds = ("mlp", "quadratic")
+        require(self.kind in kinds, f"{where}.kind must be one of {'|'.join(kinds)}, got {self.kind!r}")
+        positive(self, where, "hidden", "layers", "steps", "batch")
+        require(self.lr > 0, f"{where}.lr must be > 0, got {self.lr}")
+        require(self.ridge >= 0, f"{where}.ridge must be >= 0, got {self.ridge}")
+
+
+@dataclass
+class SystemDescription:
+    """What the loop's system (:class:`EnvConfig`) and the fit's
+    (:class:`gne.systems.spec.SystemConfig`) both say: the name, how the reward is known, r̄.
+
+    The reward is a batched torch function (``module:function``, (obs, action, next_obs) ->
+    reward over leading dims) or ``logged``: the system logs its own reward (the env's, in the
+    loop; the logs' reward column, in the fit) and ``reward_model`` learns it from the traces
+    so far, for the planner and the guide (None: ``quadratic``).
+    """
 
     name: str = MISSING
+    reward: str = MISSING
+    rbar: float = 1.8  # MRCP threshold r̄ reported for this system
+    reward_model: Optional[RewardModelConfig] = field(default=None, metadata=NEUTRAL)
+
+    def check_reward(self, prefix: str) -> None:
+        """Refuse a reward model beside a known reward (it would be ignored)."""
+        require(bool(self.reward), f"{prefix}.reward is empty: set 'module:function' or '{LOGGED}'")
+        if self.reward_model is not None:
+            require(self.reward == LOGGED, f"{prefix}.reward_model learns a logged reward: it needs "
+                                           f"{prefix}.reward={LOGGED}, got {self.reward!r}")
+            self.reward_model.check(f"{prefix}.reward_model")
+
+
+@dataclass
+class EnvConfig(SystemDescription):
+    """A system the loop steps: any gymnasium env id plus how its reward is known."""
+
     id: str = MISSING
-    reward: str = MISSING  # "module:function", (obs, action, next_obs) -> reward, batched torch
     kwargs: dict[str, Any] = field(default_factory=dict)
+    # the env's ``task`` argument (gne.systems.dmc: the dm_control suite's "domain/task")
+    task: Optional[str] = field(default=None, metadata=NEUTRAL)
     # Fixed-length episodes: the system's own termination is ignored (the paper's setup).
     ignore_termination: bool = True
-    rbar: float = 1.8  # MRCP threshold r̄ reported for this system
     # "module:function" giving the system's own batched dynamics (obs, action) -> next_obs,
     # for planning on the true system (model=oracle); None where there is none
     dynamics: Optional[str] = None
+
+    def check(self) -> None:
+        """Refuse an incoherent system with a message naming the key."""
+        self.check_reward("env")
+        require(self.task is None or "task" not in self.kwargs,
+                f"env.task={self.task!r} and env.kwargs.task both set: keep one")
 
 
 @dataclass
@@ -62,17 +129,6 @@ class BrickConfig:
 @dataclass
 class ModelConfig(BrickConfig):
     """The system model p̂ (implementations: gne/models/)."""
-
-
-# field metadata of a guide knob that only the Dyna schedule on the model uses
-DYNA = {"dyna": True}
-# field metadata of a knob added after runs were stored whose default reproduces the
-# earlier behaviour: at its default it is left out of the config hash, so those runs stay
-# reusable and resumable (:func:`relevant`)
-NEUTRAL = {"neutral": True}
-# field metadata of a knob whose whole effect is written into another field by validate()
-# (a brick's ``adjust``): that field is hashed, so this one never is (:func:`relevant`)
-APPLIED = {"applied": True}
 
 
 @dataclass
@@ -195,6 +251,7 @@ def validate(cfg: DictConfig) -> Config:
     from gne.device import resolve_device
 
     resolve_device(obj.device)  # cuda where there is none fails here, before any work
+    obj.env.check()
     obj.value.adjust(obj.guide)
     for group in BRICKS:
         brick: BrickConfig = getattr(obj, group)

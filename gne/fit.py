@@ -55,8 +55,7 @@ from gne.models.errors import HELDOUT, horizon_predictions, model_errors
 from gne.serve.actor_model import load_logged_actor, log_actor
 from gne.serve.decide import DeployConfig
 from gne.store import prepare_store, resolve_uri, safe_uri
-from gne.systems.spec import LOGGED, SystemConfig, spec_system
-from gne.traces import transitions
+from gne.systems.spec import SystemConfig, spec_system
 
 log = logging.getLogger("gne")
 
@@ -179,12 +178,12 @@ def fit(c: FitConfig) -> FitResult:
     """
     torch.set_num_threads(c.threads)
     system = spec_system(c.system)
-    logged = c.system.reward == LOGGED
-    if not logged:
+    learned = system.learned
+    if learned is None:
         acts = c.system.actions
         example = np.int64(0) if acts.n is not None else np.asarray(acts.low, dtype=np.float32)
         check_reward(c.system.reward, system.reward, system.obs_dim, example)
-    logs = read_logs(c.logs, c.system, None if logged else system.reward)
+    logs = read_logs(c.logs, c.system, None if learned is not None else system.reward)
     model = MODELS.make(c.model, system, device=c.device)
     actor = make_actor(c, system, c.device)  # type: ignore[arg-type]  # a misfit guide fails here
     uri = resolve_uri(c.tracking.uri)
@@ -194,10 +193,8 @@ def fit(c: FitConfig) -> FitResult:
     names, k = c.system.obs_names, len(logs.traces)
     H = c.error_horizon or c.budget.L
     report: dict[str, float] = {"episodes": k, "rows": logs.rows, "transitions": logs.transitions}
-    if logged:  # the planner scores imagined rollouts with a reward fitted to the logged one
-        s, a, s2 = transitions(logs.traces)
-        r = np.concatenate([tr.rewards for tr in logs.traces])
-        report["reward_fit_rmse"] = system.reward.fit(s, a, s2, r)  # type: ignore[attr-defined]
+    if learned is not None:  # the planner scores imagined rollouts with a reward fitted to the logged one
+        report.update(learned.learn(logs.traces, seed=episode_seed(c.seed, k)))
     train, held = _split(logs, c.holdout)
     report["holdout_episodes"] = len(held)
     twin_predictions: list[dict[str, Any]] = []
@@ -240,7 +237,7 @@ def fit(c: FitConfig) -> FitResult:
         actor_uri = None
         if c.log_actor:
             state = {"model": model.state_dict(), "actor": actor.state_dict(),
-                     "reward": system.reward.state_dict() if logged else None}  # type: ignore[attr-defined]
+                     "reward": learned.state_dict() if learned is not None else None}
             acfg = DeployConfig(system=c.system, budget=c.budget, model=c.model, guide=c.guide,
                                explorer=c.explorer, planner=c.planner, value=c.value, actor=c.actor,
                                seed=c.seed,

@@ -37,7 +37,8 @@ def iterated_mbrl(system: System, model, actor, N: int, T: int, seed: int,
 
     ``traces`` (with ``model`` and ``actor`` restored to the matching checkpoint) resumes a
     run; ``on_episode(τ, trace, stats)`` is called after each live test. A model that does
-    not learn (``LEARNS`` False: the true dynamics) skips LEARN.
+    not learn (``LEARNS`` False: the true dynamics) skips LEARN; a system whose reward is
+    learned (``reward: logged``) refits it at each LEARN, after p̂.
     """
     traces = list(traces or [])
     on_episode = on_episode or (lambda tau, trace, stats: None)
@@ -49,8 +50,10 @@ def iterated_mbrl(system: System, model, actor, N: int, T: int, seed: int,
     for tau in range(len(traces), N + 1):
         s_tau = episode_seed(seed, tau)
         seed_everything(s_tau)
-        stats = model.fit(traces) if model.LEARNS else {}  # p̂(τ) = LEARN(traces)
+        stats = (model.fit(traces) if model.LEARNS else {}) or {}  # p̂(τ) = LEARN(traces)
+        if system.learned is not None:  # a logged reward: learned from the same traces, seeded by τ
+            stats = {**stats, **system.learned.learn(traces, seed=s_tau)}
         policy, actor_stats = actor.update(model, traces)  # π(τ) = ACTOR(..., p̂(τ), traces, L, n)
         traces.append(rollout(policy, system, T, seed=s_tau))  # live test, s_1 ~ S_0
-        on_episode(tau, traces[-1], {**(stats or {}), **actor_stats})
+        on_episode(tau, traces[-1], {**stats, **actor_stats})
     return traces

@@ -31,7 +31,7 @@ from gne.runners.common import EpisodeLog
 from gne.seeds import expand_seed_ranges
 from gne.store import Recorder, current_run_id, mean_rewards
 from gne.store.lifecycle import mark_sweep_process, stopped, sweep_stopped
-from gne.systems import make_system
+from gne.systems import System, make_system
 
 log = logging.getLogger("gne")
 register()
@@ -68,7 +68,8 @@ def run(cfg: DictConfig) -> float:
     if mlflow.active_run() is not None:  # likewise a stale active run from a previous job
         mlflow.end_run()
     system = make_system(c.env, c.budget.T)
-    check_reward(c.env.reward, system.reward, system.obs_dim, _action_example(system.env.action_space))
+    if system.learned is None:  # a function of the user's: its shape is checked; a learned one is ours
+        check_reward(c.env.reward, system.reward, system.obs_dim, _action_example(system.env.action_space))
     runner = RUNNERS.get(c.runner)(c, system)  # builds every brick: a misfit fails here
     if c.tracking.log_actor and runner.deployable() is None:
         raise ConfigError(f"tracking.log_actor=true: runner={c.runner.kind} deploys no actor on a model")
@@ -91,10 +92,10 @@ def run(cfg: DictConfig) -> float:
     log.info("%s MLflow run %s in %s", tag, rec.run_id, rec.uri)
     with rec.running():
         mr = runner.run(EpisodeLog(rec, tag, c.budget.N, c.progress), traces)
-        return _finish(c, rec, mr, test=runner.episodes == "test", runner=runner)
+        return _finish(c, rec, mr, test=runner.episodes == "test", runner=runner, system=system)
 
 
-def _log_actor(c: Config, rec: Recorder, runner: Runner, mar: float) -> None:
+def _log_actor(c: Config, rec: Recorder, runner: Runner, system: System, mar: float) -> None:
     """The run's actor as an MLflow pyfunc model under ``actor/`` of its own run."""
     from gne.serve.actor_model import log_run_actor
 
@@ -104,19 +105,20 @@ def _log_actor(c: Config, rec: Recorder, runner: Runner, mar: float) -> None:
     mlflow.set_tracking_uri(rec.uri)
     with mlflow.start_run(run_id=rec.rid):
         uri = log_run_actor(c, model, actor, c.tracking.registered_model_name,
-                            f"{rec.agent} on {c.env.name}, seed {c.seed}: MAR {mar:.4f} over {c.budget.N} episodes")
+                            f"{rec.agent} on {c.env.name}, seed {c.seed}: MAR {mar:.4f} over {c.budget.N} episodes",
+                            reward=system.learned)
     log.info("[%s %s seed=%d] actor logged: %s", c.env.name, rec.label, c.seed, uri)
 
 
 def _finish(c: Config, rec: Recorder, mr: list[float], test: bool = False,
-            runner: Optional[Runner] = None) -> float:
+            runner: Optional[Runner] = None, system: Optional[System] = None) -> float:
     if test:  # independent test episodes: their mean; no learning curve, so no MRCP
         summary = {"mar": metrics.test_mean(mr), "mrcp": float("nan")}
     else:
         summary = {"mar": metrics.mar(mr), "mrcp": metrics.mrcp(mr, c.env.rbar, c.budget.T)}
     rec.summary({k: v for k, v in summary.items() if np.isfinite(v)})
-    if c.tracking.log_actor and runner is not None:
-        _log_actor(c, rec, runner, summary["mar"])
+    if c.tracking.log_actor and runner is not None and system is not None:
+        _log_actor(c, rec, runner, system, summary["mar"])
     rec.end("FINISHED")
     log.info("[%s %s seed=%d] done: MAR %.3f MRCP(%g) %s", c.env.name, rec.label, c.seed,
              summary["mar"], c.env.rbar, summary["mrcp"])

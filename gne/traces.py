@@ -84,11 +84,14 @@ class TraceRecorder:
         self.system = system
         self.obs: list[np.ndarray] = [np.asarray(s0, dtype=np.float32)]
         self.actions: list = []
+        self.logged: list[float] = []  # the env's own rewards (a learned reward's traces keep them)
         self.info_steps: list[dict] = []
         self.decision_time = 0.0
 
-    def add(self, action, next_obs: np.ndarray, info: Optional[dict] = None, seconds: float = 0.0) -> None:
+    def add(self, action, next_obs: np.ndarray, info: Optional[dict] = None, seconds: float = 0.0,
+            reward: float = float("nan")) -> None:
         self.actions.append(action)
+        self.logged.append(reward)
         self.obs.append(np.asarray(next_obs, dtype=np.float32))
         if info:
             self.info_steps.append(info)
@@ -98,10 +101,11 @@ class TraceRecorder:
         return len(self.actions)
 
     def trace(self) -> Trace:
-        """R(𝒯) comes from the system's batched reward, computed once for the whole trace."""
+        """R(𝒯) comes from the system's batched reward, computed once for the whole trace (a
+        learned reward's system: the env's own rewards, as logged)."""
         obs_arr = np.stack(self.obs).astype(np.float32)
         act_arr = np.asarray(self.actions)
-        rewards = self.system.reward_np(obs_arr[:-1], act_arr, obs_arr[1:])
+        rewards = self.system.trace_rewards(obs_arr[:-1], act_arr, obs_arr[1:], np.asarray(self.logged))
         steps = self.info_steps
         info = {k: np.asarray([d[k] for d in steps]) for k in (steps[0] if steps else {})}
         return Trace(obs=obs_arr, actions=act_arr, rewards=rewards, info=info,
@@ -117,8 +121,8 @@ def rollout(policy: Policy, system: System, T: int, seed: int) -> Trace:
         out = policy(s)
         spent = time.perf_counter() - t0
         a, step_info = out
-        s, terminated = system.step(a)
+        s, r, terminated = system.step(a)
         if terminated and not system.ignore_termination:
             raise RuntimeError(f"{system.name} terminated before T={T}; set env.ignore_termination")
-        rec.add(a, s, step_info, spent)
+        rec.add(a, s, step_info, spent, reward=r)
     return rec.trace()

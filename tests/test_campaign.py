@@ -178,7 +178,7 @@ def test_box_actions_are_read_and_checked(tmp_path):
 def test_logged_reward_is_fitted_from_the_logs(tmp_path):
     from gne.logs import read_logs
     from gne.systems.acrobot import reward
-    from gne.systems.spec import QuadraticReward
+    from gne.systems.reward import QuadraticReward
     from gne.traces import transitions
 
     write_random_logs(tmp_path, 2, 50)

@@ -146,10 +146,12 @@ def test_make_system_from_config():
         obs = system.reset(seed=0)
         assert obs.shape == (5,) and obs.dtype == np.float32
         a = np.array([0.5], dtype=np.float32)
-        nxt, terminated = system.step(a)
+        nxt, logged, terminated = system.step(a)
         assert not terminated
         r = system.reward_np(obs[None], a[None], nxt[None])
         assert r.shape == (1,) and 0.0 <= float(r[0]) <= 1.0
+        assert float(r[0]) == pytest.approx(logged, abs=1e-5)  # the env's own reward: the suite's
+        assert system.learned is None  # a known reward: the traces are scored by it
         fresh = CartpoleSwingupEnv()
         np.testing.assert_array_equal(obs, fresh.reset(seed=0)[0])
         fresh.close()

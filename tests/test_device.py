@@ -31,7 +31,7 @@ from gne.models.oracle import OracleConfig, OracleModel, check_device, runs_anyw
 from gne.planning import trajopt
 from gne.planning.cem import CEMConfig, CEMPlanner
 from gne.systems import acrobot, cartpole
-from gne.systems.spec import QuadraticReward
+from gne.systems.reward import QuadraticReward
 
 CPU = torch.device("cpu")
 BOX = gym.spaces.Box(np.array([-1.0, 0.0], np.float32), np.array([1.0, 2.0], np.float32))

@@ -21,7 +21,7 @@ import torch
 
 from gne.bricks import MODELS, Model
 from gne.config import ConfigError, ModelConfig
-from gne.systems.base import load_callable
+from gne.systems.reward import load_callable
 
 
 def runs_anywhere(dynamics: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],

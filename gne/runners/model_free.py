@@ -40,7 +40,8 @@ from gne.traces import Trace, TraceRecorder
 
 
 class FixedLengthEpisodes(gym.Wrapper):
-    """The real system as the agents see it: the system's reward, T steps, no termination."""
+    """The real system as the agents see it: the system's reward (the env's own where it is
+    learned), T steps, no termination."""
 
     def __init__(self, system: System, T: int):
         super().__init__(system.env)
@@ -54,15 +55,15 @@ class FixedLengthEpisodes(gym.Wrapper):
         return obs, info
 
     def step(self, action):
-        obs, _, terminated, _, info = self.env.step(action)
+        obs, logged, terminated, _, info = self.env.step(action)
         obs = np.asarray(obs, dtype=np.float32)
         if terminated and not self.system.ignore_termination:
             raise RuntimeError(f"{self.system.name} terminated before T")
         rec = self.rec
         assert rec is not None, "step() before reset()"
         last = rec.obs[-1]
-        rec.add(action, obs)
-        r = float(self.system.reward_np(last[None], np.asarray([action]), obs[None])[0])
+        rec.add(action, obs, reward=float(logged))
+        r = float(self.system.trace_rewards(last[None], np.asarray([action]), obs[None], np.asarray([logged]))[0])
         if len(rec) >= self.T:  # the VecEnv resets us before callbacks run: keep the episode
             self.finished = rec.trace()
         return obs, r, False, len(rec) >= self.T, info

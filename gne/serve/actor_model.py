@@ -41,6 +41,7 @@ from gne.guides.sac import SACConfig
 from gne.logs import DECISION_COLUMNS, PREDICTED
 from gne.serve.decide import Decider, DeployConfig, system_of_env
 from gne.systems import make_system
+from gne.systems.reward import LearnedReward
 
 ARTIFACT = "actor"  # the model's name in the run
 _REQUIREMENTS = ("mlflow", "torch", "numpy", "pandas", "gymnasium", "stable-baselines3", "hydra-core")
@@ -242,13 +243,14 @@ def log_actor(cfg: DeployConfig, state: dict[str, Any], registered_model_name: O
 
 
 def log_run_actor(cfg: Any, model: Any, actor: Any, registered_model_name: Optional[str] = None,
-                  description: Optional[str] = None) -> str:
+                  description: Optional[str] = None, reward: Optional[LearnedReward] = None) -> str:
     """Log the actor of a loop run into the active MLflow run, as :func:`log_actor`.
 
     Args:
         cfg: the run's :class:`gne.config.Config`.
         model, actor: as the run left them.
         registered_model_name, description: as for :func:`log_actor`.
+        reward: the system's learned reward as the run left it (``env.reward=logged``).
     Returns:
         its ``runs:/<run_id>/actor`` URI.
     """
@@ -256,7 +258,8 @@ def log_run_actor(cfg: Any, model: Any, actor: Any, registered_model_name: Optio
                           guide=cfg.guide, explorer=cfg.explorer, planner=cfg.planner, value=cfg.value,
                           actor=cfg.actor, seed=cfg.seed, meta={"agent": actor.name})
     start = make_system(cfg.env, cfg.budget.T).reset(cfg.seed)  # a state a test starts in
-    return log_actor(deploy, {"model": model.state_dict(), "actor": actor.state_dict()},
+    learned = reward.state_dict() if reward is not None else None
+    return log_actor(deploy, {"model": model.state_dict(), "actor": actor.state_dict(), "reward": learned},
                      registered_model_name, description, example=start)
 
 

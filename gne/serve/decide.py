@@ -62,8 +62,8 @@ def system_of_env(env: EnvConfig, T: int) -> SystemConfig:
         env: the benchmark system (a gymnasium env and its reward).
         T: the live-test length.
     Returns:
-        its spaces, reward and r̄, the observables named ``obs_0``, ``obs_1``, ... (a
-        gymnasium observation has no names).
+        its spaces, reward (a logged one with its reward model) and r̄, the observables
+        named ``obs_0``, ``obs_1``, ... (a gymnasium observation has no names).
     """
     import gymnasium as gym
 
@@ -83,7 +83,8 @@ def system_of_env(env: EnvConfig, T: int) -> SystemConfig:
         low, high = space.low.reshape(-1), space.high.reshape(-1)
         actions = ActionsConfig(low=[float(v) for v in low], high=[float(v) for v in high],
                                 names=[f"action_{j}" for j in range(len(low))])
-    return SystemConfig(name=env.name, observations=obs, actions=actions, T=T, reward=env.reward, rbar=env.rbar)
+    return SystemConfig(name=env.name, observations=obs, actions=actions, T=T, reward=env.reward, rbar=env.rbar,
+                        reward_model=env.reward_model)
 
 
 class Recorded(Score):

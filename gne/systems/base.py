@@ -1,9 +1,8 @@
-"""The real system p_real: fixed-length episodes of a gymnasium env, scored by a torch reward."""
+"""The real system p_real: fixed-length episodes of a gymnasium env plus how its reward is known."""
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Optional
 
 import gymnasium as gym
 import numpy as np
@@ -12,28 +11,17 @@ import torch
 from gne.bricks import Reward
 from gne.config import EnvConfig
 from gne.errors import ConfigError
-
-
-def load_callable(path: str) -> Callable:
-    """Import ``"package.module:name"`` (or ``package.module.name``) and return the object."""
-    module_name, sep, attr = path.partition(":")
-    if not sep:
-        module_name, _, attr = path.rpartition(".")
-    try:
-        obj = getattr(importlib.import_module(module_name), attr)
-    except (ImportError, AttributeError, ValueError) as err:
-        raise ConfigError(f"cannot import {path!r} (expected 'module:function'): {err}") from err
-    if not callable(obj):
-        raise ConfigError(f"{path!r} is not callable")
-    return obj
+from gne.systems.reward import LearnedReward, make_reward
 
 
 @dataclass
 class System:
-    """A gymnasium env run for exactly T steps; rewards come from ``reward(obs, a, next_obs)``.
+    """A gymnasium env run for exactly T steps, and its batched ``reward(obs, a, next_obs)``.
 
-    The reward is computed from observations (not taken from the env) so that the planner
-    scores imagined rollouts with the very same function.
+    A known reward is computed from observations (not taken from the env), so that the
+    planner scores imagined rollouts with the very same function the traces are scored by.
+    A learned one (:attr:`learned`, ``reward: logged``) scores the imagined rollouts while
+    the traces keep the rewards the env logs (:meth:`trace_rewards`).
     """
 
     env: gym.Env
@@ -68,14 +56,33 @@ class System:
         assert shape is not None, "the action space has no shape"
         return int(np.prod(shape))
 
+    @property
+    def learned(self) -> Optional[LearnedReward]:
+        """The reward model where the reward is learned from the traces so far, else None."""
+        return self.reward if isinstance(self.reward, LearnedReward) else None
+
     def reset(self, seed: int) -> np.ndarray:
         obs, _ = self.env.reset(seed=seed)
         return np.asarray(obs, dtype=np.float32)
 
-    def step(self, action) -> tuple[np.ndarray, bool]:
-        """Advance one step; returns (next_obs, terminated-by-the-env)."""
-        obs, _, terminated, _, _ = self.env.step(action)
-        return np.asarray(obs, dtype=np.float32), bool(terminated)
+    def step(self, action) -> tuple[np.ndarray, float, bool]:
+        """Advance one step; returns (next_obs, the env's own reward, terminated-by-the-env)."""
+        obs, r, terminated, _, _ = self.env.step(action)
+        return np.asarray(obs, dtype=np.float32), float(r), bool(terminated)
+
+    def trace_rewards(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray,
+                      logged: np.ndarray) -> np.ndarray:
+        """r_t of a live test.
+
+        Args:
+            obs, actions, next_obs: s_t [T, d_s], a_t [T, ...], s_{t+1} [T, d_s].
+            logged: the env's own rewards [T].
+        Returns:
+            [T] float32: the logged rewards where the reward is learned, else the system's reward.
+        """
+        if self.learned is not None:
+            return np.asarray(logged, dtype=np.float32)
+        return self.reward_np(obs, actions, next_obs)
 
     def reward_np(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
         with torch.no_grad():
@@ -84,11 +91,22 @@ class System:
 
 
 def make_system(cfg: EnvConfig, T: int) -> System:
+    """The system the loop steps.
+
+    Args:
+        cfg: the env: a gymnasium id (with ``kwargs``, and ``task`` passed as its ``task``
+            argument) and how its reward is known.
+        T: the episode length (the env's own time limit is set past it).
+    Returns:
+        the system; a ``logged`` reward is a :class:`LearnedReward` the loop fits.
+    """
+    if not cfg.reward:
+        raise ConfigError(f"env {cfg.name!r} has no reward: set env.reward='module:function' or 'logged'")
+    kwargs = dict(cfg.kwargs) if cfg.task is None else {**cfg.kwargs, "task": cfg.task}
     try:
-        env = gym.make(cfg.id, max_episode_steps=max(T, 1) + 1, **cfg.kwargs)
+        env = gym.make(cfg.id, max_episode_steps=max(T, 1) + 1, **kwargs)
     except gym.error.Error as err:
         raise ConfigError(f"env.id={cfg.id!r}: {err}") from err
-    if not cfg.reward:
-        raise ConfigError(f"env {cfg.name!r} has no reward: set env.reward='module:function'")
-    return System(env=env, reward=load_callable(cfg.reward), name=cfg.name,
+    reward = make_reward(cfg.reward, cfg.reward_model, env.observation_space, env.action_space)
+    return System(env=env, reward=reward, name=cfg.name,
                   ignore_termination=cfg.ignore_termination, dynamics=cfg.dynamics)

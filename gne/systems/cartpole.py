@@ -21,11 +21,13 @@ Importing this module registers ``CartpoleSwingup-v0``, so the config id
 from __future__ import annotations
 
 import math
-from typing import Any, Optional
+from typing import Optional
 
 import gymnasium as gym
 import numpy as np
 import torch
+
+from gne.systems.dmc import DMCEnv
 
 ENV_ID = "CartpoleSwingup-v0"
 
@@ -66,47 +68,22 @@ def reward(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> t
     return upright * small_control * small_velocity * centered
 
 
-class CartpoleSwingupEnv(gym.Env):
-    """dm_control ``cartpole``/``swingup`` with gymnasium's API (see the module docstring)."""
-
-    metadata = {"render_modes": [], "render_fps": 100}
+class CartpoleSwingupEnv(DMCEnv):
+    """dm_control ``cartpole``/``swingup`` through the suite's wrapper, the observation in the
+    paper's order [x, ẋ, cos θ, sin θ, θ̇] (see the module docstring)."""
 
     def __init__(self, render_mode: Optional[str] = None):
-        if render_mode is not None:
-            raise ValueError(f"CartpoleSwingupEnv does not render (render_mode={render_mode!r})")
-        from dm_control import suite  # imported here: loading MuJoCo is slow-ish
-
-        # time_limit is the suite task's argument (passing it in environment_kwargs clashes)
-        self._dm = suite.load("cartpole", "swingup", task_kwargs={"time_limit": float("inf")})
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(5,), dtype=np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        super().__init__("cartpole/swingup", render_mode)
         self._obs = np.zeros(5, dtype=np.float32)
 
-    @property
-    def dm_env(self):
-        """The wrapped ``dm_control.rl.control.Environment``."""
-        return self._dm
+    def obs_width(self) -> int:
+        return 5
 
     def _convert(self, observation) -> np.ndarray:
         pos, vel = observation["position"], observation["velocity"]
         o = self._obs
         o[0], o[1], o[2], o[3], o[4] = pos[0], vel[0], pos[1], pos[2], vel[1]
         return o.copy()
-
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None):
-        super().reset(seed=seed)
-        if seed is not None:
-            self._dm.task.random.seed(seed)
-        ts = self._dm.reset()
-        return self._convert(ts.observation), {}
-
-    def step(self, action):
-        u = np.clip(np.asarray(action, dtype=np.float64).reshape(1), -1.0, 1.0)
-        ts = self._dm.step(u)
-        return self._convert(ts.observation), float(ts.reward), False, False, {}
-
-    def close(self):
-        self._dm.close()
 
 
 class MujocoDynamics:

@@ -4,7 +4,7 @@ The file (``conf/system/<name>.yaml``, Hydra group ``system``) names the observa
 optional bounds), the action space (``actions.n`` discrete actions, or a box with
 ``actions.low`` / ``actions.high``), the live-test length T, the reward (``module:function``,
 batched torch, as for the benchmark systems, or ``logged``: the logs carry it and a reward
-model is fitted to them, :class:`QuadraticReward`) and r̄ for MRCP. :func:`spec_system`
+model is fitted to them, ``reward_model``: gne/systems/reward.py) and r̄ for MRCP. :func:`spec_system`
 turns it into a :class:`~gne.systems.base.System` whose ``env`` holds the two spaces only:
 models, guides, explorers and planners read what they need from it (obs width, action
 space, reward) and nothing steps it — its live tests arrive as logs (``gne.logs``).
@@ -16,15 +16,13 @@ from typing import Any, Optional
 
 import gymnasium as gym
 import numpy as np
-import torch
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-from gne.config import require
+from gne.config import LOGGED, SystemDescription, require
 from gne.errors import ConfigError
-from gne.systems.base import System, load_callable
-
-LOGGED = "logged"  # system.reward: the logs carry the reward
+from gne.systems.base import System
+from gne.systems.reward import make_reward
 
 
 @dataclass
@@ -46,12 +44,13 @@ class ActionsConfig:
 
 
 @dataclass
-class SystemConfig:
-    name: str = MISSING
+class SystemConfig(SystemDescription):
+    """A system described by its file alone; its name, reward (``module:function`` or
+    ``logged``, with ``reward_model``) and r̄ are said as the loop's env says them."""
+
     observations: list[ObservableConfig] = MISSING
     actions: ActionsConfig = field(default_factory=ActionsConfig)
     T: int = MISSING  # steps of one live test
-    reward: str = MISSING  # "module:function" (obs, action, next_obs) -> [batch], or "logged"
     rbar: float = 0.0  # MRCP threshold r̄
     # the log's bookkeeping columns
     episode_column: str = "episode"
@@ -88,7 +87,7 @@ class SystemConfig:
         require(len(set(cols)) == len(cols), f"{where} column names repeat among observations, "
                                              f"actions, episode, t and reward: {cols}")
         require(self.T >= 2, f"{where} system.T must be >= 2, got {self.T}")
-        require(bool(self.reward), f"{where} system.reward is empty: set 'module:function' or 'logged'")
+        self.check_reward("system")
 
 
 ConfigStore.instance().store(group="system", name="base_system", node=SystemConfig)
@@ -105,65 +104,6 @@ class Spaces:
                            "its live tests come as logs (python -m gne.fit)")
 
     reset = step = _refuse
-
-
-class QuadraticReward:
-    """A reward learned from the logs (``reward: logged``): least squares on the quadratic
-    features of the normalised (obs, action, next_obs), batched torch like any reward.
-
-    Quadratic features fit the usual engineered rewards (distances, costs, heights as cos
-    products) exactly or closely, and a fit is one solve, deterministic.
-    """
-
-    def __init__(self, n_actions: Optional[int]):
-        self.n_actions = n_actions
-        self.mean = self.std = self.coef = torch.zeros(0)
-
-    def _z(self, obs: torch.Tensor, act: torch.Tensor, nxt: torch.Tensor) -> torch.Tensor:
-        lead = nxt.shape[:-1]
-        if self.n_actions is not None:
-            a = torch.nn.functional.one_hot(act.long().reshape(lead), self.n_actions)
-        else:
-            a = act.reshape(*lead, -1)
-        x = torch.cat([obs.to(torch.float64), a.to(torch.float64), nxt.to(torch.float64)], -1)
-        return (x - self.mean) / self.std if len(self.mean) else x
-
-    def _features(self, z: torch.Tensor) -> torch.Tensor:
-        iu = torch.triu_indices(z.shape[-1], z.shape[-1], device=z.device)
-        quad = (z.unsqueeze(-1) * z.unsqueeze(-2))[..., iu[0], iu[1]]
-        return torch.cat([torch.ones_like(z[..., :1]), z, quad], -1)
-
-    def fit(self, obs: np.ndarray, act: np.ndarray, nxt: np.ndarray, r: np.ndarray,
-            ridge: float = 1e-6) -> float:
-        """Fit to logged transitions.
-
-        Args:
-            obs, act, nxt: s_t [N, d_s], a_t [N] or [N, d_a], s_{t+1} [N, d_s].
-            r: the logged rewards r_t [N].
-            ridge: the ridge term, relative to N.
-        Returns:
-            the fit's RMS error on those transitions.
-        """
-        self.mean, self.std = torch.zeros(0), torch.zeros(0)
-        z = self._z(torch.as_tensor(obs), torch.as_tensor(act), torch.as_tensor(nxt))
-        self.mean, self.std = z.mean(0), z.std(0).clamp_min(1e-6)
-        phi = self._features((z - self.mean) / self.std)
-        y = torch.as_tensor(r, dtype=torch.float64)
-        gram = phi.T @ phi + ridge * len(phi) * torch.eye(phi.shape[1], dtype=torch.float64)
-        self.coef = torch.linalg.solve(gram, phi.T @ y)
-        return float(torch.sqrt(((phi @ self.coef - y) ** 2).mean()))
-
-    def __call__(self, obs: torch.Tensor, act: torch.Tensor, nxt: torch.Tensor) -> torch.Tensor:
-        if self.coef.device != obs.device:  # once: the fit follows the rollouts' device
-            self.mean, self.std, self.coef = (t.to(obs.device) for t in (self.mean, self.std, self.coef))
-        z = self._z(obs, act, nxt)
-        return (self._features(z) @ self.coef).to(torch.float32)
-
-    def state_dict(self) -> dict:
-        return {"mean": self.mean.cpu(), "std": self.std.cpu(), "coef": self.coef.cpu()}  # loadable anywhere
-
-    def load_state_dict(self, state: dict) -> None:
-        self.mean, self.std, self.coef = state["mean"], state["std"], state["coef"]
 
 
 def system_config(node: Any) -> SystemConfig:
@@ -217,21 +157,15 @@ def spec_system(cfg: SystemConfig) -> System:
     Args:
         cfg: the system file (any form :func:`system_config` takes).
     Returns:
-        the system; with ``reward: logged`` its reward is a :class:`QuadraticReward` still to
-        be fitted to the logs (``gne.fit`` does).
+        the system; with ``reward: logged`` its reward is a
+        :class:`~gne.systems.reward.LearnedReward` still to be fitted to the logs (``gne.fit`` does).
     """
     cfg = system_config(cfg)
     obs_space, act_space = spaces(cfg)
-    if cfg.reward == LOGGED:
-        reward: Any = QuadraticReward(cfg.actions.n)
-    else:
-        try:
-            reward = load_callable(cfg.reward)
-        except ValueError as err:
-            raise ConfigError(f"system.reward: {err}") from err
+    reward = make_reward(cfg.reward, cfg.reward_model, obs_space, act_space, prefix="system")
     return System(env=Spaces(cfg.name, obs_space, act_space), reward=reward,  # type: ignore[arg-type]
                   name=cfg.name, ignore_termination=True)
 
 
-__all__ = ["LOGGED", "ActionsConfig", "ObservableConfig", "QuadraticReward", "Spaces", "SystemConfig",
+__all__ = ["LOGGED", "ActionsConfig", "ObservableConfig", "Spaces", "SystemConfig",
            "spaces", "spec_system", "system_config"]
