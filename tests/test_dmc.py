@@ -3,6 +3,7 @@ without a torch reward, the reward learned from the traces so far in the loop.""
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
@@ -10,6 +11,7 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import torch  # noqa: E402
+from omegaconf import OmegaConf  # noqa: E402
 
 from gne.config import ConfigError, RewardModelConfig, compose, config_hash  # noqa: E402
 from gne.systems import make_system  # noqa: E402
@@ -159,3 +161,107 @@ def test_the_learned_reward_in_the_loop_scores_rollouts_the_traces_keep_the_envs
     replay.reset(seed=episode_seed(c.seed, 1))
     logged = [replay.step(a)[1] for a in traces[1].actions]
     np.testing.assert_array_equal(traces[1].rewards, np.asarray(logged, np.float32))
+
+
+# -- by config alone, through gne.run --------------------------------------------------------
+
+
+def test_a_suite_task_runs_by_config_and_a_killed_run_resumes_exactly(make_cfg, new_store, monkeypatch):
+    """RSActor on pendulum/swingup: the reward refitted from the seed at each episode, so a
+    run killed in its third episode resumes to the uninterrupted run's numbers."""
+    from gne.run import run
+    from gne.store import Recorder, mean_rewards
+    from tests.helpers import store_runs
+
+    overrides = ("env=dmc", "env.task=pendulum/swingup", *QUICK, "budget.N=2")
+    ref_uri, uri = new_store("ref.db"), new_store("k.db")
+    run(make_cfg(*overrides, f"tracking.uri={ref_uri}"))
+    client, (ref,) = store_runs(ref_uri)
+    reference = mean_rewards(client, ref.info.run_id)
+    assert ref.info.status == "FINISHED" and len(reference) == 2 + 1
+    assert ref.data.tags["gne.agent"] == "RSActor(n=16,L=4)" and "reward_fit_rmse" in ref.data.metrics
+    real_episode, calls = Recorder.episode, {"n": 0}
+
+    def killed_in_third_episode(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt("operator stopped the live test")
+        return real_episode(self, *args, **kwargs)
+
+    monkeypatch.setattr(Recorder, "episode", killed_in_third_episode)
+    with pytest.raises(KeyboardInterrupt):
+        run(make_cfg(*overrides, f"tracking.uri={uri}"))
+    monkeypatch.setattr(Recorder, "episode", real_episode)
+    run(make_cfg(*overrides, f"tracking.uri={uri}"))
+    client, (done,) = store_runs(uri)
+    assert done.info.status == "FINISHED" and mean_rewards(client, done.info.run_id) == reference
+
+
+def test_guide_and_explore_on_a_suite_task(make_cfg, store):
+    from gne.guides.sac import SACGuide
+    from gne.run import run
+    from gne.store import mean_rewards
+    from tests.helpers import store_runs
+
+    guide = tuple(o for o in SACGuide.SMOKE if o.startswith("guide."))
+    run(make_cfg("env=dmc", "env.task=reacher/easy", "explorer=heating", "value=bootstrap", *QUICK, *guide,
+                 f"tracking.uri={store}"))
+    client, (r,) = store_runs(store)
+    assert r.info.status == "FINISHED" and r.data.tags["gne.agent"] == "SAC(n=16,L=4)-Guide&Explore"
+    assert len(mean_rewards(client, r.info.run_id)) == 3 + 1
+
+
+def test_a_gymnasium_env_without_a_torch_reward_runs_and_serves_its_learned_reward(make_cfg, store, tmp_path):
+    """Pendulum-v1: the traces keep gymnasium's rewards; the logged actor carries the learned
+    reward and plans with it when served."""
+    import mlflow
+    import pandas as pd
+
+    from gne.loop import episode_seed
+    from gne.run import run
+    from gne.serve.actor_model import load_logged_actor
+    from gne.serve.decide import Decider
+    from gne.store import mean_rewards
+    from gne.traces import Trace
+    from tests.helpers import store_runs
+
+    run(make_cfg("env=gym", *QUICK, "budget.N=1", "tracking.log_actor=true", f"tracking.uri={store}"))
+    client, (r,) = store_runs(store)
+    assert r.info.status == "FINISHED"
+    env = gym.make("Pendulum-v1", max_episode_steps=21)
+    env.reset(seed=episode_seed(0, 0))
+    first = Trace.load(Path(client.download_artifacts(r.info.run_id, "traces", str(tmp_path))) / "episode_000.npz")
+    logged = [env.step(a)[1] for a in first.actions]
+    np.testing.assert_allclose(first.rewards, np.asarray(logged, np.float32), rtol=1e-6)
+    assert mean_rewards(client, r.info.run_id)[0] == pytest.approx(float(first.rewards.mean()), rel=1e-6)
+    blob = load_logged_actor(f"runs:/{r.info.run_id}/actor", store)
+    assert blob["config"].system.reward == "logged" and blob["state"]["reward"] is not None
+    decider = Decider(blob["config"], blob["state"])
+    assert isinstance(decider.system.learned, MLPReward)
+    mlflow.set_tracking_uri(store)
+    served = mlflow.pyfunc.load_model(f"runs:/{r.info.run_id}/actor")
+    names = served.metadata.get_input_schema().input_names()
+    out = served.predict(pd.DataFrame([[1.0, 0.0, 0.0]], columns=names))
+    assert -2.0 <= float(out["action_0"].tolist()[0]) <= 2.0
+
+
+def test_the_fit_reads_the_loops_description_of_a_system():
+    """A loop system as the fit's file (what its served actor is built from): the same
+    spaces, the same logged reward and reward model; a system file learns with an MLP too."""
+    from gne.serve.decide import system_of_env
+    from gne.systems.spec import spec_system, system_config
+
+    env = compose("env=dmc", "env.task=cheetah/run").env
+    loop = make_system(env, 50)
+    described = system_of_env(env, 50)
+    assert (described.name, described.reward, described.reward_model) == ("cheetah/run", "logged", env.reward_model)
+    fit = spec_system(described)
+    assert (fit.obs_dim, fit.act_dim) == (loop.obs_dim, loop.act_dim) == (17, 6)
+    np.testing.assert_array_equal(fit.env.action_space.low, loop.env.action_space.low)
+    assert isinstance(fit.learned, MLPReward) and isinstance(loop.learned, MLPReward)
+    quadratic = system_config({"name": "plant", "observations": [{"name": "x"}, {"name": "v"}],
+                               "actions": {"n": 3}, "T": 10, "reward": "logged"})
+    assert isinstance(spec_system(quadratic).learned, QuadraticReward)  # no reward_model: the fit's default
+    with pytest.raises(ConfigError, match="system.reward_model learns a logged reward"):
+        system_config({**OmegaConf.to_container(OmegaConf.structured(quadratic)),
+                       "reward": "gne.systems.acrobot:reward", "reward_model": {"kind": "mlp"}})

@@ -114,7 +114,7 @@ def test_the_system_added_by_config_runs(mysys, tmp_path):
             "min_delta, warm_lr, warm_patience, warm_lr_drops, warm_optimizer, warm_from, fast_tanh)"]),
     ("env/mysys.yaml", "name: mysys\nid: MountainCar-v0\nrewrd: mysys_rewards:reward\n", [
         "error: env/mysys: Key 'rewrd' not in 'EnvConfig' (did you mean 'reward'? valid keys: "
-        "name, id, reward, kwargs, ignore_termination, rbar, dynamics)"]),
+        "name, reward, rbar, reward_model, id, kwargs, task, ignore_termination, dynamics)"]),
     ("budget/mysys.yaml", "N: 2\nT: 30\nn: few\nL: 3\n", [
         "error: budget/mysys: budget.n: Value 'few' of type 'str' could not be converted to Integer"]),
 ], ids=["model-no-defaults", "guide-no-defaults", "model-typo", "env-typo", "budget-type"])
