@@ -2,7 +2,9 @@
 without a torch reward, the reward learned from the traces so far in the loop."""
 from __future__ import annotations
 
+import itertools
 import os
+import sys
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "disable")
@@ -131,6 +133,9 @@ def test_the_mlp_reward_learns_a_product_of_tolerances_the_quadratic_cannot():
     loaded = MLPReward(None, 11, RewardModelConfig(steps=600))
     loaded.load_state_dict(mlp.state_dict())
     assert torch.equal(loaded(*probe), mlp(*probe))
+    # rollouts on another device (meta stands for CUDA): the reward follows them
+    moved = mlp(*(v.to("meta") for v in probe))
+    assert moved.device.type == "meta" and moved.shape == (1000,)
 
 
 def test_the_learned_reward_in_the_loop_scores_rollouts_the_traces_keep_the_envs(monkeypatch):
@@ -180,18 +185,16 @@ def test_a_suite_task_runs_by_config_and_a_killed_run_resumes_exactly(make_cfg, 
     reference = mean_rewards(client, ref.info.run_id)
     assert ref.info.status == "FINISHED" and len(reference) == 2 + 1
     assert ref.data.tags["gne.agent"] == "RSActor(n=16,L=4)" and "reward_fit_rmse" in ref.data.metrics
-    real_episode, calls = Recorder.episode, {"n": 0}
+    real_episode, recorded = Recorder.episode, itertools.count(1)
 
-    def killed_in_third_episode(self, *args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise KeyboardInterrupt("operator stopped the live test")
-        return real_episode(self, *args, **kwargs)
+    def stop_at_the_third(self, *args, **kwargs):  # the operator stops the third live test
+        return real_episode(self, *args, **kwargs) if next(recorded) < 3 else sys.exit("stopped")
 
-    monkeypatch.setattr(Recorder, "episode", killed_in_third_episode)
-    with pytest.raises(KeyboardInterrupt):
+    monkeypatch.setattr(Recorder, "episode", stop_at_the_third)
+    with pytest.raises(SystemExit):
         run(make_cfg(*overrides, f"tracking.uri={uri}"))
     monkeypatch.setattr(Recorder, "episode", real_episode)
+    assert store_runs(uri)[1][0].info.status == "KILLED"
     run(make_cfg(*overrides, f"tracking.uri={uri}"))
     client, (done,) = store_runs(uri)
     assert done.info.status == "FINISHED" and mean_rewards(client, done.info.run_id) == reference
