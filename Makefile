@@ -26,13 +26,18 @@ run: venv
 
 # the suite without the long end-to-end tests (every brick's contract and the real MLflow
 # store are in it: a few minutes on 2 cores); test-slow: the rest (real servers, sweeps of
-# many jobs, killed processes); ci: all of it from a fresh clone (.ci/run)
+# many jobs, killed processes); ci: all of it from a fresh clone (.ci/run). Both on every
+# core: a pytest-xdist worker per core, each test at one torch thread, the tests that cannot
+# share the machine in groups run one after another (tests/helpers.py); the ten slowest are
+# listed at the end. JOBS=1 runs them in this process, one after another (JOBS=N: N workers).
+TEST_WORKERS = $(if $(filter command line environment,$(origin JOBS)),$(if $(filter 1,$(JOBS)),0,$(JOBS)),auto)
+PYTEST := $(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup --durations=10
 test: venv
-	$(PY) -m pytest -m "not slow" $(PYTEST_ARGS)
+	$(PYTEST) -m "not slow" $(PYTEST_ARGS)
 
 # pytest's exit 5 (nothing collected, e.g. a -k that selects no slow test) is no failure
 test-slow: venv
-	$(PY) -m pytest -m slow $(PYTEST_ARGS) || [ $$? -eq 5 ]
+	$(PYTEST) -m slow $(PYTEST_ARGS) || [ $$? -eq 5 ]
 
 ci:
 	.ci/run

@@ -9,7 +9,16 @@ from mlflow.tracking import MlflowClient
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 ROOT = Path(__file__).resolve().parents[1]
+# one torch thread per test: `make test` runs a pytest-xdist worker per core, and each worker
+# imports this file, so this holds in every worker as in a serial run
 torch.set_num_threads(1)
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    """Back to one torch thread before each test: a run in this process sets its own
+    ``threads`` (gne.run), and a worker's next test must not inherit it."""
+    torch.set_num_threads(1)
 
 
 @pytest.fixture
@@ -75,3 +84,12 @@ def server():
     finally:
         srv.stop()
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Each test in one xdist group at most (tests/helpers.py): two marks would make a group
+    of their own, run beside both."""
+    for item in items:
+        groups = {m.args[0] if m.args else m.kwargs.get("name") for m in item.iter_markers("xdist_group")}
+        if len(groups) > 1:
+            raise pytest.UsageError(f"{item.nodeid}: in xdist groups {sorted(groups)}: one at most")

@@ -1,5 +1,6 @@
 """What several test modules share: a free loopback port, ``python -m gne.run`` (or another
-script) as a real process, and the runs of an MLflow store."""
+script) as a real process, the runs of an MLflow store, and the pytest-xdist groups of the
+tests that cannot share the machine."""
 from __future__ import annotations
 
 import os
@@ -10,10 +11,23 @@ from pathlib import Path
 from typing import Optional
 
 import numpy as np
+import pytest
 from mlflow.tracking import MlflowClient
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
+
+# `make test` / `make test-slow` run a pytest-xdist worker per core with --dist loadgroup: the
+# tests of one group run on one worker, one after another, never beside each other. One group
+# a test (two marks would make a third group of their own).
+# PostgreSQL and Slurm, installed by apt (one dpkg at a time) when missing; one Slurm a host
+SERVICES = pytest.mark.xdist_group("services")
+# processes killed or stopped mid-run and sweeps of several workers: waits bounded in time, and
+# a server restarted on the port it had
+PROCESSES = pytest.mark.xdist_group("processes")
+# the repository's own folders: report sweeps under multirun/report/<second>/<table>-<row>
+# (two in one second would share one), experiments/results read whole or written
+REPO = pytest.mark.xdist_group("repo")
 
 
 def free_port() -> int:

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from mlflow.tracking import MlflowClient
 
-from tests.helpers import PY, ROOT, free_port
+from tests.helpers import PROCESSES, PY, ROOT, free_port
 
 # MountainCar: a gymnasium system the project has no file for; its reward rises with the
 # car's position, batched over leading dims as README "Config groups" asks
@@ -198,6 +198,7 @@ def _steps(client: MlflowClient, run_id: str) -> list[int]:
     return sorted(m.step for m in client.get_metric_history(run_id, "mean_reward"))
 
 
+@PROCESSES
 @pytest.mark.slow
 def test_a_server_lost_mid_run_ends_in_one_line_and_the_same_command_resumes(mysys, server):
     n = 5

@@ -20,7 +20,7 @@ from gne.errors import OwnerError, OwnerLost, ResumeError, RewardError, StoreErr
 from gne.guards import check_reward
 from gne.store import Owner, Recorder, live_owner, location, mean_rewards
 from gne.traces import Trace
-from tests.helpers import PY, ROOT, free_port, gne, store_runs
+from tests.helpers import PROCESSES, PY, ROOT, free_port, gne, store_runs
 
 AGENT = "RSActor(n=16,L=4)"
 
@@ -115,6 +115,7 @@ def test_running_ends_killed_on_keyboard_interrupt_and_finished_on_clean_exit(st
     assert the_run(other)[1].info.status == "FINISHED"
 
 
+@PROCESSES
 @pytest.mark.slow
 def test_sigterm_marks_the_run_killed(store):
     """A real process killed with SIGTERM (``kill``, a scheduler): its run ends KILLED."""
@@ -156,6 +157,7 @@ def test_provenance_and_owner_tags(store):
 
 
 # -- one writer per run -------------------------------------------------------------------------
+@PROCESSES
 @pytest.mark.slow
 def test_a_live_owner_is_refused_and_a_dead_one_taken_over(store):
     owner = child(f"""
@@ -405,6 +407,7 @@ def app(tmp_path, *args, env=None):
                script=APP, env=env, timeout=240)
 
 
+@PROCESSES
 @pytest.mark.slow
 def test_a_failed_job_does_not_stop_the_sweep_and_is_reported(tmp_path):
     out = app(tmp_path, "-m", "seed=0,1,2", "mode=a,b", "hydra/launcher=joblib",

@@ -29,6 +29,7 @@ from gne.report.store import search
 from gne.report.table import TableRow, dataframe, markdown
 from gne.report.write import FIGURES, figure, outputs_prefix, store_label
 from gne.store import prepare_store, project_root
+from tests.helpers import REPO
 
 Z90 = 1.6448536269514722
 EXP = "rep"
@@ -267,6 +268,7 @@ def smoke_row(label="RS", *extra, **kw):
     return Row(label, ["budget=smoke", *extra], **kw)
 
 
+@REPO
 def test_plan_reuses_finished_runs_and_reruns_the_rest(make_cfg, store, tmp_path, capsys):
     from gne.run import run
 
@@ -370,6 +372,7 @@ def test_committed_notes_name_no_absolute_store_path(tmp_path):
     assert store_label("http://gne:secret@127.0.0.1:5050") == "store http://gne:***@127.0.0.1:5050"
 
 
+@REPO
 def test_rows_that_fail_are_reported_and_the_table_still_renders(store, tmp_path):
     exp = Experiment("t", "failing", seeds=(0,), rows=[
         # composes, but the job dies in gne.run (the probe is off, so it is launched)
@@ -550,6 +553,7 @@ def test_run_minutes_are_its_episodes_not_the_time_it_lay_stopped(store):
     assert math.isnan(run_cost(client, client.get_run(old)).cpu_min)  # not recorded: not guessed
 
 
+@REPO
 @pytest.mark.slow
 def test_an_archived_table_outlives_its_store(store, tmp_path, capsys):
     """make saves the runs its table shows to the archive (records, config, first / middle /

@@ -13,7 +13,7 @@ import pytest
 from mlflow.tracking import MlflowClient
 
 from gne.store import mean_rewards
-from tests.helpers import ROOT, free_port, gne, store_runs
+from tests.helpers import PROCESSES, ROOT, SERVICES, free_port, gne, store_runs
 
 pytestmark = pytest.mark.slow
 SMOKE = ("budget=smoke",)
@@ -44,6 +44,7 @@ def artifacts(client, run_id, n):
 # -- the tracking server: the `server` fixture of conftest.py -------------------------------------
 
 
+@PROCESSES
 def test_sigterm_stops_an_in_process_sweep(tmp_path):
     """The basic launcher runs the seeds one after another in this process: a SIGTERM to it
     (``kill``, the stop of a ``make table6``) stops the sweep; the running seed ends KILLED
@@ -69,6 +70,7 @@ def test_sigterm_stops_an_in_process_sweep(tmp_path):
     assert [(r.data.tags["gne.seed"], r.info.status) for r in rs] == [("0", "KILLED")]
 
 
+@SERVICES
 def test_server_sweep_survives_a_killed_job_and_resumes_it(server, tmp_path):
     """4 jobs, 2 at a time, into the server; one worker is killed (SIGTERM) mid-run: its
     run ends KILLED, the other jobs finish, the sweep says so; the same command resumes it.
@@ -119,6 +121,7 @@ def test_server_sweep_survives_a_killed_job_and_resumes_it(server, tmp_path):
 
 
 # -- a 20-job sweep with an injected failure ----------------------------------------------------
+@PROCESSES
 def test_twenty_jobs_one_failure_then_only_what_is_missing(tmp_path):
     """20 smoke jobs, 2 workers, on a fresh sqlite store; the reward raises mid-run for
     seed 7 (tests/faulty.py): 19 FINISHED, 1 FAILED with its error, exit 1 with the command
@@ -165,6 +168,7 @@ def test_twenty_jobs_one_failure_then_only_what_is_missing(tmp_path):
 
 
 # -- one writer per run -------------------------------------------------------------------------
+@PROCESSES
 def test_two_processes_on_one_config_make_one_run(tmp_path):
     """The same command started twice at once: one process writes the run, the other stops
     with a message naming the run and its owner; the run has exactly N + 1 points."""
@@ -193,6 +197,7 @@ def test_two_processes_on_one_config_make_one_run(tmp_path):
 
 
 # -- submitit -----------------------------------------------------------------------------------
+@PROCESSES
 def test_submitit_local_sweep(tmp_path):
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher",
                         reason="hydra-submitit-launcher missing: pip install -e '.[cluster]'")

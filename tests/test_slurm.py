@@ -12,10 +12,10 @@ from pathlib import Path
 import pytest
 
 from gne.store import mean_rewards
-from tests.helpers import gne, store_runs
+from tests.helpers import SERVICES, gne, store_runs
 from tests.slurm import LocalSlurm, SlurmError
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, SERVICES]  # one Slurm a host, PostgreSQL
 SMOKE = ("budget=smoke",)
 # one core and 1 GB per job (the node has 2 CPUs): the sweep runs 2 jobs at a time
 LAUNCH = ("hydra/launcher=slurm", "hydra.launcher.mem_gb=1")

@@ -17,7 +17,7 @@ from hydra import compose, initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
 
 from gne.store import lifecycle
-from tests.helpers import PY, ROOT, store_runs
+from tests.helpers import PROCESSES, PY, ROOT, store_runs
 
 LONG = ("budget=smoke", "budget.N=40")  # a run far longer than the wait for its first episode
 JOBLIB_1 = ("hydra/launcher=joblib", "hydra.launcher.n_jobs=1")  # gne.report.execute's, --jobs 1
@@ -99,6 +99,7 @@ def test_a_job_is_a_workers_by_process_identity_not_launcher_name(multirun, monk
     assert not lifecycle._job_of_a_worker_sweep()
 
 
+@PROCESSES
 @pytest.mark.slow
 def test_sigterm_stops_a_sweep_of_one_joblib_worker(store, tmp_path):
     """``make table1 --jobs 1``'s multirun: a SIGTERM to it ends the running seed KILLED
@@ -131,6 +132,7 @@ for label in ("first row", "second row"):
 """
 
 
+@PROCESSES
 @pytest.mark.slow
 def test_sigterm_to_the_report_runner_stops_its_multirun_and_no_later_row_starts(store, tmp_path):
     """The report runner (:func:`gne.report.execute.execute`, row after row) passes a SIGTERM
@@ -154,6 +156,7 @@ def test_sigterm_to_the_report_runner_stops_its_multirun_and_no_later_row_starts
     assert seeds_and_status(store) == [("0", "KILLED")]
 
 
+@PROCESSES
 @pytest.mark.slow
 def test_sigterm_to_a_joblib_worker_stops_its_job_only(store, tmp_path):
     """Two workers: the SIGTERM to the one writing the long run ends that job KILLED (a
@@ -175,6 +178,7 @@ def test_sigterm_to_a_joblib_worker_stops_its_job_only(store, tmp_path):
     assert list(statuses.values()) == ["FINISHED"]
 
 
+@PROCESSES
 @pytest.mark.slow
 def test_sigterm_to_a_sweep_of_two_workers_stops_every_job(store, tmp_path):
     """Two workers, three seeds: a SIGTERM to the process that launched the sweep ends both
@@ -223,6 +227,7 @@ except KeyboardInterrupt as exc:
 """
 
 
+@PROCESSES
 @pytest.mark.slow
 def test_a_sigterm_during_an_import_stops_the_run_once_the_import_is_done(store, tmp_path):
     """An interrupt inside an import would leave the module half made in ``sys.modules`` (a

@@ -12,6 +12,7 @@ from gne.report.make import make
 from gne.report.spec import Experiment, Row
 from gne.report.verify import FROZEN, KNOWN_INCOMPLETE, Target, normalized, same_data, stems, targets, verify
 from gne.store import project_root
+from tests.helpers import REPO
 from tests.test_archive import SMOKE, synthetic_record
 
 ROW = Row("RSActor(n=16,L=4)", ("budget=smoke",))
@@ -84,6 +85,7 @@ def test_numbers_compare_but_for_their_last_bits():
     assert not same_data(committed, committed + "last epoch,184,1.0\n")
 
 
+@REPO
 def test_every_committed_file_is_an_artifact_or_listed():
     """Each committed data file has an experiment that makes it, or is frozen with a reason;
     the lists name only committed artifacts."""
