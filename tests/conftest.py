@@ -88,8 +88,15 @@ def server():
 
 def pytest_collection_modifyitems(config, items):
     """Each test in one xdist group at most (tests/helpers.py): two marks would make a group
-    of their own, run beside both."""
+    of their own, run beside both. Under --dist loadgroup a grouped test is named
+    ``<nodeid>@<group>``, which the scheduler reads: pytest-xdist 3.8 names it through
+    ``Node._nodeid``, which pytest 9.2 no longer reads (``nodeid`` is ``str(Node._id)``), so
+    every group would run spread over the workers; it is named here."""
+    loadgroup = getattr(config.option, "loadgroup", False)  # set in xdist's workers
     for item in items:
-        groups = {m.args[0] if m.args else m.kwargs.get("name") for m in item.iter_markers("xdist_group")}
+        groups = {str(m.args[0] if m.args else m.kwargs.get("name", "default"))
+                  for m in item.iter_markers("xdist_group")}
         if len(groups) > 1:
             raise pytest.UsageError(f"{item.nodeid}: in xdist groups {sorted(groups)}: one at most")
+        if groups and loadgroup and not item.nodeid.endswith(f"@{next(iter(groups))}"):
+            item._id = type(item._id).parse(f"{item.nodeid}@{next(iter(groups))}")
