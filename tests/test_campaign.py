@@ -280,7 +280,7 @@ def test_fit_records_a_run_whose_actor_reproduces_the_fitted_policy(tmp_path):
 
 
 def _serve(actor_uri: str, uri: str, log: Path):
-    """``mlflow models serve`` of the actor on 127.0.0.1 (gne.serve.local)."""
+    """``python -m gne.serve.http`` of the actor on 127.0.0.1 (gne.serve.local)."""
     from gne.serve.local import serve  # here, not above: the plant (this file run as a script) needs no mlflow
 
     return serve(actor_uri, uri, log)
@@ -323,7 +323,7 @@ def test_campaign_two_rounds_over_http(tmp_path):
                                                                               "data": [[1, 0, 1, 0, 0]]}}).encode())
             with pytest.raises(urllib.error.HTTPError) as err:
                 urllib.request.urlopen(bad, timeout=30)
-            assert err.value.code == 400 and "missing inputs ['dtheta2']" in err.value.read().decode()
+            assert err.value.code == 400 and "missing observable(s) ['dtheta2']" in err.value.read().decode()
         finally:
             _stop(server)
         log = pd.read_parquet(logs / f"live{rnd + 1}.parquet")

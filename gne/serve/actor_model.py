@@ -39,7 +39,9 @@ from omegaconf import OmegaConf
 from gne.errors import ConfigError
 from gne.guides.sac import SACConfig
 from gne.logs import DECISION_COLUMNS, PREDICTED
+from gne.serve.code import user_code_paths
 from gne.serve.decide import Decider, DeployConfig, system_of_env
+from gne.serve.requests import RequestError, check_observations, check_params, decide_rows
 from gne.systems import make_system
 
 ARTIFACT = "actor"  # the model's name in the run
@@ -61,45 +63,43 @@ class ActorModel(PythonModel):
         self.names = self.cfg.system.obs_names
 
     def _observations(self, df: pd.DataFrame) -> np.ndarray:
-        obs = df[self.names].to_numpy(dtype=np.float64)
-        bad = ~np.isfinite(obs)
-        if bad.any():
-            i, j = (int(v) for v in np.argwhere(bad)[0])
-            raise _bad(f"observation row {i} column {self.names[j]!r} is {obs[i, j]}: every observable "
-                       "must be a finite number")
-        for j, o in enumerate(self.cfg.system.observations):
-            col = obs[:, j]
-            out = np.zeros(len(col), bool)
-            if o.low is not None:
-                out |= col < o.low
-            if o.high is not None:
-                out |= col > o.high
-            if out.any():
-                i = int(np.flatnonzero(out)[0])
-                raise _bad(f"observation row {i} column {o.name!r} is {col[i]}, outside the declared "
-                           f"bounds [{o.low}, {o.high}]")
-        return obs.astype(np.float32)
+        try:
+            return check_observations(df[self.names].to_numpy(dtype=np.float64), self.cfg.system)
+        except RequestError as err:
+            raise _bad(str(err)) from None
 
     def predict(self, context: Any, model_input: pd.DataFrame,
                 params: Optional[dict[str, Any]] = None) -> pd.DataFrame:
         t0 = time.perf_counter()
-        params = params or {}
         if not isinstance(model_input, pd.DataFrame):
             model_input = pd.DataFrame(model_input)
-        obs = self._observations(model_input)
-        deadline_ms = params.get("deadline_ms")
+        try:
+            return self.decide(self._observations(model_input), check_params(params), t0)
+        except RequestError as err:
+            raise _bad(str(err)) from None
+
+    def decide(self, obs: np.ndarray, params: dict[str, Any], t0: float,
+               stop_at: Optional[float] = None, clock: Any = None) -> pd.DataFrame:
+        """The decisions of checked observations (:mod:`gne.serve.requests` checks them).
+
+        Args:
+            obs: [rows, d_s] float32, in the system's order.
+            params: :func:`~gne.serve.requests.check_params`'s dict.
+            t0: the request's arrival (``time.perf_counter``): the deadline counts from it.
+            stop_at: the request's time limit (``time.perf_counter``), None: none.
+            clock: the clock ``stop_at`` is read on (``time.perf_counter``).
+        Returns:
+            one decision per row (:func:`decisions_frame`); RequestError when refused.
+        """
         deadline = None
-        if deadline_ms is not None:
-            if not float(deadline_ms) > 0:
-                raise _bad(f"deadline_ms must be > 0, got {deadline_ms}")
+        if params["deadline_ms"] is not None:
             if not self.decider.deadline_capable:
-                raise _bad("deadline_ms needs planner=rs (random shooting stops early); this actor "
-                           "plans in full or does not plan")
-            deadline = t0 + float(deadline_ms) / 1e3
-        if params.get("seed") is not None:  # an episode's first request
-            self.decider.begin(int(params["seed"]))
-        rows = [self.decider.decide(s, deadline) for s in obs]
-        return decisions_frame(rows, self.cfg)
+                raise RequestError("deadline_ms needs planner=rs (random shooting stops early); this actor "
+                                   "plans in full or does not plan")
+            deadline = t0 + params["deadline_ms"] / 1e3
+        if params["seed"] is not None:  # an episode's first request
+            self.decider.begin(params["seed"])
+        return decisions_frame(decide_rows(self.decider.decide, obs, deadline, stop_at, clock), self.cfg)
 
 
 def read_blob(path: Path) -> dict[str, Any]:
@@ -230,6 +230,7 @@ def log_actor(cfg: DeployConfig, state: dict[str, Any], registered_model_name: O
             info = mlflow.pyfunc.log_model(name=ARTIFACT, python_model=ActorModel(),
                                            artifacts={ARTIFACT: str(folder)}, signature=signature(cfg),
                                            input_example=sample, pip_requirements=_requirements(cfg),
+                                           code_paths=user_code_paths(cfg) or None,
                                            registered_model_name=registered_model_name)
         finally:
             torch.set_num_threads(threads)

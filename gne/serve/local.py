@@ -1,8 +1,10 @@
-"""An actor served on this machine by MLflow's own server, for a try before the live test.
+"""An actor served on this machine, for a try before the live test.
 
-``mlflow models serve -m runs:/<id>/actor --env-manager local`` on 127.0.0.1 (nothing else
-can reach it; the server has no authentication), started in its own process group so that
-:func:`stop` ends it and its workers together.
+``python -m gne.serve.http -m runs:/<id>/actor`` (every request checked by gne, its work
+bounded), or MLflow's own ``mlflow models serve -m runs:/<id>/actor --env-manager local``
+(``server="mlflow"``), on 127.0.0.1 (nothing else can reach it; neither server has
+authentication), started in its own process group so that :func:`stop` ends it and its
+workers together.
 """
 from __future__ import annotations
 
@@ -26,8 +28,8 @@ def _free_port() -> int:
 
 
 def serve(actor_uri: str, tracking_uri: str, log: Path, port: Optional[int] = None,
-          timeout: float = 240.0) -> tuple[subprocess.Popen, str]:
-    """Start ``mlflow models serve`` of ``actor_uri`` and wait until it answers ``/ping``.
+          timeout: float = 240.0, server: str = "gne", extra: tuple[str, ...] = ()) -> tuple[subprocess.Popen, str]:
+    """Start a server of ``actor_uri`` and wait until it answers ``/ping``.
 
     Args:
         actor_uri: ``runs:/<run_id>/actor`` (or a registered ``models:/<name>/<version>``).
@@ -35,6 +37,8 @@ def serve(actor_uri: str, tracking_uri: str, log: Path, port: Optional[int] = No
         log: the server's output goes there.
         port: on 127.0.0.1; None: a free one.
         timeout: seconds to wait for the first answer.
+        server: ``gne`` (:mod:`gne.serve.http`) or ``mlflow`` (``mlflow models serve``).
+        extra: more options of the server (``--max-rows 10`` ...).
     Returns:
         (the server's process, its ``/invocations`` URL).
     Raises:
@@ -44,20 +48,22 @@ def serve(actor_uri: str, tracking_uri: str, log: Path, port: Optional[int] = No
     env = {**os.environ, "MLFLOW_TRACKING_URI": tracking_uri,  # mlflow's own CLI finds the venv's python
            "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
     with log.open("w") as out:
-        proc = subprocess.Popen([sys.executable, "-m", "mlflow", "models", "serve", "-m", actor_uri,
-                                 "--env-manager", "local", "-h", HOST, "-p", str(port), "-w", "1"],
+        cmd = ([sys.executable, "-m", "gne.serve.http", "-m", actor_uri] if server == "gne" else
+               [sys.executable, "-m", "mlflow", "models", "serve", "-m", actor_uri, "--env-manager", "local",
+                "-w", "1"])
+        proc = subprocess.Popen([*cmd, "-h", HOST, "-p", str(port), *extra],
                                 env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if proc.poll() is not None:
-            raise RuntimeError(f"mlflow models serve exited ({proc.returncode}): {log.read_text()[-2000:]}")
+            raise RuntimeError(f"{cmd[2]} exited ({proc.returncode}): {log.read_text()[-2000:]}")
         try:
             urllib.request.urlopen(f"http://{HOST}:{port}/ping", timeout=2).close()
             return proc, f"http://{HOST}:{port}/invocations"
         except (urllib.error.URLError, ConnectionError, TimeoutError):
             time.sleep(1)
     stop(proc)
-    raise RuntimeError(f"mlflow models serve did not answer in {timeout:.0f} s: {log.read_text()[-2000:]}")
+    raise RuntimeError(f"{cmd[2]} did not answer in {timeout:.0f} s: {log.read_text()[-2000:]}")
 
 
 def stop(proc: subprocess.Popen) -> None:
