@@ -125,10 +125,11 @@ server-status:
 
 # --- campaign targets ---
 # The digital twin of a gne.fit run (docs/campaign.md): held-out episodes, logged against
-# predicted, and the error table.   make model-report RUN=runs:/<run_id> [URI=...]
+# predicted, and the error table.   make model-report RUN=runs:/<run_id> [URI=...] [OUT=prefix]
+# (default reports/model_<id>, git-ignored)
 .PHONY: model-report
 model-report: venv
-	$(PY) -m gne.report.model $(RUN) $(if $(URI),--uri $(URI))
+	$(PY) -m gne.report.model $(RUN) $(if $(URI),--uri $(URI)) $(if $(OUT),--out $(OUT))
 # --- end campaign targets ---
 
 # --- slurm targets ---

@@ -2,6 +2,7 @@
 # logged live tests, record one MLflow run with the actor for the next live test
 # (docs/campaign.md). The brick groups are the loop's. No env group (the system is a file):
 # model=ensemble names its members' model, model@model.member=acrobot (gne.fit says so).
+# guide: dqn for a system with discrete actions, sac for a box, unless guide= says.
 defaults:
   - base_fit
   - system: acrobot
@@ -12,6 +13,7 @@ defaults:
   - planner: rs
   - value: bootstrap
   - actor: planning
+  - override hydra/job_logging: none  # gne.fit logs to the terminal; no log file
   - _self_
 
 logs: ???
@@ -20,6 +22,10 @@ threads: 1
 tracking:
   experiment: campaign
 
+# no outputs/<date>/<time>/ folder: the run's config, report and actor are in the MLflow run
 hydra:
+  output_subdir: null
+  run:
+    dir: .
   job:
     chdir: false

@@ -251,7 +251,49 @@ def exit_code(exc: BaseException) -> int:
 
 
 
-_CLI = {"forced_full_error": False}  # cli() set HYDRA_FULL_ERROR itself
+_CLI: dict[str, Any] = {"forced_full_error": False}  # cli() set HYDRA_FULL_ERROR itself
+
+
+def captured(task: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    """Wrap a single-run task function (under ``@hydra.main``) so that its exception reaches
+    :func:`cli` without Hydra's ``Error executing job with overrides: [...]`` line first: the
+    task returns, and :func:`cli` raises what it raised. Not for multirun tasks (Hydra must
+    record a failed job)."""
+
+    @functools.wraps(task)
+    def inner(cfg: Any) -> Any:
+        try:
+            return task(cfg)
+        except Exception as exc:  # noqa: BLE001 - re-raised by cli()
+            _CLI["raised"] = exc
+            return None
+
+    return inner
+
+
+def unknown_keys(cfg: Any) -> None:
+    """Refuse keys a schema does not have, also those added with ``+key=value`` (Hydra adds
+    them to a structured config without a word).
+
+    Args:
+        cfg: the composed config (a DictConfig with structured nodes).
+    Raises:
+        ConfigError: ``<key>: no such key`` with the close match and the valid keys.
+    """
+    from omegaconf import DictConfig, OmegaConf
+
+    def walk(node: Any, prefix: str) -> None:
+        if not isinstance(node, DictConfig):
+            return
+        kind = OmegaConf.get_type(node)
+        names = _field_names(kind)
+        for key in node.keys():
+            full = f"{prefix}{key!s}"
+            if names and key not in names:
+                raise ConfigError(f"{full}: no such key{_keys_hint(str(key), kind)}")
+            walk(node._get_node(key), f"{full}.")  # unresolved: an interpolation is not read
+
+    walk(cfg, "")
 
 
 def full_error_wanted() -> bool:
@@ -287,7 +329,11 @@ def cli(main_fn: Callable[[], Any]) -> Callable[[], Any]:
         os.environ["HYDRA_FULL_ERROR"] = "1"
         _CLI["forced_full_error"] = not full
         try:
-            return main_fn(*args, **kwargs)
+            result = main_fn(*args, **kwargs)
+            raised = _CLI.pop("raised", None)
+            if raised is not None:
+                raise raised
+            return result
         except Exception as exc:  # noqa: BLE001 - re-raised unless we know the cause
             if full:
                 raise

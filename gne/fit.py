@@ -32,7 +32,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 from gne.actors import agent_name, make_actor
 from gne.bricks import MODELS
-from gne.cli import cli
+from gne.cli import captured, cli, unknown_keys
 from gne.config import (
     ActorConfig,
     BudgetConfig,
@@ -96,6 +96,7 @@ def validate(cfg: DictConfig) -> FitConfig:
     Returns:
         the typed config, the bricks' own checks and the value's adjustment of the guide done.
     """
+    unknown_keys(cfg)  # also a key added with +key=value
     missing = sorted(OmegaConf.missing_keys(cfg))
     if missing:
         raise ConfigError(f"missing config value(s): {', '.join(missing)}")
@@ -138,12 +139,36 @@ def check_overrides(overrides: list[str]) -> None:
                           f"take it from): add {MEMBER}=<{'|'.join(options)}>, e.g. {MEMBER}=acrobot")
 
 
+def with_guide(overrides: list[str]) -> list[str]:
+    """The overrides, with ``guide=sac`` added for a system whose actions are a box (the
+    default guide, DQN, takes discrete actions) unless a ``guide=`` is given.
+
+    Args:
+        overrides: the command line's overrides.
+    Returns:
+        them, or them and ``guide=sac``.
+    """
+    chosen = dict(o.lstrip("+~").split("=", 1) for o in overrides if "=" in o)
+    if "guide" in chosen:
+        return overrides
+    path = CONF / "system" / f"{chosen.get('system', 'acrobot')}.yaml"
+    try:
+        loaded = OmegaConf.load(path)
+    except (OSError, ValueError):
+        return overrides  # Hydra says what is wrong with the system file
+    actions = loaded.get("actions") if isinstance(loaded, DictConfig) else None
+    actions = actions if isinstance(actions, DictConfig) else {}
+    box = actions.get("n") is None and "low" in actions
+    return [*overrides, "guide=sac"] if box else overrides
+
+
 def compose(*overrides: str) -> FitConfig:
     """The validated config that ``python -m gne.fit <overrides>`` would run (for scripts,
     benchmarks and notebooks), as :func:`gne.config.compose` is for ``gne.run``."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
 
+    overrides = tuple(with_guide(list(overrides)))
     check_overrides(list(overrides))
     register()
     conf = CONF
@@ -298,6 +323,7 @@ register()
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="fit")
+@captured
 def _hydra_main(cfg: DictConfig) -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     res = fit(validate(cfg))
@@ -310,6 +336,7 @@ def main() -> None:
 
     from gne.cli import exit_with
 
+    sys.argv = [sys.argv[0], *with_guide(sys.argv[1:])]
     try:
         check_overrides(sys.argv[1:])
     except ConfigError as err:

@@ -1,108 +1,20 @@
 """The served actor over HTTP (``python -m gne.serve.http``) as a production endpoint: every
 bad request one line of gne's reason before any planning, bounded work, SIGTERM obeyed, and
 the model's own code packaged with it (served from a folder outside the project)."""
+# ruff: noqa: F811 (the served fixtures are imported by name)
 from __future__ import annotations
 
-import json
-import os
 import signal
-import socket
-import subprocess
 import sys
+import threading
 import time
-import urllib.error
-import urllib.request
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_campaign import OBS, SMALL, fit_config, write_random_logs  # noqa: E402
-
-REWARD = '''
-def reward(obs, action, next_obs):
-    """the plant's reward, a module of the user's project (not gne's)"""
-    c1, s1, c2, s2 = next_obs[..., 0], next_obs[..., 1], next_obs[..., 2], next_obs[..., 3]
-    return 2.0 - c1 - (c1 * c2 - s1 * s2)
-'''
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def post(url: str, body, content_type: str = "application/json", timeout: float = 60.0):
-    """(status, parsed JSON or text) of one POST."""
-    data = body if isinstance(body, bytes) else json.dumps(body).encode()
-    req = urllib.request.Request(url, data=data, method="POST", headers={"Content-Type": content_type})
-    try:
-        with urllib.request.urlopen(req, timeout=timeout) as resp:
-            status, text = resp.status, resp.read().decode()
-    except urllib.error.HTTPError as err:
-        status, text = err.code, err.read().decode()
-    try:
-        return status, json.loads(text)
-    except json.JSONDecodeError:
-        return status, text
-
-
-def split(rows, columns=OBS, **params):
-    body = {"dataframe_split": {"columns": columns, "data": rows}}
-    if params:
-        body["params"] = params
-    return body
-
-
-@pytest.fixture(scope="module")
-def actor(tmp_path_factory):
-    """A fitted actor whose reward lives in the user's project folder: (store URI, actor URI,
-    the project folder)."""
-    from gne.fit import fit
-
-    project = tmp_path_factory.mktemp("project")
-    (project / "plant_reward.py").write_text(REWARD)
-    write_random_logs(project, 2, 30)
-    sys.path.insert(0, str(project))  # gne.fit runs in the project folder: its modules importable
-    try:
-        uri = f"sqlite:///{project / 'mlflow.db'}"
-        res = fit(fit_config("system.reward=plant_reward:reward", f"logs={project}/live*.parquet",
-                             f"tracking.uri={uri}", *SMALL))
-    finally:
-        sys.path.remove(str(project))
-        sys.modules.pop("plant_reward", None)
-    return uri, res.actor_uri, project
-
-
-@pytest.fixture(scope="module")
-def server(actor, tmp_path_factory):
-    """``python -m gne.serve.http`` of the actor, started in a folder outside the project with
-    only gne importable (as installed): its reward module comes from the model's code/."""
-    uri, actor_uri, _ = actor
-    elsewhere = tmp_path_factory.mktemp("elsewhere")
-    port = _free_port()
-    env = {**os.environ, "MLFLOW_TRACKING_URI": uri, "PYTHONPATH": str(ROOT)}
-    log = (elsewhere / "serve.log").open("w")
-    proc = subprocess.Popen([sys.executable, "-m", "gne.serve.http", "-m", actor_uri, "-p", str(port),
-                             "--max-rows", "200", "--max-bytes", "20000", "--time-limit", "0.1"],
-                            cwd=elsewhere, env=env, stdout=log, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}"
-    for _ in range(240):
-        if proc.poll() is not None:
-            raise RuntimeError((elsewhere / "serve.log").read_text()[-3000:])
-        try:
-            urllib.request.urlopen(f"{url}/ping", timeout=2).close()
-            break
-        except (urllib.error.URLError, ConnectionError):
-            time.sleep(0.5)
-    yield proc, f"{url}/invocations", elsewhere / "serve.log"
-    if proc.poll() is None:
-        proc.kill()
-        proc.wait()
-    log.close()
-
+from served import REWARD, actor, post, serve_actor, server, split  # noqa: E402,F401
+from test_campaign import OBS  # noqa: E402
 
 ONE = [[1.0, 0.0, 1.0, 0.0, 0.0, 0.0]]
 # (request, status, the reason's words): each refused in one line, none echoes the request
@@ -180,13 +92,27 @@ def test_good_requests_decide_and_a_time_limit_stops_the_work(server):
     assert post(url, split(ONE, seed=3))[1]["predictions"][0]["torque"] == decision["torque"]
 
 
-def test_sigterm_stops_the_server_within_seconds(server):
-    proc, url, log = server
-    assert post(url, split(ONE))[0] == 200
-    t0 = time.monotonic()
-    proc.send_signal(signal.SIGTERM)
-    proc.wait(timeout=10)
-    assert time.monotonic() - t0 < 5, log.read_text()[-2000:]
+def test_sigterm_stops_the_server_within_seconds_mid_request(actor, tmp_path):
+    """SIGTERM while a long request plans (2000 rows, seconds of work under a 60 s limit): the
+    request stops at its next row and the server exits within a few seconds."""
+    proc, url, log = serve_actor(actor, tmp_path, "--max-rows", "2000", "--max-bytes", "1000000",
+                                 "--time-limit", "60")
+    try:
+        assert post(url, split(ONE))[0] == 200
+        answers = []
+        client = threading.Thread(target=lambda: answers.append(post(url, split(ONE * 2000, seed=1))))
+        client.start()
+        time.sleep(1.0)  # the request is planning
+        assert not answers
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=15)
+        took = time.monotonic() - t0
+        client.join(timeout=15)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert took < 5, log.read_text()[-2000:]
 
 
 def test_the_time_limit_stops_between_rows():

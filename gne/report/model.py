@@ -25,6 +25,8 @@ import numpy as np  # noqa: E402
 from gne.models.errors import HELDOUT  # noqa: E402
 from gne.store import store_client  # noqa: E402
 
+DEFAULT_OUT = "reports"  # a folder of the working one, git-ignored: a report of a live test is no result
+
 
 def run_id_of(ref: str) -> str:
     """The run id of a reference.
@@ -116,6 +118,7 @@ def model_report(ref: str, out: Path, uri: Optional[str] = None) -> Path:
              f"`{run.data.tags.get('gne.logs_sha256', '?')[:16]}`), "
              f"{int(m.get('holdout_episodes', 0))} held out.", ""]
     names: list[str] = []
+    out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         files = [f.path for f in client.list_artifacts(rid, HELDOUT)]
         for f in sorted(files):
@@ -142,11 +145,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p = argparse.ArgumentParser(prog="python -m gne.report.model", description=__doc__.splitlines()[0])
     p.add_argument("run", help="runs:/<run_id> of a gne.fit run (or the bare run id)")
     p.add_argument("--uri", default=None, help="MLflow tracking URI (default: the project's store)")
-    p.add_argument("--out", default=None, help="output prefix (default experiments/results/model_<run_id>)")
+    p.add_argument("--out", default=None, help=f"output prefix (default {DEFAULT_OUT}/model_<run_id>, git-ignored)")
     a = p.parse_args(argv)
     try:
         rid = run_id_of(a.run)
-        out = Path(a.out) if a.out else Path("experiments/results") / f"model_{rid[:8]}"
+        out = Path(a.out) if a.out else Path(DEFAULT_OUT) / f"model_{rid[:8]}"
         md = model_report(a.run, out, a.uri)
     except (ValueError, OSError) as err:
         print(f"error: {err}", file=sys.stderr)

@@ -1,0 +1,50 @@
+"""``python -m gne.fit``'s command line: a refusal is one line, no Hydra folder is left
+behind, keys added with ``+`` are checked, the guide follows the action space."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_a_refused_log_is_one_line_and_leaves_no_folder(tmp_path):
+    (tmp_path / "bad.csv").write_text("episode,t,cos1\n0,0,1\n0,1,1\n")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable"}
+    r = subprocess.run([sys.executable, "-m", "gne.fit", "logs=bad.csv"], cwd=tmp_path, env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1 and r.stdout == ""
+    assert r.stderr == ("error: bad.csv: missing column 'sin1' (the columns are ['episode', 't', 'cos1'])\n"), r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.csv"]  # no outputs/, no .hydra, no log file
+
+
+@pytest.mark.parametrize("override", ["model.hiden=3", "+model.hiden=3", "+guide.lrr=1"])
+def test_an_unknown_key_is_refused_also_when_added(override):
+    from gne.errors import ConfigError
+    from gne.fit import compose
+
+    key = override.lstrip("+").split("=")[0]
+    with pytest.raises(Exception, match=f"{key.split('.')[-1]}") as err:
+        compose("logs=x", override)
+    if override.startswith("+"):
+        assert isinstance(err.value, ConfigError) and str(err.value).startswith(f"{key}: no such key (")
+
+
+def test_the_guide_follows_the_action_space():
+    from gne.fit import compose, with_guide
+
+    assert with_guide(["system=cartpole", "logs=x"]) == ["system=cartpole", "logs=x", "guide=sac"]
+    assert with_guide(["logs=x"]) == ["logs=x"]  # acrobot: discrete, DQN
+    assert with_guide(["system=cartpole", "guide=dqn"]) == ["system=cartpole", "guide=dqn"]  # told
+    assert type(compose("system=cartpole", "model=cartpole", "logs=x").guide).__name__ == "SACConfig"
+
+
+def test_the_model_report_defaults_to_an_ignored_folder():
+    from gne.report.model import DEFAULT_OUT
+
+    r = subprocess.run(["git", "check-ignore", "-q", f"{DEFAULT_OUT}/model_x.md"], cwd=ROOT)
+    assert r.returncode == 0
