@@ -107,7 +107,8 @@ def good_log(tmp_path_factory):
 def bad_logs(draw, n_rows: int):
     """(mutation, row, column, value) that spoils a good log."""
     kind = draw(st.sampled_from(["value", "action", "drop", "add", "t", "episode"]))
-    row = draw(st.integers(0, n_rows - 2))
+    # not an episode's last row (12, 25): its action is never played, the reader ignores it
+    row = draw(st.integers(0, n_rows - 2).filter(lambda r: r % 13 != 12))
     col = draw(st.sampled_from(OBS))
     value = draw(st.sampled_from([math.nan, math.inf, -math.inf, "abc", ""]) | out_of_bounds
                  if kind == "value" else st.sampled_from([3, 7, -1, 1.5, "x"]))
@@ -142,10 +143,8 @@ def test_generated_bad_logs_are_each_one_line_and_nothing_is_recorded(good_log, 
         elif kind == "t":
             df.loc[row + 1, "t"] = df.loc[row, "t"]  # a repeat
         else:  # an episode of one step
-            df = df.iloc[: len(df) - 12 + 1 if row % 2 else len(df)]
-            df = df.iloc[:-1] if not row % 2 else df
-            df.loc[len(df)] = df.iloc[-1]
-            df.loc[len(df) - 1, "episode"] = "lonely"
+            df.loc[len(df)] = df.iloc[row]
+            df.loc[len(df) - 1, ["episode", "t"]] = ["lonely", 0]
         df.to_csv(path, index=False)
         with pytest.raises(LogError) as err:
             fit(cfg)
