@@ -13,9 +13,11 @@ Within an episode the planner carries its state from one request to the next (CE
 start, ``planner.keep_best``'s last best sequence) as the loop's does from step to step:
 one server serves one plant's episode at a time, its rows and requests in step order.
 
-Bad input raises ``MlflowException`` (INVALID_PARAMETER_VALUE), which MLflow's server
-answers with a 400 and the reason: a missing observable (MLflow's own check), a NaN or inf,
-a value outside the declared bounds, a deadline that is not positive.
+Bad input raises ``MlflowException`` (INVALID_PARAMETER_VALUE): a missing observable
+(MLflow's own check), a NaN or inf, a value outside the declared bounds, a bad param
+(:mod:`gne.serve.requests` checks them). Over HTTP, :mod:`gne.serve.http` checks the whole
+request itself before it calls :meth:`ActorModel.decide`. The user's modules the actor
+needs (its reward's, :mod:`gne.serve.code`) are logged with it as ``code_paths``.
 """
 from __future__ import annotations
 
