@@ -1,4 +1,4 @@
-"""The served actor's decision latency: over HTTP (``mlflow models serve``) against the
+"""The served actor's decision latency: over HTTP (``gne.serve.http``) against the
 in-process call (``mlflow.pyfunc.load_model(uri).predict``), and the deadline at work.
 
     .venv/bin/python bench/bench_serve.py [--n 100 --L 10 --requests 200]

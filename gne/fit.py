@@ -162,13 +162,32 @@ def with_guide(overrides: list[str]) -> list[str]:
     return [*overrides, "guide=sac"] if box else overrides
 
 
+def with_fixed_split(overrides: list[str]) -> list[str]:
+    """The overrides, with the model's validation split fixed per transition
+    (``model.valid_split=fixed``; an ensemble's members': ``model.member.valid_split``)
+    unless given: a round's ``fit/valid_nll`` never scores a transition an earlier round's
+    warm fit trained on. The oracle fits nothing.
+
+    Args:
+        overrides: the command line's overrides.
+    Returns:
+        them, or them and the split.
+    """
+    chosen = dict(o.lstrip("+~").split("=", 1) for o in overrides if "=" in o)
+    model = chosen.get("model", "acrobot")
+    key = "model.member.valid_split" if model == "ensemble" else "model.valid_split"
+    if model == "oracle" or key in chosen:
+        return overrides
+    return [*overrides, f"{key}=fixed"]
+
+
 def compose(*overrides: str) -> FitConfig:
     """The validated config that ``python -m gne.fit <overrides>`` would run (for scripts,
     benchmarks and notebooks), as :func:`gne.config.compose` is for ``gne.run``."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
 
-    overrides = tuple(with_guide(list(overrides)))
+    overrides = tuple(with_fixed_split(with_guide(list(overrides))))
     check_overrides(list(overrides))
     register()
     conf = CONF
@@ -336,7 +355,7 @@ def main() -> None:
 
     from gne.cli import exit_with
 
-    sys.argv = [sys.argv[0], *with_guide(sys.argv[1:])]
+    sys.argv = [sys.argv[0], *with_fixed_split(with_guide(sys.argv[1:]))]
     try:
         check_overrides(sys.argv[1:])
     except ConfigError as err:

@@ -48,3 +48,39 @@ def test_the_model_report_defaults_to_an_ignored_folder():
 
     r = subprocess.run(["git", "check-ignore", "-q", f"{DEFAULT_OUT}/model_x.md"], cwd=ROOT)
     assert r.returncode == 0
+
+
+def test_the_validation_split_is_fixed_per_transition_across_warm_fits():
+    """A transition held out for validation stays held out when later fits see more data,
+    in any order; gne.fit fixes it, the loop keeps its drawn split."""
+    import numpy as np
+
+    from gne.fit import compose
+    from gne.models.split import fixed_validation
+
+    rng = np.random.default_rng(0)
+    s, a, s2 = rng.normal(size=(1000, 6)), rng.integers(0, 3, 1000), rng.normal(size=(1000, 6))
+    first = fixed_validation(s[:400], a[:400], s2[:400], 0.1)
+    later = fixed_validation(s, a, s2, 0.1)
+    assert (later[:400] == first).all() and 0.05 < later.mean() < 0.15
+    order = rng.permutation(1000)
+    assert (fixed_validation(s[order], a[order], s2[order], 0.1) == later[order]).all()
+    assert fixed_validation(s[:2], a[:2], s2[:2], 0.1).sum() == 1  # one of each side
+    assert compose("logs=x").model.valid_split == "fixed"
+    assert compose("logs=x", "model.valid_split=draw").model.valid_split == "draw"
+    assert compose("logs=x", "model=ensemble", "model@model.member=acrobot").model.member.valid_split == "fixed"
+
+
+def test_a_fit_with_the_fixed_split_trains_on_the_rest():
+    import numpy as np
+
+    from gne.bricks import MODELS
+    from gne.fit import compose
+    from gne.systems.spec import spec_system
+
+    c = compose("logs=x", "model.max_epochs=2")
+    model = MODELS.make(c.model, spec_system(c.system))
+    rng = np.random.default_rng(1)
+    s = rng.uniform(-1, 1, size=(300, 6)).astype(np.float32)
+    r = model.fit_transitions(s, rng.integers(0, 3, 300), s + 0.01)
+    assert r.epochs == 2 and np.isfinite(r.valid_nll)

@@ -36,6 +36,7 @@ from gne.models.mixture import (  # noqa: F401
     mixture_nll,
     mixture_var,
 )
+from gne.models.split import fixed_validation
 
 
 class DMDN(nn.Module):
@@ -150,6 +151,10 @@ class MDNConfig(ModelConfig):
     lr_drops: int = 0  # on a plateau multiply lr by lr_factor, this many times, then stop
     lr_factor: float = 0.3
     valid_frac: float = 0.1
+    # the early-stopping split: "draw" (a new random one each fit, the paper's) or "fixed"
+    # (by each transition's content: one held out for validation stays held out in every
+    # later warm fit, so valid_nll never scores a transition an earlier fit trained on)
+    valid_split: str = field(default="draw", metadata=NEUTRAL)
     # Which transitions a fit uses: the first `first` and the last `last` (None, None = all).
     first: Optional[int] = None
     last: Optional[int] = None
@@ -193,6 +198,8 @@ class MDNConfig(ModelConfig):
                 f"model.warm_lr_drops must be >= 0 or null, got {self.warm_lr_drops}")
         require(all(h >= 1 for h in self.hidden), f"model.hidden must be positive layer sizes, got {self.hidden}")
         require(0.0 < self.valid_frac < 1.0, f"model.valid_frac must be in (0, 1), got {self.valid_frac}")
+        require(self.valid_split in ("draw", "fixed"),
+                f"model.valid_split={self.valid_split!r} is not one of draw, fixed")
         for key in ("first", "last"):
             value = getattr(self, key)
             require(value is None or value >= 0, f"model.{key} must be >= 0 or null, got {value}")
@@ -259,7 +266,7 @@ class MDNModel(Model):
                 "valid_nll": r.valid_nll}
 
     def fit_transitions(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray) -> FitReport:
-        """Minimise the NLL of the increments; early-stop on a random validation split."""
+        """Minimise the NLL of the increments; early-stop on a validation split (``valid_split``)."""
         cfg, t0 = self.cfg, time.perf_counter()
         dev = self.device
         s_t = torch.as_tensor(s, dtype=torch.float32, device=dev)
@@ -272,9 +279,13 @@ class MDNModel(Model):
         n = len(x)
         if n < 2:
             raise ValueError(f"need at least 2 transitions to fit a model, got {n}")
-        perm = torch.randperm(n).to(dev)  # drawn on the CPU: the same split on any device
-        n_valid = max(1, int(round(cfg.valid_frac * n)))
-        vi, ti = perm[:n_valid], perm[n_valid:]
+        if cfg.valid_split == "fixed":
+            valid = torch.as_tensor(fixed_validation(s, a, s2, cfg.valid_frac))
+            vi, ti = valid.nonzero()[:, 0].to(dev), (~valid).nonzero()[:, 0].to(dev)
+        else:
+            perm = torch.randperm(n).to(dev)  # drawn on the CPU: the same split on any device
+            n_valid = max(1, int(round(cfg.valid_frac * n)))
+            vi, ti = perm[:n_valid], perm[n_valid:]
         warm = cfg.warm_start and self.fitted
         if not warm:
             self.net = self._new_net()
@@ -336,7 +347,7 @@ class MDNModel(Model):
         self.fitted = True
         if cfg.warm_optimizer:
             self._opt_state = copy.deepcopy(opt.state_dict())
-        return FitReport(len(ti), n_valid, epoch, train_loss, best, time.perf_counter() - t0, steps, warm)
+        return FitReport(len(ti), len(vi), epoch, train_loss, best, time.perf_counter() - t0, steps, warm)
 
     @torch.no_grad()
     def nll(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray) -> float:
