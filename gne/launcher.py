@@ -11,6 +11,8 @@ stopped job marked KILLED (:func:`gne.sweep.stopped`). Needs ``pip install -e '.
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import os
 import subprocess
@@ -25,6 +27,7 @@ from hydra_plugins.hydra_submitit_launcher.submitit_launcher import SlurmLaunche
 from omegaconf import OmegaConf
 
 from gne import sweep
+from gne.errors import GneError
 
 log = logging.getLogger("gne")
 
@@ -58,9 +61,12 @@ class SlurmLauncher(_HydraSlurmLauncher):
 
         assert self.config is not None and len(job_overrides) > 0
         specific = {"max_num_timeout"}
-        executor = submitit.AutoExecutor(
-            cluster=self._EXECUTOR, folder=self.params["submitit_folder"],
-            **{f"{self._EXECUTOR}_{k}": v for k, v in self.params.items() if k in specific})
+        try:
+            executor = submitit.AutoExecutor(
+                cluster=self._EXECUTOR, folder=self.params["submitit_folder"],
+                **{f"{self._EXECUTOR}_{k}": v for k, v in self.params.items() if k in specific})
+        except RuntimeError as err:  # submitit's 'Could not detect "srun"': no Slurm here
+            raise GneError(f"hydra/launcher=slurm: {str(err).strip()} (Slurm's commands are not on PATH)") from None
         base = set(OmegaConf.structured(BaseQueueConf).keys())
         executor.update_parameters(**{k if k in base else f"{self._EXECUTOR}_{k}": v
                                       for k, v in self.params.items()
@@ -74,7 +80,13 @@ class SlurmLauncher(_HydraSlurmLauncher):
         for idx, overrides in enumerate(job_overrides, start=initial_job_idx):
             log.info(f"\t#{idx} : {' '.join(filter_overrides(overrides))}")
             params.append((list(overrides), "hydra.sweep.dir", idx, f"job_id_for_{idx}", Singleton.get_state()))
-        jobs = executor.map_array(self, *zip(*params, strict=True))
+        try:  # sbatch's own output comes in the one line below, not before it
+            with contextlib.redirect_stderr(io.StringIO()):
+                jobs = executor.map_array(self, *zip(*params, strict=True))
+        except (submitit.core.utils.FailedJobError, OSError) as err:  # sbatch refused the array
+            lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
+            raise GneError(f"hydra/launcher=slurm: sbatch failed, no job was submitted: "
+                           f"{lines[-1] if lines else type(err).__name__}") from None
         returns = []
         for (overrides, _, idx, _, _), job in zip(params, jobs, strict=True):
             try:
