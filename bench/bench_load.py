@@ -28,14 +28,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from bench_serve import GUIDE, OBS, SYSTEM
-from common import machine, random_traces
+from bench_serve import OBS, fit_actor
+from common import machine
 
-from gne.config import compose
-from gne.fit import compose as compose_fit
-from gne.logs import write_log
 from gne.serve.local import serve, stop
-from gne.systems import make_system
 
 
 def rss_mib(pid: int) -> float:
@@ -100,16 +96,9 @@ def main() -> None:
     a = p.parse_args()
     torch.set_num_threads(1)
     os.environ.setdefault("MUJOCO_GL", "disable")
-    from gne.fit import fit
-
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
-        bench = compose("env=acrobot")
-        for e, tr in enumerate(random_traces(make_system(bench.env, 200), 200, 3)):
-            write_log(str(t / f"live{e}.parquet"), tr, SYSTEM, episode=str(e))
-        uri = f"sqlite:///{t / 'mlflow.db'}"
-        res = fit(compose_fit(f"logs={t}/live*.parquet", f"tracking.uri={uri}", f"budget.n={a.n}",
-                              f"budget.L={a.L}", *GUIDE))
+        res, uri = fit_actor(t, a.n, a.L)
         states = np.concatenate([tr.obs for tr in res.logs.traces])
         server, url = serve(res.actor_uri, uri, t / "serve.log")
         try:

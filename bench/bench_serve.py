@@ -59,6 +59,19 @@ def post(url: str, obs, params=None) -> tuple[dict, float]:
     return out, 1e3 * (time.perf_counter() - t0)
 
 
+def fit_actor(folder: Path, n: int, L: int):
+    """``gne.fit`` on three random Acrobot live tests written to ``folder``: (its result,
+    the store URI)."""
+    from gne.fit import fit
+
+    bench = compose("env=acrobot")
+    for e, tr in enumerate(random_traces(make_system(bench.env, 200), 200, 3)):  # three random live tests
+        write_log(str(folder / f"live{e}.parquet"), tr, SYSTEM, episode=str(e))
+    uri = f"sqlite:///{folder / 'mlflow.db'}"
+    return fit(compose_fit(f"logs={folder}/live*.parquet", f"tracking.uri={uri}", f"budget.n={n}",
+                           f"budget.L={L}", *GUIDE)), uri
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--n", type=int, default=100)
@@ -69,16 +82,9 @@ def main() -> None:
     os.environ.setdefault("MUJOCO_GL", "disable")
     import mlflow
 
-    from gne.fit import fit
-
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
-        bench = compose("env=acrobot")
-        for e, tr in enumerate(random_traces(make_system(bench.env, 200), 200, 3)):  # three random live tests
-            write_log(str(t / f"live{e}.parquet"), tr, SYSTEM, episode=str(e))
-        uri = f"sqlite:///{t / 'mlflow.db'}"
-        res = fit(compose_fit(f"logs={t}/live*.parquet", f"tracking.uri={uri}", f"budget.n={a.n}",
-                             f"budget.L={a.L}", *GUIDE))
+        res, uri = fit_actor(t, a.n, a.L)
         states = np.concatenate([tr.obs for tr in res.logs.traces])[:a.requests]
         mlflow.set_tracking_uri(uri)
         model = mlflow.pyfunc.load_model(res.actor_uri)
