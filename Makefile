@@ -108,13 +108,15 @@ ui: venv
 # artifacts in .server/artifacts, both on 127.0.0.1. Runs go to it with
 # tracking.uri=http://127.0.0.1:$(SERVER_PORT).
 #   make server SERVER_PORT=5050 PG_PORT=5433      make server-stop      make server-status
+#   make server AUTH=1: MLflow's basic-auth app, the admin from MLFLOW_AUTH_ADMIN_PASSWORD
+#   (docs/cluster.md); clients send MLFLOW_TRACKING_USERNAME / MLFLOW_TRACKING_PASSWORD
 SERVER_PORT ?= 5050
 PG_PORT ?= 5433
 SERVER_DIR ?= .server
 .PHONY: server server-stop server-status
 server: venv
 	$(PY) -c "import psycopg2" 2>/dev/null || $(PIP) install -q -e '.[cluster]'
-	$(PY) -m gne.server start --dir $(SERVER_DIR) --port $(SERVER_PORT) --pg-port $(PG_PORT)
+	$(PY) -m gne.server start --dir $(SERVER_DIR) --port $(SERVER_PORT) --pg-port $(PG_PORT) $(if $(call yes,$(AUTH)),--auth)
 
 server-stop:
 	$(PY) -m gne.server stop --dir $(SERVER_DIR)

@@ -176,6 +176,26 @@ def store_lost(exc: BaseException) -> Optional[str]:
             "recorded episode")
 
 
+def permission_denied(exc: BaseException) -> Optional[str]:
+    """One line for a tracking server (MLflow's basic-auth app) that refused a write of this
+    user, or None.
+
+    Args:
+        exc: the exception.
+    Returns:
+        the line (without ``error:``), or None.
+    """
+    # by name: a config error's report must not wait for MLflow's import
+    mlflow_error = any(c.__name__ == "MlflowException" for c in type(exc).__mro__)
+    if mlflow_error and getattr(exc, "error_code", None) in ("PERMISSION_DENIED", "UNAUTHENTICATED"):
+        user = os.environ.get("MLFLOW_TRACKING_USERNAME")
+        who = f"user {user!r}" if user else "this client (no MLFLOW_TRACKING_USERNAME)"
+        why = first_line(getattr(exc, "message", exc))[:200]
+        return (f"the tracking server refused {who}: {why} (a user needs EDIT on the experiment to write "
+                "into it: ask the server's admin)")
+    return None
+
+
 def one_line(exc: BaseException) -> Optional[str]:
     """A message of one or two lines for an error whose cause is known, or None.
 
@@ -195,6 +215,9 @@ def one_line(exc: BaseException) -> Optional[str]:
     lost = store_lost(exc)
     if lost is not None:
         return lost
+    denied = permission_denied(exc)
+    if denied is not None:
+        return denied
     if isinstance(exc, MissingConfigException):
         missing = exc.missing_cfg_file or ""
         group, _, name = missing.rpartition("/")

@@ -116,8 +116,8 @@ class LocalServer:
     manager (tests start one on free loopback ports and stop it at the end)."""
 
     def __init__(self, folder: Path, port: int = 5050, pg_port: int = 5433, workers: int = 2,
-                 pgdata: Optional[Path] = None):
-        self.folder = Path(folder).resolve()
+                 pgdata: Optional[Path] = None, auth: bool = False):
+        self.folder, self.auth = Path(folder).resolve(), auth
         self.port, self.pg_port, self.workers = port, pg_port, workers
         self.pgdata = Path(pgdata).resolve() if pgdata else self.folder / "pgdata"
         self.rundir = self.folder / "run"
@@ -248,8 +248,17 @@ class LocalServer:
                "--port", str(self.port), "--workers", str(self.workers)]
         # the backend URI (with its password) goes by environment, not on the command line
         # no GenAI job runner (a process of its own that gne does not use)
+        extra: dict[str, str] = {}
+        if self.auth:  # MLflow's basic-auth app (gne/server_auth.py)
+            from gne.server_auth import AuthError, auth_env
+
+            try:
+                extra = auth_env(self.folder)
+            except AuthError as err:
+                raise ServerError(str(err)) from None
+            cmd += ["--app-name", "basic-auth"]
         env = dict(os.environ, MLFLOW_BACKEND_STORE_URI=self.backend_uri,
-                   MLFLOW_SERVER_ENABLE_JOB_EXECUTION="false")
+                   MLFLOW_SERVER_ENABLE_JOB_EXECUTION="false", **extra)
         with open(self.folder / "mlflow.log", "ab") as logf:
             proc = subprocess.Popen(cmd, stdout=logf, stderr=subprocess.STDOUT, env=env,
                                     cwd=self.folder, start_new_session=True)
@@ -342,13 +351,14 @@ def main(argv: Optional[list[str]] = None) -> int:
     p.add_argument("--port", type=int, default=int(os.environ.get("GNE_SERVER_PORT", 5050)))
     p.add_argument("--pg-port", type=int, default=int(os.environ.get("GNE_PG_PORT", 5433)))
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--auth", action="store_true", help="MLflow's basic-auth app (gne/server_auth.py)")
     a = p.parse_args(argv)
     folder = a.dir or _default_folder()
     prev = folder / "server.json"
     if a.action != "start" and prev.exists():  # stop / status what was started
         info = json.loads(prev.read_text())
         a.port, a.pg_port = info["port"], info["pg_port"]
-    srv = LocalServer(folder, a.port, a.pg_port, a.workers)
+    srv = LocalServer(folder, a.port, a.pg_port, a.workers, auth=a.auth)
     try:
         if a.action == "start":
             t0 = time.perf_counter()

@@ -143,6 +143,24 @@ def _check_http(uri: str, timeout: float) -> None:
     if resp.status_code != 200:
         raise StoreError(f"tracking.uri={safe_uri(uri)}: {url} answers HTTP {resp.status_code}, "
                          "not an MLflow tracking server's health check")
+    _check_credentials(uri, timeout)
+
+
+def _check_credentials(uri: str, timeout: float) -> None:
+    """A server behind MLflow's basic-auth app answers 401 to missing or wrong credentials
+    (MLFLOW_TRACKING_USERNAME / MLFLOW_TRACKING_PASSWORD, which MLflow's client sends)."""
+    import requests
+
+    user, password = os.environ.get("MLFLOW_TRACKING_USERNAME"), os.environ.get("MLFLOW_TRACKING_PASSWORD")
+    try:
+        resp = requests.get(uri.rstrip("/") + "/api/2.0/mlflow/experiments/get", params={"experiment_id": "0"},
+                            auth=(user, password or "") if user else None, timeout=timeout)
+    except requests.RequestException:
+        return  # it answered /health: the run's own requests say what is wrong
+    if resp.status_code == 401:
+        given = f"user {user!r}: wrong password or no such user" if user else "no credentials given"
+        raise StoreError(f"tracking.uri={safe_uri(uri)}: the server wants a user and password ({given}); "
+                         "set MLFLOW_TRACKING_USERNAME and MLFLOW_TRACKING_PASSWORD")
 
 
 def _check_database(uri: str, timeout: float) -> None:
