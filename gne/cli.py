@@ -267,7 +267,7 @@ def exit_code(exc: BaseException) -> int:
     Returns:
         :data:`EXIT_CONFIG` or :data:`EXIT_ERROR`.
     """
-    if store_lost(exc) is not None or one_line(exc) is None:
+    if store_lost(exc) is not None or permission_denied(exc) is not None or one_line(exc) is None:
         return EXIT_ERROR
     return EXIT_CONFIG
 

@@ -84,3 +84,16 @@ def test_a_fit_with_the_fixed_split_trains_on_the_rest():
     s = rng.uniform(-1, 1, size=(300, 6)).astype(np.float32)
     r = model.fit_transitions(s, rng.integers(0, 3, 300), s + 0.01)
     assert r.epochs == 2 and np.isfinite(r.valid_nll)
+
+
+def test_a_write_the_tracking_server_refuses_is_one_line(monkeypatch):
+    from mlflow.exceptions import RestException
+
+    from gne.cli import exit_code, one_line
+
+    monkeypatch.setenv("MLFLOW_TRACKING_USERNAME", "reader")
+    err = RestException({"error_code": "PERMISSION_DENIED", "message": "Permission denied for create_run.\nmore"})
+    assert one_line(err) == ("the tracking server refused user 'reader': PERMISSION_DENIED: Permission denied for "
+                             "create_run. (a user "
+                             "needs EDIT on the experiment to write into it: ask the server's admin)")
+    assert exit_code(err) == 1
