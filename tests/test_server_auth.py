@@ -55,7 +55,8 @@ def test_no_credentials_401_a_reader_cannot_write_and_gne_writes_with_env_creden
     assert requests.post(search, json={"max_results": 1}, timeout=30).status_code == 401
     assert requests.get(f"{uri}/health", timeout=30).status_code == 200  # open: gne checks the server with it
     made = requests.post(f"{uri}/api/2.0/mlflow/users/create",
-                         json={"username": "reader", "password": "reader-password-1"}, auth=(ADMIN, ADMIN_PW), timeout=30)
+                         json={"username": "reader", "password": "reader-password-1"},
+                         auth=(ADMIN, ADMIN_PW), timeout=30)
     assert made.status_code == 200, made.text
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
