@@ -280,8 +280,8 @@ class MDNModel(Model):
         if n < 2:
             raise ValueError(f"need at least 2 transitions to fit a model, got {n}")
         if cfg.valid_split == "fixed":
-            valid = torch.as_tensor(fixed_validation(s, a, s2, cfg.valid_frac))
-            vi, ti = valid.nonzero()[:, 0].to(dev), (~valid).nonzero()[:, 0].to(dev)
+            held = torch.as_tensor(fixed_validation(s, a, s2, cfg.valid_frac))
+            vi, ti = held.nonzero()[:, 0].to(dev), (~held).nonzero()[:, 0].to(dev)
         else:
             perm = torch.randperm(n).to(dev)  # drawn on the CPU: the same split on any device
             n_valid = max(1, int(round(cfg.valid_frac * n)))
