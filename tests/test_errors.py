@@ -110,8 +110,8 @@ def test_the_system_added_by_config_runs(mysys, tmp_path):
     ("model/mysys.yaml", "defaults: [base_mdn]\nkind: dmdn\nhiden: [32]\n", [
         "error: model/mysys: Key 'hiden' not in 'MDNConfig' (did you mean 'hidden'? valid keys: "
         "kind, K, hidden, sampling, lr, beta, batch_size, epoch_steps, min_batch, fused_adam, "
-        "max_epochs, patience, lr_drops, lr_factor, valid_frac, first, last, warm_start, max_steps, "
-            "min_delta, warm_lr, warm_patience, warm_lr_drops, warm_optimizer, warm_from, fast_tanh)"]),
+        "max_epochs, patience, lr_drops, lr_factor, valid_frac, valid_split, first, last, warm_start, "
+            "max_steps, min_delta, warm_lr, warm_patience, warm_lr_drops, warm_optimizer, warm_from, fast_tanh)"]),
     ("env/mysys.yaml", "name: mysys\nid: MountainCar-v0\nrewrd: mysys_rewards:reward\n", [
         "error: env/mysys: Key 'rewrd' not in 'EnvConfig' (did you mean 'reward'? valid keys: "
         "name, id, reward, kwargs, ignore_termination, rbar, dynamics)"]),
@@ -134,8 +134,9 @@ def test_a_bad_yaml_names_the_yaml_the_key_and_the_fix(mysys, tmp_path, name, te
     (("model.hiden=3",),
      "error: Could not override 'model.hiden': Key 'hiden' not in 'MDNConfig' (did you mean "
      "'hidden'? valid keys: kind, K, hidden, sampling, lr, beta, batch_size, epoch_steps, "
-     "min_batch, fused_adam, max_epochs, patience, lr_drops, lr_factor, valid_frac, first, last, "
-     "warm_start, max_steps, min_delta, warm_lr, warm_patience, warm_lr_drops, warm_optimizer, warm_from, fast_tanh)"),
+     "min_batch, fused_adam, max_epochs, patience, lr_drops, lr_factor, valid_frac, valid_split, "
+     "first, last, warm_start, max_steps, min_delta, warm_lr, warm_patience, warm_lr_drops, warm_optimizer, "
+     "warm_from, fast_tanh)"),
 ], ids=["unknown-option", "bad-value", "unknown-override"])
 def test_bad_overrides_are_one_line(mysys, tmp_path, overrides, line):
     out = mysys.run(store(tmp_path), *overrides)
