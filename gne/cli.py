@@ -176,6 +176,26 @@ def store_lost(exc: BaseException) -> Optional[str]:
             "recorded episode")
 
 
+def permission_denied(exc: BaseException) -> Optional[str]:
+    """One line for a tracking server (MLflow's basic-auth app) that refused a write of this
+    user, or None.
+
+    Args:
+        exc: the exception.
+    Returns:
+        the line (without ``error:``), or None.
+    """
+    # by name: a config error's report must not wait for MLflow's import
+    mlflow_error = any(c.__name__ == "MlflowException" for c in type(exc).__mro__)
+    if mlflow_error and getattr(exc, "error_code", None) in ("PERMISSION_DENIED", "UNAUTHENTICATED"):
+        user = os.environ.get("MLFLOW_TRACKING_USERNAME")
+        who = f"user {user!r}" if user else "this client (no MLFLOW_TRACKING_USERNAME)"
+        why = first_line(getattr(exc, "message", exc))[:200]
+        return (f"the tracking server refused {who}: {why} (a user needs EDIT on the experiment to write "
+                "into it: ask the server's admin)")
+    return None
+
+
 def one_line(exc: BaseException) -> Optional[str]:
     """A message of one or two lines for an error whose cause is known, or None.
 
@@ -195,6 +215,9 @@ def one_line(exc: BaseException) -> Optional[str]:
     lost = store_lost(exc)
     if lost is not None:
         return lost
+    denied = permission_denied(exc)
+    if denied is not None:
+        return denied
     if isinstance(exc, MissingConfigException):
         missing = exc.missing_cfg_file or ""
         group, _, name = missing.rpartition("/")
@@ -244,14 +267,56 @@ def exit_code(exc: BaseException) -> int:
     Returns:
         :data:`EXIT_CONFIG` or :data:`EXIT_ERROR`.
     """
-    if store_lost(exc) is not None or one_line(exc) is None:
+    if store_lost(exc) is not None or permission_denied(exc) is not None or one_line(exc) is None:
         return EXIT_ERROR
     return EXIT_CONFIG
 
 
 
 
-_CLI = {"forced_full_error": False}  # cli() set HYDRA_FULL_ERROR itself
+_CLI: dict[str, Any] = {"forced_full_error": False}  # cli() set HYDRA_FULL_ERROR itself
+
+
+def captured(task: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    """Wrap a single-run task function (under ``@hydra.main``) so that its exception reaches
+    :func:`cli` without Hydra's ``Error executing job with overrides: [...]`` line first: the
+    task returns, and :func:`cli` raises what it raised. Not for multirun tasks (Hydra must
+    record a failed job)."""
+
+    @functools.wraps(task)
+    def inner(cfg: Any) -> Any:
+        try:
+            return task(cfg)
+        except Exception as exc:  # noqa: BLE001 - re-raised by cli()
+            _CLI["raised"] = exc
+            return None
+
+    return inner
+
+
+def unknown_keys(cfg: Any) -> None:
+    """Refuse keys a schema does not have, also those added with ``+key=value`` (Hydra adds
+    them to a structured config without a word).
+
+    Args:
+        cfg: the composed config (a DictConfig with structured nodes).
+    Raises:
+        ConfigError: ``<key>: no such key`` with the close match and the valid keys.
+    """
+    from omegaconf import DictConfig, OmegaConf
+
+    def walk(node: Any, prefix: str) -> None:
+        if not isinstance(node, DictConfig):
+            return
+        kind = OmegaConf.get_type(node)
+        names = _field_names(kind)
+        for key in node.keys():
+            full = f"{prefix}{key!s}"
+            if names and key not in names:
+                raise ConfigError(f"{full}: no such key{_keys_hint(str(key), kind)}")
+            walk(node._get_node(key), f"{full}.")  # unresolved: an interpolation is not read
+
+    walk(cfg, "")
 
 
 def full_error_wanted() -> bool:
@@ -287,7 +352,11 @@ def cli(main_fn: Callable[[], Any]) -> Callable[[], Any]:
         os.environ["HYDRA_FULL_ERROR"] = "1"
         _CLI["forced_full_error"] = not full
         try:
-            return main_fn(*args, **kwargs)
+            result = main_fn(*args, **kwargs)
+            raised = _CLI.pop("raised", None)
+            if raised is not None:
+                raise raised
+            return result
         except Exception as exc:  # noqa: BLE001 - re-raised unless we know the cause
             if full:
                 raise

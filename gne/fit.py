@@ -32,7 +32,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 from gne.actors import agent_name, make_actor
 from gne.bricks import MODELS
-from gne.cli import cli
+from gne.cli import captured, cli, unknown_keys
 from gne.config import (
     ActorConfig,
     BudgetConfig,
@@ -95,6 +95,7 @@ def validate(cfg: DictConfig) -> FitConfig:
     Returns:
         the typed config, the bricks' own checks and the value's adjustment of the guide done.
     """
+    unknown_keys(cfg)  # also a key added with +key=value
     missing = sorted(OmegaConf.missing_keys(cfg))
     if missing:
         raise ConfigError(f"missing config value(s): {', '.join(missing)}")
@@ -137,12 +138,55 @@ def check_overrides(overrides: list[str]) -> None:
                           f"take it from): add {MEMBER}=<{'|'.join(options)}>, e.g. {MEMBER}=acrobot")
 
 
+def with_guide(overrides: list[str]) -> list[str]:
+    """The overrides, with ``guide=sac`` added for a system whose actions are a box (the
+    default guide, DQN, takes discrete actions) unless a ``guide=`` is given.
+
+    Args:
+        overrides: the command line's overrides.
+    Returns:
+        them, or them and ``guide=sac``.
+    """
+    chosen = dict(o.lstrip("+~").split("=", 1) for o in overrides if "=" in o)
+    if "guide" in chosen:
+        return overrides
+    path = CONF / "system" / f"{chosen.get('system', 'acrobot')}.yaml"
+    try:
+        loaded = OmegaConf.load(path)
+    except (OSError, ValueError):
+        return overrides  # Hydra says what is wrong with the system file
+    actions = loaded.get("actions") if isinstance(loaded, DictConfig) else None
+    actions = actions if isinstance(actions, DictConfig) else {}
+    box = actions.get("n") is None and "low" in actions
+    return [*overrides, "guide=sac"] if box else overrides
+
+
+def with_fixed_split(overrides: list[str]) -> list[str]:
+    """The overrides, with the model's validation split fixed per transition
+    (``model.valid_split=fixed``; an ensemble's members': ``model.member.valid_split``)
+    unless given: a round's ``fit/valid_nll`` never scores a transition an earlier round's
+    warm fit trained on. The oracle fits nothing.
+
+    Args:
+        overrides: the command line's overrides.
+    Returns:
+        them, or them and the split.
+    """
+    chosen = dict(o.lstrip("+~").split("=", 1) for o in overrides if "=" in o)
+    model = chosen.get("model", "acrobot")
+    key = "model.member.valid_split" if model == "ensemble" else "model.valid_split"
+    if model == "oracle" or key in chosen:
+        return overrides
+    return [*overrides, f"{key}=fixed"]
+
+
 def compose(*overrides: str) -> FitConfig:
     """The validated config that ``python -m gne.fit <overrides>`` would run (for scripts,
     benchmarks and notebooks), as :func:`gne.config.compose` is for ``gne.run``."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
 
+    overrides = tuple(with_fixed_split(with_guide(list(overrides))))
     check_overrides(list(overrides))
     register()
     conf = CONF
@@ -295,6 +339,7 @@ register()
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="fit")
+@captured
 def _hydra_main(cfg: DictConfig) -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     res = fit(validate(cfg))
@@ -307,6 +352,7 @@ def main() -> None:
 
     from gne.cli import exit_with
 
+    sys.argv = [sys.argv[0], *with_fixed_split(with_guide(sys.argv[1:]))]
     try:
         check_overrides(sys.argv[1:])
     except ConfigError as err:
