@@ -5,19 +5,37 @@ explorer's shooting policies (RSACTOR when the explorer is π0, GUIDE&EXPLOREACT
 guide is trained and decorated by an explorer); ``greedy`` deploys the guide alone
 (MBPO(guide)). Whether a guide is built follows from the bricks' own declarations
 (``NEEDS_GUIDE``), never from their kind.
+
+An actor's policy (:class:`ActorPolicy`) is the one decision path of the loop and of the
+served actor: the loop calls it, the server asks it to :meth:`~ActorPolicy.decide` (with a
+deadline, and what the decision predicts); a new episode is a new policy.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Optional
+from dataclasses import dataclass, fields
+from typing import Any, Callable, Optional
 
 import numpy as np
 import torch
 
-from gne.bricks import ACTORS, EXPLORERS, GUIDES, PLANNERS, VALUES, Actor, Guide, Model, Policy
-from gne.config import ActorConfig, Config
+from gne.bricks import (
+    ACTORS,
+    EXPLORERS,
+    GUIDES,
+    PLANNERS,
+    VALUES,
+    Actor,
+    Decision,
+    EpisodePolicy,
+    Guide,
+    Info,
+    Model,
+    Plan,
+)
+from gne.config import ActorConfig, Bricks, trained_guide
 from gne.errors import ConfigError
 from gne.systems import System
+from gne.traces import Trace
 
 
 @dataclass
@@ -35,36 +53,78 @@ def _to_system(a: torch.Tensor, system: System):
     return int(a_np) if system.discrete else a_np
 
 
+class ActorPolicy(EpisodePolicy):
+    """One episode's policy: ``plan(obs [d_s], deadline) -> Plan`` on the model, as the loop
+    calls it and as the served actor decides with it (the same planner, the same calls)."""
+
+    def __init__(self, plan: Callable[[torch.Tensor, Optional[float]], Plan], model: Model,
+                 system: System, device: torch.device):
+        self.plan, self.model, self.system, self.device = plan, model, system, device
+
+    def __call__(self, s: np.ndarray) -> tuple[Any, Info]:
+        plan = self.plan(torch.from_numpy(s).to(self.device), None)
+        return _to_system(plan.action, self.system), plan.info
+
+    def decide(self, s: np.ndarray, deadline: Optional[float] = None) -> Decision:
+        obs = torch.as_tensor(np.asarray(s, dtype=np.float32), device=self.device)
+        plan = self.plan(obs, deadline)
+        return Decision(_to_system(plan.action, self.system), plan.info, plan.value,
+                        self._predicted(obs, plan.action), plan.steps, plan.cut)
+
+    def _predicted(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """The model's next observation [d_s] for the played action, its draws (an ensemble's
+        member, a stochastic sample) off the RNG stream the next decisions use, so that
+        predicting changes none of them."""
+        devices = [] if self.device.type != "cuda" else [self.device.index or 0]
+        with torch.random.fork_rng(devices=devices), torch.inference_mode():
+            return self.model.step(obs.reshape(1, -1), action.reshape(1, *action.shape))[0]
+
+
+def _ignored(b: Bricks, groups: tuple[str, ...]) -> list[str]:
+    """``group=option`` of each of ``groups`` that is not its group's default at its defaults
+    (explorer=none counting as the explorer's default too): the bricks a user chose."""
+    defaults = {"explorer": ("random", "none"), "planner": ("rs",), "value": ("total",)}
+    out = []
+    for group in groups:
+        cfg = getattr(b, group)
+        at_defaults = all(getattr(cfg, f.name) == f.default for f in fields(cfg) if f.name != "kind")
+        if cfg.kind not in defaults[group] or not at_defaults:
+            out.append(f"{group}={cfg.kind}" + ("" if at_defaults else " (with its knobs set)"))
+    return out
+
+
 class GuideActor(Actor):
     """What both actors share: the guide (if any), trained on the newest model each episode,
     then :meth:`policy` for the next live test."""
 
     @classmethod
-    def needs_guide(cls, cfg: Config) -> bool:
+    def needs_guide(cls, cfg: Bricks) -> bool:
         """Whether this actor, with ``cfg``'s bricks, trains a guide."""
         raise NotImplementedError
 
-    def __init__(self, cfg: Config, system: System, device: torch.device | str = "cpu"):
+    @classmethod
+    def check_bricks(cls, cfg: Bricks) -> None:
+        """Refuse, in one line, bricks this actor cannot use: a guide it needs that is none."""
+        if cls.needs_guide(cfg) and GUIDES.get(cfg.guide).NULL:
+            raise ConfigError(f"actor={cfg.actor.kind} with explorer={cfg.explorer.kind} and "
+                              f"value={cfg.value.kind} needs a guide, and guide={cfg.guide.kind}: "
+                              "set guide=dqn (discrete actions) or guide=sac (continuous)")
+
+    def __init__(self, cfg: Bricks, system: System, device: torch.device | str = "cpu"):
         self.cfg, self.system, self.device = cfg, system, torch.device(device)
         self.name = self.agent_name(cfg)
         self.guide: Optional[Guide] = None
+        self.check_bricks(cfg)  # as validation did: a direct caller is refused as a command line is
         if self.needs_guide(cfg):
-            if not GUIDES.implemented(cfg.guide):
-                raise ConfigError(f"actor={cfg.actor.kind} with explorer={cfg.explorer.kind} and "
-                                  f"value={cfg.value.kind} needs a guide, and guide={cfg.guide.kind}: "
-                                  "set guide=dqn (discrete actions) or guide=sac (continuous)")
-            self.guide = GUIDES.make(cfg.guide, system, seed=cfg.seed, device=device)
+            self.guide = GUIDES.make(trained_guide(cfg), system, seed=cfg.seed, device=device)
 
-    def _obs(self, s: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(s).to(self.device)
-
-    def update(self, model: Model, traces: list) -> tuple[Policy, dict[str, float]]:
+    def update(self, model: Model, traces: list[Trace]) -> tuple[EpisodePolicy, dict[str, float]]:
         """Train/continue the guide on the newest model, then return the real-system policy."""
         stats = self.guide.learn(model, traces) if self.guide is not None else {}
         return self.policy(model), stats
 
-    def policy(self, model: Model) -> Policy:
-        """The real-system policy with the guide as it is now."""
+    def policy(self, model: Model) -> EpisodePolicy:
+        """A new episode's real-system policy on ``model`` with the guide as it is now."""
         raise NotImplementedError
 
     def state_dict(self) -> dict:
@@ -80,24 +140,37 @@ class GreedyGuideActor(GuideActor):
     """MBPO(guide): the greedy guide on the real system, no planning."""
 
     @classmethod
-    def needs_guide(cls, cfg: Config) -> bool:
+    def needs_guide(cls, cfg: Bricks) -> bool:
         return True
 
     @classmethod
-    def agent_name(cls, cfg: Config) -> str:
-        return f"MBPO({GUIDES.get(cfg.guide).NAME})" if GUIDES.implemented(cfg.guide) else "MBPO(none)"
+    def check_bricks(cls, cfg: Bricks) -> None:
+        ignored = _ignored(cfg, ("explorer", "planner", "value"))
+        if ignored:
+            raise ConfigError(f"actor={cfg.actor.kind} plays the guide alone (MBPO(guide)) and would ignore "
+                              f"{', '.join(ignored)}: drop {'them' if len(ignored) > 1 else 'it'}, or plan "
+                              "with them by actor=planning")
+        super().check_bricks(cfg)
 
     @classmethod
-    def uses(cls, cfg: Config) -> dict[str, Any]:
+    def agent_name(cls, cfg: Bricks) -> str:
+        return f"MBPO({GUIDES.get(cfg.guide).NAME})"
+
+    @classmethod
+    def uses(cls, cfg: Bricks) -> dict[str, Any]:
         # no explorer (the hash keeps ``explorer.kind: none``, the option MBPO was first run
         # as, so stored runs stay theirs) and no rollouts: n and L change nothing
-        return {"explorer": {"kind": "none"}, "guide": cfg.guide,
+        return {"explorer": {"kind": "none"}, "guide": trained_guide(cfg),
                 "budget": {"N": cfg.budget.N, "T": cfg.budget.T}}
 
-    def policy(self, model: Model) -> Policy:
-        guide, system, obs = self.guide, self.system, self._obs
+    def policy(self, model: Model) -> EpisodePolicy:
+        guide = self.guide
         assert guide is not None, "MBPO(guide) needs a guide"
-        return lambda s: (_to_system(guide.act(obs(s).reshape(1, -1))[0], system), {})
+
+        def plan(obs: torch.Tensor, deadline: Optional[float]) -> Plan:
+            return Plan(guide.act(obs.reshape(1, -1))[0])  # nothing planned: no deadline to keep
+
+        return ActorPolicy(plan, model, self.system, self.device)
 
 
 @ACTORS.register(PlanningConfig, name="planning")
@@ -105,49 +178,66 @@ class PlanningActor(GuideActor):
     """TRAJOPT over n shooting policies from the explorer; optional guide and bootstrap."""
 
     @classmethod
-    def needs_guide(cls, cfg: Config) -> bool:
+    def needs_guide(cls, cfg: Bricks) -> bool:
         return EXPLORERS.get(cfg.explorer).NEEDS_GUIDE or VALUES.get(cfg.value).NEEDS_GUIDE
 
     @classmethod
-    def agent_name(cls, cfg: Config) -> str:
-        guide = GUIDES.get(cfg.guide).NAME if cls.needs_guide(cfg) and GUIDES.implemented(cfg.guide) else None
-        label = EXPLORERS.get(cfg.explorer).label(cfg.explorer)
-        return PLANNERS.get(cfg.planner).agent_name(cfg.planner, cfg.budget.n, cfg.budget.L, label, guide)
+    def check_bricks(cls, cfg: Bricks) -> None:
+        if EXPLORERS.get(cfg.explorer).NULL:
+            raise ConfigError(f"actor={cfg.actor.kind} plans over the explorer's shooting policies and "
+                              f"explorer={cfg.explorer.kind} has none: set explorer=random, heating or "
+                              "epsgreedy, or drop actor=planning (explorer=none is the greedy guide alone)")
+        super().check_bricks(cfg)
 
     @classmethod
-    def uses(cls, cfg: Config) -> dict[str, Any]:
+    def agent_name(cls, cfg: Bricks) -> str:
+        guide = GUIDES.get(cfg.guide) if cls.needs_guide(cfg) else None
+        name = None if guide is None or guide.NULL else guide.NAME
+        label = EXPLORERS.get(cfg.explorer).label(cfg.explorer)
+        return PLANNERS.get(cfg.planner).agent_name(cfg.planner, cfg.budget.n, cfg.budget.L, label, name)
+
+    @classmethod
+    def uses(cls, cfg: Bricks) -> dict[str, Any]:
         used: dict[str, Any] = {"explorer": cfg.explorer, "planner": cfg.planner, "value": cfg.value,
                                 "budget": cfg.budget}
         if cls.needs_guide(cfg):
-            used["guide"] = cfg.guide
+            used["guide"] = trained_guide(cfg)
         return used
 
-    def __init__(self, cfg: Config, system: System, device: torch.device | str = "cpu"):
+    def __init__(self, cfg: Bricks, system: System, device: torch.device | str = "cpu"):
         super().__init__(cfg, system, device)
         self.score = VALUES.make(cfg.value, guide=self.guide)
 
-    def policy(self, model: Model) -> Policy:
-        """The real-system policy: plan on ``model`` with the guide as it is now."""
+    def policy(self, model: Model) -> EpisodePolicy:
+        """A new episode's policy: its own explorer and planner, planning on ``model`` with
+        the guide as it is now."""
         b, system, cfg = self.cfg.budget, self.system, self.cfg
         explorer = EXPLORERS.make(cfg.explorer, system.env.action_space, b.n, self.guide)
         planner = PLANNERS.make(cfg.planner, b.n, b.L, explorer, system.env.action_space)
-        score, reward, obs = self.score, system.reward, self._obs
+        score, reward = self.score, system.reward
 
-        def policy(s: np.ndarray):
-            plan = planner.plan(obs(s), model.step, reward, score, spread=model.disagreement)
-            return _to_system(plan.action, system), plan.info
+        def plan(obs: torch.Tensor, deadline: Optional[float]) -> Plan:
+            return planner.plan(obs, model.step, reward, score, spread=model.disagreement, deadline=deadline)
 
-        return policy
-
-
-def make_actor(cfg: Config, system: System, device: torch.device | str = "cpu") -> GuideActor:
-    """The actor of a config (group ``actor``), with its guide built and checked against the system."""
-    return ACTORS.get(cfg.actor)(cfg, system, device)
+        return ActorPolicy(plan, model, system, self.device)
 
 
-def agent_name(cfg: Config) -> str:
+def make_actor(bricks: Bricks, system: System, device: torch.device | str = "cpu") -> GuideActor:
+    """The actor of a config (group ``actor``), with its guide built and checked against the system.
+
+    Args:
+        bricks: the run's, fit's or deployed actor's config (each is a :class:`Bricks`).
+        system: the system it acts on.
+        device: where its guide and its plans run.
+    Returns:
+        the actor, its guide (where it needs one) built.
+    """
+    return ACTORS.get(bricks.actor)(bricks, system, device)
+
+
+def agent_name(cfg: Bricks) -> str:
     """The paper-style name of the actor a config runs (tag ``gne.agent``)."""
     return ACTORS.get(cfg.actor).agent_name(cfg)
 
 
-__all__ = ["GreedyGuideActor", "PlanningActor", "agent_name", "make_actor"]
+__all__ = ["ActorPolicy", "GreedyGuideActor", "PlanningActor", "agent_name", "make_actor"]

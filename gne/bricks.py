@@ -18,30 +18,54 @@ same numbers, a killed run resumes to the numbers of an uninterrupted one. Nothi
 ``run.py`` or ``actors.py`` tests a brick's ``kind``. Every module of the brick packages is
 imported by :func:`load_bricks`, so a new brick is one new file plus one yaml.
 
-Where an option is "none of it" (``guide=none``), its schema is registered with
-:meth:`Registry.option` and has no implementation; an actor that needs the brick says so
+Where an option is "none of it" (``guide=none``, ``explorer=none``), it is a null brick:
+registered like the others, with ``NULL = True``; an actor that needs the brick says so
 before any work.
 """
 from __future__ import annotations
 
-import importlib
-import pkgutil
+import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, ClassVar, Generic, Optional, Protocol, TypeVar, runtime_checkable
+from typing import TYPE_CHECKING, Any, Callable, ClassVar, Optional, Protocol, runtime_checkable
 
 import numpy as np
 import torch
 
-from gne.errors import BrickError
+from gne.registry import Registry, load_bricks  # noqa: F401  (load_bricks: re-exported)
+
+if TYPE_CHECKING:
+    from gne.traces import Trace
 
 # -- the protocols -------------------------------------------------------------------------
 # An implementation subclasses its protocol, so it inherits the defaults of the optional
 # capabilities declared here: nothing outside a brick probes it with getattr.
 
 Step = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]  # (obs [n, d_s], act [n, ...]) -> next obs [n, d_s]
-Reward = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]  # (obs, act, next obs) -> [n]
 Spread = Callable[[], Optional[torch.Tensor]]  # () -> the last step's disagreement [n] or None
 Info = dict[str, float]  # per decision, kept in the trace (e.g. ``winner``, ``winner_param``)
+
+
+class Reward(Protocol):
+    """r(s, a, s'), batched: a system's own torch function, or one learned from logged rewards
+    (:class:`LearnedReward`)."""
+
+    def __call__(self, obs: torch.Tensor, act: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+        """Args: obs [n, d_s], act [n] or [n, d_a], next_obs [n, d_s]. Returns: rewards [n]."""
+        ...
+
+
+@runtime_checkable
+class LearnedReward(Reward, Protocol):
+    """A reward fitted to the rewards a system logged (``reward: logged``)."""
+
+    def fit(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray, r: np.ndarray) -> float:
+        """Fit on transitions s [m, d_s], a [m] or [m, d_a], s2 [m, d_s] and their rewards r
+        [m]. Returns: the training RMSE."""
+        ...
+
+    def state_dict(self) -> dict: ...
+
+    def load_state_dict(self, state: dict) -> None: ...
 
 
 @runtime_checkable
@@ -55,7 +79,7 @@ class Model(Protocol):
 
     LEARNS: ClassVar[bool] = True  # False: nothing is learned (the true dynamics); the loop skips LEARN
 
-    def fit(self, traces: list) -> dict[str, float]:
+    def fit(self, traces: list[Trace]) -> dict[str, float]:
         """LEARN(𝒯): fit on the traces so far (the model picks its own subset).
 
         Args:
@@ -102,8 +126,13 @@ class Guide(Protocol):
     NAME: ClassVar[str]  # the guide's part of the agent name: "DQN", "SAC"
     SB3: ClassVar[type]  # the stable-baselines3 class sb3() builds
     DISCRETE: ClassVar[bool]  # True: discrete actions; False: a Box
+    NULL: ClassVar[bool] = False  # True: no guide (``guide=none``); an actor that needs one refuses it
+    # True: ``sb3()`` is the algorithm the model-free runner trains on the real system
+    MODEL_FREE: ClassVar[bool] = True
+    # the distributions beyond torch's stack its checkpoint needs (a served actor pins them)
+    REQUIREMENTS: ClassVar[tuple[str, ...]] = ()
 
-    def learn(self, model: Model, traces: list) -> dict[str, float]:
+    def learn(self, model: Model, traces: list[Trace]) -> dict[str, float]:
         """MFRL(ξ_prev, p̂, 𝒯): train on the newest model; returns stats to log."""
         ...
 
@@ -148,6 +177,7 @@ class Explorer(Protocol):
     SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
 
     NEEDS_GUIDE: ClassVar[bool] = False  # True: it decorates a guide (the actor builds one)
+    NULL: ClassVar[bool] = False  # True: no shooting policies (``explorer=none``: nothing to plan over)
     # the per-row parameter recorded for the winning rollout (temperature T_i or ε_i), [n];
     # None when the rows do not differ
     params: Optional[np.ndarray] = None
@@ -168,6 +198,9 @@ class Plan:
 
     action: torch.Tensor  # a_1* of the chosen sequence: [] (discrete) or [d_a]
     info: Info = field(default_factory=dict)
+    value: float = math.nan  # the best rollout's score: its predicted return (NaN: no rollout)
+    steps: int = 0  # imagined steps planned along the horizon, summed over the planner's iterations
+    cut: bool = False  # a deadline ended the planning before its full plan
 
 
 @runtime_checkable
@@ -205,11 +238,14 @@ class Planner(Protocol):
         ...
 
     def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score,
-             spread: Optional[Spread] = None) -> Plan:
+             spread: Optional[Spread] = None, deadline: Optional[float] = None) -> Plan:
         """Args: s [d_s] the real system's state; ``step`` the model's batched step;
         ``reward`` the system's batched reward; ``score`` the rollouts' value; ``spread``
-        the model's :meth:`Model.disagreement` (read after each step when the score wants it).
-        Returns: the action and per-decision info."""
+        the model's :meth:`Model.disagreement` (read after each step when the score wants it);
+        ``deadline`` a ``time.perf_counter()`` value (the served actor's ``deadline_ms``):
+        past it the planner stops at its next check and plays its best so far (None: it
+        plans in full, the loop's call).
+        Returns: the action, per-decision info, its predicted return and how far it planned."""
         ...
 
 
@@ -217,11 +253,38 @@ class Planner(Protocol):
 Policy = Callable[[np.ndarray], "tuple[Any, Info]"]
 
 
+@dataclass
+class Decision:
+    """One served decision (:meth:`EpisodePolicy.decide`): what the plant logs beside each step."""
+
+    action: Any  # the system's action: an int (discrete) or [d_a]
+    info: Info  # the planner's per-decision info (``winner_param``: the winning row's T_i or ε_i)
+    predicted_return: float  # the best rollout's score (NaN: the actor does not plan)
+    predicted_next: torch.Tensor  # [d_s] the model's next observation for the played action
+    steps: int  # imagined steps planned (0: the actor does not plan)
+    cut: bool  # a deadline ended the planning early
+
+
+@runtime_checkable
+class EpisodePolicy(Protocol):
+    """An actor's policy for one episode (:meth:`Actor.policy`): a planner's state, e.g. CEM's
+    warm start, lives from one decision to the next, and a new episode is a new policy."""
+
+    def __call__(self, s: np.ndarray) -> tuple[Any, Info]:
+        """The loop's call. Args: s [d_s]. Returns: the system's action and the decision's info."""
+        ...
+
+    def decide(self, s: np.ndarray, deadline: Optional[float] = None) -> Decision:
+        """One served decision on s [d_s], as the loop's call plans it, with a deadline (as
+        for :meth:`Planner.plan`) and what the decision predicts."""
+        ...
+
+
 @runtime_checkable
 class Actor(Protocol):
     """ACTOR: builds the policy deployed on the real system for the next episode.
 
-    Built as ``ACTORS.get(cfg.actor)(cfg, system, device)`` (it reads the whole config).
+    Built as ``ACTORS.get(cfg.actor)(bricks, system, device)`` (:class:`gne.config.Bricks`).
     """
 
     SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
@@ -238,9 +301,17 @@ class Actor(Protocol):
         """The config groups (or sub-dicts) whose knobs can change what it does (the hash)."""
         ...
 
-    def update(self, model: Model, traces: list) -> tuple[Policy, dict[str, float]]:
+    @classmethod
+    def check_bricks(cls, cfg: Any) -> None:
+        """Refuse, in one line (ConfigError), bricks of ``cfg`` it would ignore or cannot use."""
+
+    def update(self, model: Model, traces: list[Trace]) -> tuple[EpisodePolicy, dict[str, float]]:
         """Train (or continue) the guide on the newest model; returns the real-system
         policy and stats to log."""
+        ...
+
+    def policy(self, model: Model) -> EpisodePolicy:
+        """A new episode's real-system policy on ``model``, with the guide as it is now."""
         ...
 
     def state_dict(self) -> dict: ...
@@ -276,80 +347,13 @@ class Runner(Protocol):
         (``tracking.log_actor``); None where the run deploys no planner on a model."""
         return None
 
-    def run(self, log: Any, traces: Optional[list] = None) -> list[float]:
+    def run(self, log: Any, traces: Optional[list[Trace]] = None) -> list[float]:
         """Every episode through ``log(τ, trace, stats, state)``, the traces of the restored
         episodes given; returns the per-episode mean rewards of the whole run."""
         ...
 
 
-# -- the registry ----------------------------------------------------------------------------
-
-T = TypeVar("T")
-
-
-class Registry(Generic[T]):
-    """Implementations of one brick, keyed by their config schema (a dataclass type)."""
-
-    def __init__(self, brick: str):
-        self.brick = brick
-        self._impl: dict[type, type] = {}
-        self.names: dict[type, str] = {}  # schema -> its option name in conf/<brick>/
-        self.bare: dict[type, str] = {}  # schemas of options without an implementation ("none")
-
-    def register(self, schema: type, name: Optional[str] = None) -> Callable[[type[T]], type[T]]:
-        """Class decorator: ``cls`` implements ``schema``; with ``name``, the schema is also
-        stored in Hydra's ConfigStore as ``<brick>/base_<name>`` for the yaml's defaults."""
-
-        def deco(cls: type[T]) -> type[T]:
-            if schema in self._impl and self._impl[schema] is not cls:
-                raise BrickError(f"{self.brick} schema {schema.__name__} registered twice")
-            self._impl[schema] = cls
-            if name is not None:
-                self.names[schema] = name
-                from hydra.core.config_store import ConfigStore
-
-                ConfigStore.instance().store(group=self.brick, name=f"base_{name}", node=schema)
-            return cls
-
-        return deco
-
-    def option(self, schema: type, name: str) -> None:
-        """A config option without an implementation (``guide=none``: no guide): stored as
-        ``<brick>/base_<name>`` like the others; :meth:`implemented` is False for it."""
-        from hydra.core.config_store import ConfigStore
-
-        self.bare[schema] = name
-        ConfigStore.instance().store(group=self.brick, name=f"base_{name}", node=schema)
-
-    def implemented(self, cfg: Any) -> bool:
-        """Whether an implementation is registered for ``cfg``'s schema."""
-        return any(klass in self._impl for klass in type(cfg).__mro__)
-
-    def get(self, cfg: Any) -> type[T]:
-        for klass in type(cfg).__mro__:  # a schema subclass inherits its parent's brick
-            if klass in self._impl:
-                return self._impl[klass]
-        known = ", ".join(sorted(s.__name__ for s in self._impl))
-        bases = ", ".join(f"base_{n}" for n in sorted(self.names.values()))
-        kind = getattr(cfg, "kind", "?")  # any schema: a dataclass of the brick's group
-        raise BrickError(f"no {self.brick} is registered for {type(cfg).__name__} (known: {known}): "
-                         f"conf/{self.brick}/ yaml of {self.brick}.kind={kind} must start with a "
-                         f"`defaults:` list naming its schema, one of {bases}")
-
-    def make(self, cfg: Any, *args: Any, **kwargs: Any) -> T:
-        factory: Callable[..., T] = self.get(cfg)  # implementations take (cfg, ...)
-        return factory(cfg, *args, **kwargs)
-
-    def options(self) -> list[tuple[str, type]]:
-        """(option name, implementation) of every schema registered with a name."""
-        return [(self.names[s], c) for s, c in self._impl.items() if s in self.names]
-
-    def schemas(self) -> list[type]:
-        return list(self._impl)
-
-    def __iter__(self):
-        return iter(self._impl.items())
-
+# -- the registries (gne/registry.py) ------------------------------------------------------
 
 MODELS: Registry = Registry("model")
 GUIDES: Registry = Registry("guide")
@@ -358,21 +362,3 @@ PLANNERS: Registry = Registry("planner")
 VALUES: Registry = Registry("value")
 ACTORS: Registry = Registry("actor")
 RUNNERS: Registry = Registry("runner")
-
-BRICK_PACKAGES = ("gne.models", "gne.guides", "gne.explorers", "gne.planning", "gne.runners")
-BRICK_MODULES = ("gne.actors",)
-_loaded = False
-
-
-def load_bricks() -> None:
-    """Import every module of the brick packages, so that each registers itself."""
-    global _loaded
-    if _loaded:
-        return
-    for pkg_name in BRICK_PACKAGES:
-        pkg = importlib.import_module(pkg_name)
-        for info in pkgutil.iter_modules(pkg.__path__):
-            importlib.import_module(f"{pkg_name}.{info.name}")
-    for name in BRICK_MODULES:
-        importlib.import_module(name)
-    _loaded = True

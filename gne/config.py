@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import Field, dataclass, field, fields, is_dataclass
+from dataclasses import Field, dataclass, field, fields, is_dataclass, replace
 from typing import Any, Optional
 
 from hydra.core.config_store import ConfigStore
@@ -78,8 +78,9 @@ APPLIED = {"applied": True}
 @dataclass
 class GuideConfig(BrickConfig):
     """The guide ξ (implementations: gne/guides/). Every guide has a discount ``gamma``;
-    ``bootstrap_gamma`` (None: ``gamma``) is the one it trains with when ``value=bootstrap``
-    scores rollouts with its value (each guide's default says why)."""
+    ``bootstrap_gamma`` (None: ``gamma``) is the one it trains with when a value that reads
+    the guide's V (``value=bootstrap``) scores rollouts (each guide's default says why):
+    :func:`trained_guide` gives the config the guide is built and hashed with."""
 
     gamma: float = 0.99
     bootstrap_gamma: Optional[float] = field(default=None, metadata=APPLIED)
@@ -102,9 +103,6 @@ class PlannerConfig(BrickConfig):
 @dataclass
 class ValueConfig(BrickConfig):
     """The score of a rollout (implementations: gne/planning/values.py)."""
-
-    def adjust(self, guide: GuideConfig) -> None:
-        """Set the guide knobs this score depends on (validate() calls it before the checks)."""
 
 
 @dataclass
@@ -136,24 +134,35 @@ class TrackingConfig:
 
 
 @dataclass
-class Config:
-    env: EnvConfig = MISSING
-    budget: BudgetConfig = MISSING
+class Bricks:
+    """What an actor is made of: the bricks' configs, the budget it plans with, its seed and
+    device. One schema, the base of the run's (:class:`Config`), the fit's
+    (``gne.fit.FitConfig``) and the deployed actor's (``gne.serve.decide.DeployConfig``)
+    configs, so the same keys mean the same on every command line; :func:`check_bricks`
+    validates it."""
+
+    budget: BudgetConfig = MISSING  # n, L of the planner (N, T: the run's episodes)
     model: ModelConfig = MISSING
     guide: GuideConfig = MISSING
     explorer: ExplorerConfig = MISSING
     planner: PlannerConfig = MISSING
     value: ValueConfig = MISSING
     actor: ActorConfig = MISSING
+    seed: int = 0
+    device: str = "cpu"  # cpu | cuda | cuda:N | auto (CUDA when present); not in the config hash
+
+
+@dataclass
+class Config(Bricks):
+    env: EnvConfig = MISSING
     runner: RunnerConfig = MISSING
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
-    seed: int = 0
     threads: int = 1  # torch threads per job (jobs x threads <= cores)
-    device: str = "cpu"  # cpu | cuda | cuda:N | auto (CUDA when present); not in the config hash
     progress: bool = True
 
 
-BRICKS = ("model", "guide", "explorer", "planner", "value", "actor", "runner")
+ACTOR_BRICKS = ("model", "guide", "explorer", "planner", "value", "actor")  # the groups of Bricks
+BRICKS = (*ACTOR_BRICKS, "runner")
 
 
 def register() -> None:
@@ -189,17 +198,63 @@ def validate(cfg: DictConfig) -> Config:
     if missing:
         raise ConfigError(f"missing config value(s): {', '.join(missing)}")
     obj: Config = OmegaConf.to_object(cfg)  # type: ignore[assignment]
-    positive(obj.budget, "budget", "N", "T", "n", "L")
+    positive(obj.budget, "budget", "N", "T")
     require(obj.threads >= 1, f"threads must be >= 1, got {obj.threads}")
-    require(obj.seed >= 0, f"seed must be >= 0, got {obj.seed}")
+    check_bricks(obj)
+    obj.runner.check()
+    return obj
+
+
+def bricks_of(cfg: Bricks) -> dict[str, Any]:
+    """The :class:`Bricks` fields of a config that embeds them (a run's, a fit's), e.g. to
+    make another one from them (``DeployConfig(system=..., **bricks_of(cfg))``).
+
+    Args:
+        cfg: a Bricks or a config derived from it.
+    Returns:
+        {field name: value} of the Bricks fields alone (the values themselves, not copies).
+    """
+    return {f.name: getattr(cfg, f.name) for f in fields(Bricks)}
+
+
+def check_bricks(b: Bricks) -> None:
+    """The checks every config of an actor gets (run, fit, deploy), before any work: the
+    budget's n and L, the seed, the device, each brick's ranges (its ``check()``), and whether
+    the actor uses every brick it is given (its ``check_bricks``: a brick it would ignore is
+    refused).
+
+    Args:
+        b: the composed bricks.
+    Raises:
+        ConfigError: naming the key, in one line.
+    """
+    from gne.bricks import ACTORS
     from gne.device import resolve_device
 
-    resolve_device(obj.device)  # cuda where there is none fails here, before any work
-    obj.value.adjust(obj.guide)
-    for group in BRICKS:
-        brick: BrickConfig = getattr(obj, group)
+    positive(b.budget, "budget", "n", "L")
+    require(b.seed >= 0, f"seed must be >= 0, got {b.seed}")
+    resolve_device(b.device)  # cuda where there is none fails here, before any work
+    for group in ACTOR_BRICKS:
+        brick: BrickConfig = getattr(b, group)
         brick.check()
-    return obj
+    ACTORS.get(b.actor).check_bricks(b)
+
+
+def trained_guide(b: Bricks) -> GuideConfig:
+    """The guide's config as it is built and hashed: ``gamma`` its ``bootstrap_gamma`` where
+    the value reads the guide's V (``value=bootstrap``; the value's config is left as it is).
+
+    Args:
+        b: the composed bricks.
+    Returns:
+        ``b.guide``, or a copy with the bootstrap discount.
+    """
+    from gne.bricks import VALUES
+
+    g = b.guide
+    if VALUES.get(b.value).NEEDS_GUIDE and g.bootstrap_gamma is not None:
+        return replace(g, gamma=g.bootstrap_gamma)
+    return g
 
 
 def compose(*overrides: str) -> Config:

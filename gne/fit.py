@@ -31,21 +31,18 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from gne.actors import agent_name, make_actor
-from gne.bricks import MODELS
+from gne.bricks import MODELS, LearnedReward
 from gne.cli import cli
 from gne.config import (
-    ActorConfig,
-    BudgetConfig,
-    ExplorerConfig,
-    GuideConfig,
-    ModelConfig,
-    PlannerConfig,
+    ACTOR_BRICKS,
+    Bricks,
     TrackingConfig,
-    ValueConfig,
+    bricks_of,
+    check_bricks,
     flatten,
-    positive,
     register,
     require,
+    trained_guide,
 )
 from gne.errors import ConfigError
 from gne.guards import check_reward
@@ -62,16 +59,12 @@ log = logging.getLogger("gne")
 
 
 @dataclass
-class FitConfig:
+class FitConfig(Bricks):
+    """A fit's config: the system file, the logs, and the bricks (budget: n, L of the deployed
+    planner; N, T unused here)."""
+
     system: SystemConfig = MISSING
     logs: str = MISSING  # a file, or a glob of Parquet / CSV logs
-    budget: BudgetConfig = MISSING  # n, L of the deployed planner (N, T unused here)
-    model: ModelConfig = MISSING
-    guide: GuideConfig = MISSING
-    explorer: ExplorerConfig = MISSING
-    planner: PlannerConfig = MISSING
-    value: ValueConfig = MISSING
-    actor: ActorConfig = MISSING
     tracking: TrackingConfig = field(default_factory=lambda: TrackingConfig(experiment="campaign"))
     holdout: int = 1  # last episodes held out for the model's errors (0: none)
     error_horizon: Optional[int] = None  # H of the H-step error; None: budget.L
@@ -80,9 +73,7 @@ class FitConfig:
     # loop's do from one episode to the next (None: both start afresh)
     previous: Optional[str] = None
     registered_model_name: Optional[str] = None
-    seed: int = 0
     threads: int = 1
-    device: str = "cpu"
 
 
 ConfigStore.instance().store(name="base_fit", node=FitConfig)
@@ -94,25 +85,18 @@ def validate(cfg: DictConfig) -> FitConfig:
     Args:
         cfg: the config Hydra composed from ``conf/fit.yaml``.
     Returns:
-        the typed config, the bricks' own checks and the value's adjustment of the guide done.
+        the typed config, checked as every actor's bricks are (:func:`gne.config.check_bricks`).
     """
     missing = sorted(OmegaConf.missing_keys(cfg))
     if missing:
         raise ConfigError(f"missing config value(s): {', '.join(missing)}")
     c: FitConfig = OmegaConf.to_object(cfg)  # type: ignore[assignment]
     c.system.check()
-    positive(c.budget, "budget", "n", "L")
     require(c.holdout >= 0, f"holdout must be >= 0, got {c.holdout}")
     require(c.error_horizon is None or c.error_horizon >= 1,
             f"error_horizon must be >= 1 or null, got {c.error_horizon}")
     require(c.threads >= 1, f"threads must be >= 1, got {c.threads}")
-    require(c.seed >= 0, f"seed must be >= 0, got {c.seed}")
-    from gne.device import resolve_device
-
-    resolve_device(c.device)
-    c.value.adjust(c.guide)
-    for group in ("model", "guide", "explorer", "planner", "value", "actor"):
-        getattr(c, group).check()
+    check_bricks(c)
     return c
 
 
@@ -186,7 +170,7 @@ def fit(c: FitConfig) -> FitResult:
         check_reward(c.system.reward, system.reward, system.obs_dim, example)
     logs = read_logs(c.logs, c.system, None if logged else system.reward)
     model = MODELS.make(c.model, system, device=c.device)
-    actor = make_actor(c, system, c.device)  # type: ignore[arg-type]  # a misfit guide fails here
+    actor = make_actor(c, system, c.device)  # a misfit guide fails here
     uri = resolve_uri(c.tracking.uri)
     if c.previous:
         continue_from(c, c.previous, uri, model, actor, len(logs.traces))
@@ -197,7 +181,8 @@ def fit(c: FitConfig) -> FitResult:
     if logged:  # the planner scores imagined rollouts with a reward fitted to the logged one
         s, a, s2 = transitions(logs.traces)
         r = np.concatenate([tr.rewards for tr in logs.traces])
-        report["reward_fit_rmse"] = system.reward.fit(s, a, s2, r)  # type: ignore[attr-defined]
+        assert isinstance(system.reward, LearnedReward), "reward: logged is a learned reward"
+        report["reward_fit_rmse"] = system.reward.fit(s, a, s2, r)
     train, held = _split(logs, c.holdout)
     report["holdout_episodes"] = len(held)
     twin_predictions: list[dict[str, Any]] = []
@@ -218,7 +203,7 @@ def fit(c: FitConfig) -> FitResult:
     report.update({f"guide/{key}": float(v) for key, v in actor_stats.items()})
 
     mlflow.set_tracking_uri(uri)
-    agent = agent_name(c)  # type: ignore[arg-type]
+    agent = agent_name(c)
     tags = {"gne.kind": "fit", "gne.system": c.system.name, "gne.agent": agent, "gne.seed": str(c.seed),
             "gne.logs_sha256": logs.sha256}
     with mlflow.start_run(experiment_id=exp_id, tags=tags) as run:
@@ -239,12 +224,11 @@ def fit(c: FitConfig) -> FitResult:
                 mlflow.log_artifacts(tmp, HELDOUT)
         actor_uri = None
         if c.log_actor:
+            learned = system.reward if isinstance(system.reward, LearnedReward) else None
             state = {"model": model.state_dict(), "actor": actor.state_dict(),
-                     "reward": system.reward.state_dict() if logged else None}  # type: ignore[attr-defined]
-            acfg = DeployConfig(system=c.system, budget=c.budget, model=c.model, guide=c.guide,
-                               explorer=c.explorer, planner=c.planner, value=c.value, actor=c.actor,
-                               seed=c.seed,
-                               meta={"run_id": run.info.run_id, "agent": agent, "episodes": k})
+                     "reward": learned.state_dict() if logged and learned is not None else None}
+            acfg = DeployConfig(system=c.system, meta={"run_id": run.info.run_id, "agent": agent, "episodes": k},
+                                **bricks_of(c))
             actor_uri = log_actor(acfg, state, c.registered_model_name, describe(c, report),
                                   example=logs.traces[-1].obs[0])  # where the last test started
     log.info("fit %s on %d episodes (%d rows, logs sha256 %s…): run %s in %s%s", agent, k, logs.rows,
@@ -264,9 +248,11 @@ def continue_from(c: FitConfig, ref: str, uri: str, model: Any, actor: Any, epis
     """
     blob = load_logged_actor(ref, uri)
     prev = blob["config"]
-    for key in ("model", "guide", "explorer", "planner", "value", "actor"):
-        if getattr(prev, key) != getattr(c, key):
-            raise ConfigError(f"previous={ref} has another {key} ({getattr(prev, key)}): a round continues "
+    for key in ACTOR_BRICKS:  # the guide as trained: an actor logged before it was built so compares equal
+        mine, theirs = ((trained_guide(prev), trained_guide(c)) if key == "guide"
+                        else (getattr(prev, key), getattr(c, key)))
+        if mine != theirs:
+            raise ConfigError(f"previous={ref} has another {key} ({mine}): a round continues "
                               f"the bricks of the one before it")
     if prev.system.obs_names != c.system.obs_names or prev.system.actions != c.system.actions:
         raise ConfigError(f"previous={ref} is an actor of system {prev.system.name!r} with other observables "
@@ -289,7 +275,7 @@ def describe(c: FitConfig, report: dict[str, float]) -> str:
         the agent, the data and the model's held-out errors, in one line.
     """
     errs = "; ".join(f"{key} {v:.4g}" for key, v in report.items() if "rmse/" in key)
-    return (f"{agent_name(c)} fitted on {int(report['episodes'])} logged episodes "  # type: ignore[arg-type]
+    return (f"{agent_name(c)} fitted on {int(report['episodes'])} logged episodes "
             f"({int(report['transitions'])} transitions) of {c.system.name}; held-out errors: "
             f"{errs or 'none (no held-out episode)'}")
 

@@ -197,13 +197,15 @@ def test_logged_reward_is_fitted_from_the_logs(tmp_path):
 def test_trajopt_with_a_deadline_is_trajopt_until_it_passes():
     from gne.explorers.random import Pi0
     from gne.planning.shooting import trajopt
-    from gne.planning.values import total_reward
+    from gne.planning.values import ScoreFunction, total_reward
     from gne.systems.acrobot import dynamics, reward
     from gne.systems.spec import spec_system
 
     space = spec_system(system_cfg()).env.action_space
     s = torch.zeros(6)
     s[0] = s[2] = 1.0
+
+    @ScoreFunction
 
     def score(rewards, last):
         return total_reward(rewards)

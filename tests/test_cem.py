@@ -14,11 +14,13 @@ from omegaconf import OmegaConf
 from gne.bricks import PLANNERS, Plan
 from gne.config import ConfigError
 from gne.planning.cem import CEMConfig, CEMPlanner
+from gne.planning.values import ScoreFunction
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 BOX1 = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
 
 
+@ScoreFunction
 def total(rewards, last_obs):
     return rewards.sum(-1)
 
@@ -159,6 +161,8 @@ def test_elites_are_the_top_k_and_the_best_is_played(discrete):
     cem = CEMPlanner(CEMConfig(iterations=1, elites=k, momentum=0.0), n, L, None, space)
     rec, scores = Recorder(counter_step), []
 
+    @ScoreFunction
+
     def score(rewards, last_obs):  # a continuous tie-breaker: the top-k is one set
         scores.append(rewards.sum(-1) + 0.5 * torch.rand(rewards.shape[0]))
         return scores[-1]
@@ -184,6 +188,8 @@ def test_best_sequence_is_kept_across_iterations():
     n, L = 40, 5
     cem = CEMPlanner(CEMConfig(iterations=3, elites=5), n, L, None, BOX1)
     rec, best = Recorder(counter_step), []
+
+    @ScoreFunction
 
     def score(rewards, last_obs):
         best.append(rewards.sum(-1).max())
@@ -273,6 +279,8 @@ def test_score_receives_rewards_and_last_obs():
     """The score brick is what ranks: a bootstrap-like score on the last state wins over Σ r."""
     n, L = 100, 3
     cem = CEMPlanner(CEMConfig(iterations=3), n, L, None, BOX1)
+
+    @ScoreFunction
 
     def score(rewards, last_obs):
         assert rewards.shape == (n, L) and last_obs.shape == (n, 2)

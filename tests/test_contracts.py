@@ -30,8 +30,7 @@ def _overrides(group: str, name: str, impl: type) -> tuple[str, ...]:
     ov = (*SMOKE, f"{group}={name}", *impl.SMOKE)
     cfg = compose(*ov)
     # a brick that needs the system's guide gets that guide's quick knobs too
-    guide_knobs = tuple(o for o in GUIDES.get(cfg.guide).SMOKE if o.startswith("guide.")) \
-        if GUIDES.implemented(cfg.guide) else ()
+    guide_knobs = tuple(o for o in GUIDES.get(cfg.guide).SMOKE if o.startswith("guide."))
     return ov + tuple(o for o in guide_knobs if o.split("=")[0] not in {x.split("=")[0] for x in ov})
 
 
@@ -102,7 +101,7 @@ def test_brick_contract(overrides, make_cfg, new_store, monkeypatch):
 
 def test_every_brick_has_a_yaml_and_every_yaml_a_brick():
     for group, registry in REGISTRIES.items():
-        names = {n for n, _ in registry.options()} | set(registry.bare.values())
+        names = {n for n, _ in registry.options()}
         for yaml in (CONF / group).glob("*.yaml"):
             bases = set(re.findall(r"base_(\w+)", yaml.read_text()))
             assert bases <= names, f"{yaml} names an unregistered schema"

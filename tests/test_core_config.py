@@ -1,3 +1,5 @@
+import re
+
 import pytest
 from hydra.errors import ConfigCompositionException
 
@@ -32,12 +34,26 @@ def test_unknown_group_option_lists_valid_ones(make_cfg):
 
 
 def test_explorer_needing_a_guide_is_refused_without_one(make_cfg):
-    from gne.actors import make_actor
-    from gne.systems import make_system
+    # refused by validation, before any work: the actor checks its bricks (check_bricks)
+    with pytest.raises(ConfigError, match="value=bootstrap needs a guide, and guide=none: set guide=dqn"):
+        validate(make_cfg("guide=none", "value=bootstrap"))
 
-    c = validate(make_cfg("guide=none", "value=bootstrap"))
-    with pytest.raises(ConfigError, match="needs a guide"):
-        make_actor(c, make_system(c.env, c.budget.T))
+
+@pytest.mark.parametrize("overrides, message", [
+    (("actor=greedy", "explorer=heating", "planner=cem", "value=bootstrap"),
+     "actor=greedy plays the guide alone (MBPO(guide)) and would ignore explorer=heating, planner=cem, "
+     "value=bootstrap: drop them, or plan with them by actor=planning"),
+    (("explorer=none", "planner.keep_best=true"), "would ignore planner=rs (with its knobs set): drop it"),
+    (("explorer=none", "actor=planning"),
+     "actor=planning plans over the explorer's shooting policies and explorer=none has none: set "
+     "explorer=random, heating or epsgreedy, or drop actor=planning"),
+])
+def test_no_silent_choice(make_cfg, overrides, message):
+    """A brick the actor would ignore is refused in one line; the advice names what to do."""
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        validate(make_cfg(*overrides))
+    # what the advice says composes and runs the same agent
+    assert validate(make_cfg("actor=greedy")).actor.kind == validate(make_cfg("explorer=none")).actor.kind
 
 
 def test_unknown_brick_key_is_refused(make_cfg):
@@ -120,18 +136,26 @@ def test_model_epoch_steps_sets_the_minibatch(make_cfg):
     ("cartpole", 0.99, None),  # SAC: its own gamma
 ])
 def test_value_bootstrap_sets_the_guides_discount(make_cfg, env, guide_gamma, bootstrap_gamma):
-    from gne.config import relevant
+    from gne.config import relevant, trained_guide
 
     total = validate(make_cfg(f"env={env}", "budget=smoke", "explorer=heating"))
     boot = validate(make_cfg(f"env={env}", "budget=smoke", "explorer=heating", "value=bootstrap"))
     assert total.guide.gamma == guide_gamma and boot.guide.bootstrap_gamma == bootstrap_gamma
-    assert boot.guide.gamma == (guide_gamma if bootstrap_gamma is None else bootstrap_gamma)
+    # the value changes no other group's config: the guide reads the discount when it is built
+    assert boot.guide.gamma == guide_gamma
+    trained = guide_gamma if bootstrap_gamma is None else bootstrap_gamma
+    assert trained_guide(boot).gamma == trained and trained_guide(total).gamma == guide_gamma
     # the applied discount is hashed through guide.gamma, the knob itself never
-    assert relevant(boot)["guide.gamma"] == boot.guide.gamma
+    assert relevant(boot)["guide.gamma"] == trained
     assert not any(k.endswith("bootstrap_gamma") for k in relevant(boot))
     own = validate(make_cfg(f"env={env}", "budget=smoke", "explorer=heating", "value=bootstrap",
                             "guide.bootstrap_gamma=0.9"))
-    assert own.guide.gamma == 0.9
+    assert trained_guide(own).gamma == 0.9 and relevant(own)["guide.gamma"] == 0.9
+    from gne.actors import make_actor
+    from gne.systems import make_system
+
+    built = make_actor(own, make_system(own.env, own.budget.T)).guide
+    assert built is not None and built.cfg.gamma == 0.9  # type: ignore[attr-defined]
     with pytest.raises(ConfigError, match="guide.bootstrap_gamma"):
         validate(make_cfg(f"env={env}", "budget=smoke", "value=bootstrap", "guide.bootstrap_gamma=2"))
     with pytest.raises(ConfigError, match="guide.bootstrap_gamma"):  # also where not applied

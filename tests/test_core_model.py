@@ -4,6 +4,7 @@ import torch
 
 from gne.models import MDNConfig, MDNModel
 from gne.planning import bootstrap_value, total_reward, trajopt
+from gne.planning.values import ScoreFunction
 from tests.helpers import linear_system
 
 
@@ -71,6 +72,7 @@ def test_nan_in_training_names_the_cause():
         MDNModel.for_dims(MDNConfig(hidden=[8], max_epochs=2), 2, 3, 3).fit_transitions(s, a, s2)
 
 
+@ScoreFunction
 def TOTAL(rewards, last):
     return total_reward(rewards)
 
@@ -114,7 +116,7 @@ def test_bootstrap_adds_alpha_times_last_value():
 
     plain = trajopt(torch.zeros(1), toy_step, toy_reward, policies, n=3, L=2, score=TOTAL)
     boot = trajopt(torch.zeros(1), toy_step, toy_reward, policies, n=3, L=2,
-                   score=lambda r, last: bootstrap_value(r, V(last), 0.5))
+                   score=ScoreFunction(lambda r, last: bootstrap_value(r, V(last), 0.5)))
     last = torch.tensor([-2.0, 0.0, 2.0])
     assert torch.allclose(boot.values, plain.values + 0.5 * V(last.reshape(-1, 1)))
     assert boot.best == 0

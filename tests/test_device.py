@@ -30,6 +30,7 @@ from gne.models.mixture import _sample_mixture
 from gne.models.oracle import OracleConfig, OracleModel, check_device, runs_anywhere
 from gne.planning import trajopt
 from gne.planning.cem import CEMConfig, CEMPlanner
+from gne.planning.values import ScoreFunction
 from gne.systems import acrobot, cartpole
 from gne.systems.spec import QuadraticReward
 
@@ -66,7 +67,7 @@ def _cem_decisions(space: gym.Space, cfg: CEMConfig, device=None, decisions: int
     kw = {} if device is None else {"device": device}
     cem, toy = CEMPlanner(cfg, 64, 6, None, space, **kw), Recorder()
     s = torch.tensor([0.5], device=CPU)  # explicit: the caller's state, not the default device
-    actions = [cem.plan(s, toy.step, toy.reward, toy.score).action for _ in range(decisions)]
+    actions = [cem.plan(s, toy.step, toy.reward, ScoreFunction(toy.score)).action for _ in range(decisions)]
     return actions, cem, toy
 
 
@@ -106,7 +107,7 @@ def test_cem_decides_on_cuda(space):
     cuda = torch.device("cuda")
     cem, toy = CEMPlanner(CEMConfig(iterations=3, elites=8), 64, 6, None, space, device=cuda), Recorder()
     for _ in range(2):  # the second decision warm-starts from the first's mean
-        plan = cem.plan(torch.tensor([0.5], device=cuda), toy.step, toy.reward, toy.score)
+        plan = cem.plan(torch.tensor([0.5], device=cuda), toy.step, toy.reward, ScoreFunction(toy.score))
     assert plan.action.device.type == "cuda" and {d.type for d in toy.devices} == {"cuda"}
     assert all(t.device.type == "cuda" for t in _planner_tensors(cem))
 
@@ -130,7 +131,7 @@ def test_shooting_policies_create_on_the_rollouts_device(which):
         policies = Pi0(BOX if which == "pi0-box" else gym.spaces.Discrete(3))
     toy = Recorder()
     with torch.device("meta"):
-        shot = trajopt(torch.tensor([0.5], device=CPU), toy.step, toy.reward, policies, 32, 5, toy.score)
+        shot = trajopt(torch.tensor([0.5], device=CPU), toy.step, toy.reward, policies, 32, 5, ScoreFunction(toy.score))
     assert toy.devices == {CPU} and shot.action.device == CPU and shot.values.device == CPU
 
 

@@ -11,6 +11,7 @@ from gne.config import ConfigError, compose, config_hash
 from gne.planning.cem import CEMConfig, CEMPlanner
 from gne.planning.mppi import mppi_action, mppi_weights
 from gne.planning.shooting import RandomShooting, RSConfig, trajopt
+from gne.planning.values import ScoreFunction
 from tests.test_cem import BOX1, Recorder, counter_step, quadratic_reward, total
 from tests.test_core_model import TOTAL, policies, toy_reward, toy_step
 
@@ -127,6 +128,8 @@ def test_cem_mppi_averages_over_every_candidate():
     cem = CEMPlanner(CEMConfig(iterations=2, aggregate="mppi", temperature=0.05), n, L, None, BOX1)
     rec = Recorder(counter_step)
     scores = []
+
+    @ScoreFunction
 
     def score(rewards, last_obs):
         scores.append(rewards.sum(-1))

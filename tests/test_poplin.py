@@ -13,7 +13,7 @@ from gne.config import ConfigError, compose
 from gne.explorers.random import Pi0
 from gne.loop import seed_everything
 from gne.planning.poplin import POPLINConfig, POPLINPlanner, split
-from gne.planning.shooting import trajopt, wants_spread
+from gne.planning.shooting import trajopt
 from gne.systems import make_system
 from gne.traces import rollout
 from tests.test_cem import L_Q, TARGET, counter_step, quadratic_reward, total
@@ -116,7 +116,7 @@ class Scores:
     """A score that keeps what it returned: one [m] tensor per iteration of a decision."""
 
     def __init__(self, score):
-        self.score, self.seen, self.wants_spread = score, [], wants_spread(score)
+        self.score, self.seen, self.wants_spread = score, [], score.wants_spread
 
     def __call__(self, rewards, last_obs, spread=None):
         v = self.score(rewards, last_obs) if spread is None else self.score(rewards, last_obs, spread)
@@ -186,12 +186,11 @@ def test_refining_finds_what_the_proposals_miss():
 def test_the_served_actor_plans_as_the_loop(bricks):
     """gne.serve's Decider builds the episode's planner from the registry and calls its
     ``plan`` (no deadline): the loop's actions; its predicted return is POPLIN's best score."""
+    from gne.config import bricks_of
     from gne.serve.decide import Decider, DeployConfig, system_of_env
 
     c, system, model, actor = bricks
-    deploy = DeployConfig(system=system_of_env(c.env, c.budget.T), budget=c.budget, model=c.model,
-                          guide=c.guide, explorer=c.explorer, planner=c.planner, value=c.value,
-                          actor=c.actor, seed=c.seed)
+    deploy = DeployConfig(system=system_of_env(c.env, c.budget.T), **bricks_of(c))
     decider = Decider(deploy, {"model": model.state_dict(), "actor": actor.state_dict()})
     obs = states(system)
     policy = actor.policy(model)

@@ -10,7 +10,7 @@ import gymnasium as gym
 import torch
 
 from gne.bricks import EXPLORERS, Explorer, Policy
-from gne.config import ExplorerConfig
+from gne.config import ConfigError, ExplorerConfig
 
 
 class Pi0:
@@ -65,4 +65,11 @@ class NoExplorerConfig(ExplorerConfig):
     kind: str = "none"
 
 
-EXPLORERS.option(NoExplorerConfig, "none")
+@EXPLORERS.register(NoExplorerConfig, name="none")
+class NoExplorer(Explorer):
+    """A null brick (``NULL``): the planning actor refuses it before any work, so it is never built."""
+
+    NULL = True
+
+    def __init__(self, cfg: NoExplorerConfig, *args, **kwargs):
+        raise ConfigError("explorer=none has no shooting policies: set explorer=random, heating or epsgreedy")

@@ -1,10 +1,11 @@
-"""``guide=none``: no guide. An actor or runner that needs one says so before any work."""
+"""``guide=none``: no guide, a null brick (``NULL``). An actor or runner that needs a guide
+refuses it before any work (``check_bricks``), so it is never built."""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gne.bricks import GUIDES
-from gne.config import GuideConfig
+from gne.bricks import GUIDES, Guide
+from gne.config import ConfigError, GuideConfig
 
 
 @dataclass
@@ -12,4 +13,11 @@ class NoGuideConfig(GuideConfig):
     kind: str = "none"
 
 
-GUIDES.option(NoGuideConfig, "none")
+@GUIDES.register(NoGuideConfig, name="none")
+class NoGuide(Guide):
+    NAME = "none"
+    NULL = True
+    MODEL_FREE = False
+
+    def __init__(self, cfg: NoGuideConfig, *args, **kwargs):
+        raise ConfigError("guide=none builds no guide: set guide=dqn (discrete actions) or guide=sac (continuous)")

@@ -35,7 +35,7 @@ from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread,
 from gne.config import ConfigError, require
 from gne.planning.mppi import IdeasConfig, mppi_action, shifted
 from gne.planning.sequences import check_sampling, n_elites, sequence_space
-from gne.planning.shooting import rollout_sequences, spread_info, wants_spread
+from gne.planning.shooting import past, rollout_sequences, spread_info
 
 
 @dataclass
@@ -154,7 +154,9 @@ class CEMPlanner(Planner):
     # -- TRAJOPT ------------------------------------------------------------------------------
     @torch.inference_mode()
     def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score,
-             spread: Optional[Spread] = None) -> Plan:
+             spread: Optional[Spread] = None, deadline: Optional[float] = None) -> Plan:
+        """CEM from ``s`` (as for :meth:`Planner.plan`); past the deadline it stops after
+        the iteration it is in (at least one), with the best sequence so far."""
         cfg, n, L = self.cfg, self.n, self.L
         self.to(s.device)  # the state's device is the model's: the rollouts run there
         mean, width = self._initial()
@@ -163,7 +165,8 @@ class CEMPlanner(Planner):
         summed: Optional[torch.Tensor] = None  # the best iteration's summed disagreements
         kept = shifted(self._best) if cfg.keep_best else None
         firsts, values = [], []  # every candidate's a_1 and score (aggregate=mppi)
-        reads = spread is not None and wants_spread(score)
+        reads = spread is not None and score.wants_spread
+        done = 0
         for it in range(cfg.iterations):
             seqs = self._sample(mean, width)
             if it == 0 and kept is not None:  # iCEM: the last row replays the last best plan
@@ -178,6 +181,9 @@ class CEMPlanner(Planner):
                 best_it, best_i = it, int(top[0])
                 summed = torch.stack(spreads, -1).sum(-1) if spreads else None
             mean, width = self._refit(mean, width, seqs[top])
+            done = it + 1
+            if past(deadline) and done < cfg.iterations:
+                break
         self._mean = mean
         info = {"winner": float(best_i), "winner_iteration": float(best_it),
                 "best_score": best_score}
@@ -192,4 +198,4 @@ class CEMPlanner(Planner):
         if cfg.aggregate == "mppi":  # over every candidate of every iteration
             action, info["mppi_ess"] = mppi_action(torch.cat(firsts), torch.cat(values), cfg.temperature,
                                                    self.n_actions if self.discrete else None)
-        return Plan(action=action, info=info)
+        return Plan(action=action, info=info, value=best_score, steps=done * L, cut=done < cfg.iterations)

@@ -38,7 +38,7 @@ from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread,
 from gne.config import positive, require
 from gne.planning.mppi import IdeasConfig, mppi_action, shifted
 from gne.planning.sequences import check_sampling, n_elites, sequence_space
-from gne.planning.shooting import RandomShooting, rollout_sequences, spread_info, trajopt, wants_spread
+from gne.planning.shooting import RandomShooting, past, rollout_sequences, spread_info, trajopt
 
 
 @dataclass
@@ -161,21 +161,25 @@ class POPLINPlanner(Planner):
                  spread: Optional[Spread]) -> tuple[torch.Tensor, Optional[torch.Tensor]]:
         """Scores [m] of the open-loop sequences [m, L, ...] from s, all m together, and
         their summed disagreements [m] where the score reads them."""
-        reads = spread is not None and wants_spread(score)
+        reads = spread is not None and score.wants_spread
         scores, spreads = rollout_sequences(s.reshape(1, -1), seqs, step, reward, score, spread if reads else None)
         return scores, (torch.stack(spreads, -1).sum(-1) if spreads else None)
 
     @torch.inference_mode()
     def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score,
-             spread: Optional[Spread] = None) -> Plan:
+             spread: Optional[Spread] = None, deadline: Optional[float] = None) -> Plan:
+        """POPLIN from ``s`` (as for :meth:`Planner.plan`); past the deadline it stops after
+        the iteration it is in (the proposals at least), with the best sequence so far."""
         cfg = self.cfg
         warm = shifted(self._best) if cfg.keep_best else None
         shot, seqs = self._propose(s, step, reward, score, spread, warm)
         proposal = float(shot.values[shot.best])
         best_score, best_seq, best_it, best_i, summed = proposal, seqs[shot.best], 0, shot.best, shot.spread
         firsts, values = [shot.first], [shot.values]  # every candidate's a_1 and score (mppi)
-        scores = shot.values
+        scores, done = shot.values, 0
         for it, m in enumerate(self.samples, 1):
+            if past(deadline):
+                break
             top = torch.topk(scores, n_elites(cfg.elites, len(scores), clip=True), sorted=False).indices
             mean, std = self._fit(seqs[top])
             seqs = self._sample(m, mean, std, seqs)
@@ -188,6 +192,7 @@ class POPLINPlanner(Planner):
                 best_score, best_seq, best_it, best_i, summed = float(scores[i]), seqs[i], it, i, spreads
             firsts.append(seqs[:, 0])
             values.append(scores)
+            done = it
         info: dict[str, float] = {"winner": float(best_i), "winner_iteration": float(best_it),
                                   "best_score": best_score, "proposal_score": proposal}
         if self.params is not None:  # the best proposal's, whichever iteration won
@@ -200,4 +205,4 @@ class POPLINPlanner(Planner):
         if cfg.aggregate == "mppi":  # over every candidate of every iteration
             action, info["mppi_ess"] = mppi_action(torch.cat(firsts), torch.cat(values), cfg.temperature,
                                                    self.n_actions)
-        return Plan(action, info)
+        return Plan(action, info, value=best_score, steps=(done + 1) * self.L, cut=done < len(self.samples))

@@ -34,6 +34,11 @@ class Shot(NamedTuple):
     steps: int = 0  # rollout steps done (trajopt: L unless its deadline passed)
 
 
+def past(deadline: Optional[float]) -> bool:
+    """Whether ``deadline`` (a ``time.perf_counter()`` value; None: none) has passed."""
+    return deadline is not None and time.perf_counter() >= deadline
+
+
 def best_rollout(values: torch.Tensor) -> int:
     """The index of the best score of ``values`` [n] (ties: the lowest); a non-finite best
     (a diverged model or guide) raises FloatingPointError rather than being acted on."""
@@ -42,11 +47,6 @@ def best_rollout(values: torch.Tensor) -> int:
         raise FloatingPointError(f"rollout score {float(values[best])} in TRAJOPT: the model, the "
                                  "guide or the reward produced a non-finite value")
     return best
-
-
-def wants_spread(score: Score) -> bool:
-    """Whether ``score`` reads the model's disagreement (a plain callable, as tests pass, does not)."""
-    return bool(getattr(score, "wants_spread", False))
 
 
 def score_rollouts(score: Score, rewards: torch.Tensor, last_obs: torch.Tensor,
@@ -123,7 +123,7 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
     rewards = torch.empty(n, L, device=obs.device)
     first: Optional[torch.Tensor] = None
     second: Optional[torch.Tensor] = None
-    spreads: Optional[list[torch.Tensor]] = [] if spread is not None and wants_spread(score) else None
+    spreads: Optional[list[torch.Tensor]] = [] if spread is not None and score.wants_spread else None
     acts: list[torch.Tensor] = []
     done = 0
     for t in range(L):
@@ -139,7 +139,7 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
         if keep_seq:
             acts.append(act)
         obs, done = nxt, t + 1
-        if deadline is not None and time.perf_counter() >= deadline:
+        if past(deadline):
             break
     values = score_rollouts(score, rewards if done == L else rewards[:, :done], obs, spreads)
     best = best_rollout(values)
@@ -188,8 +188,8 @@ class RandomShooting(Planner):
         return shifted(self._best) if self.cfg.keep_best else None
 
     def conclude(self, shot: Shot, warm: Optional[torch.Tensor]) -> Plan:
-        """The plan of a shot (its info, MPPI's action) and the state the next decision
-        reads (``keep_best``'s sequence)."""
+        """The plan of a shot (its info, MPPI's action, the best score, the steps done) and
+        the state the next decision reads (``keep_best``'s sequence)."""
         cfg = self.cfg
         info: dict[str, float] = {"winner": shot.best}
         if self.params is not None:
@@ -201,33 +201,23 @@ class RandomShooting(Planner):
         action = shot.action
         if cfg.aggregate == "mppi":
             action, info["mppi_ess"] = mppi_action(shot.first, shot.values, cfg.temperature, self.n_actions)
-        return Plan(action, info)
+        return Plan(action, info, value=float(shot.values[shot.best]), steps=shot.steps, cut=shot.steps < self.L)
 
     def plan(self, s: torch.Tensor, step: Step, reward: Reward, score: Score,
-             spread: Optional[Spread] = None) -> Plan:
+             spread: Optional[Spread] = None, deadline: Optional[float] = None) -> Plan:
+        """TRAJOPT from ``s`` (as for :meth:`Planner.plan`). Eager, the deadline is checked
+        after every rollout step (:func:`trajopt`); compiled, the L steps are one graph, so
+        a decision always plans in full."""
         if self.cfg.compile:
             if self._roll is None:
-                if wants_spread(score):
+                if score.wants_spread:
                     raise ConfigError("planner.compile=true compiles the plain rollout: it does not "
                                       "combine with a value that reads the model's disagreement")
                 self._roll = compiled_rollout(self.explorer, step, reward, score, self.n, self.L, s.device)
             values, first = compiled_trajopt(self._roll, s)
             best = best_rollout(values)
-            return self.conclude(Shot(first[best], best, values, first), None)  # no keep_best (check)
-        return self.shoot(s, step, reward, score, spread)[0]
-
-    def shoot(self, s: torch.Tensor, step: Step, reward: Reward, score: Score,
-              spread: Optional[Spread] = None, deadline: Optional[float] = None) -> tuple[Plan, Shot]:
-        """``plan`` by the eager TRAJOPT (every knob: ``aggregate``, ``temperature``,
-        ``keep_best``), with a deadline (the served actor's), and the shot it came from.
-
-        Args:
-            s, step, reward, score, spread: as for ``plan``.
-            deadline: as for :func:`trajopt`; None plans as ``plan`` does without ``compile``.
-        Returns:
-            the plan and its shot (``steps``: the rollout steps done; ``second``: every s_2).
-        """
+            return self.conclude(Shot(first[best], best, values, first, steps=self.L), None)  # no keep_best
         warm = self.warm()
         shot = trajopt(s, step, reward, self.explorer, self.n, self.L, score, spread=spread,
                        warm=warm, keep_seq=self.cfg.keep_best, deadline=deadline)
-        return self.conclude(shot, warm), shot
+        return self.conclude(shot, warm)

@@ -8,12 +8,12 @@ the model does not know yet: exploration), κ < 0 pessimistic (it avoids it: rob
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Callable, Optional
 
 import torch
 
 from gne.bricks import VALUES, Score
-from gne.config import NEUTRAL, GuideConfig, ValueConfig
+from gne.config import NEUTRAL, ValueConfig
 
 
 def total_reward(rewards: torch.Tensor) -> torch.Tensor:
@@ -29,6 +29,18 @@ def bootstrap_value(rewards: torch.Tensor, last_value: torch.Tensor, alpha: floa
 def with_spread(values: torch.Tensor, spread: Optional[torch.Tensor], kappa: float) -> torch.Tensor:
     """values [n] + κ·Σ_t spread [n, L] (spread None: a model without members, nothing added)."""
     return values if spread is None or not kappa else values + kappa * spread.sum(-1)
+
+
+class ScoreFunction(Score):
+    """A plain function ``(rewards [n, L], last_obs [n, d_s]) -> [n]`` as a :class:`Score`
+    that reads no disagreement (scripts and tests score rollouts with one)."""
+
+    def __init__(self, fn: Callable[[torch.Tensor, torch.Tensor], torch.Tensor]):
+        self.fn = fn
+
+    def __call__(self, rewards: torch.Tensor, last_obs: torch.Tensor,
+                 spread: Optional[torch.Tensor] = None) -> torch.Tensor:
+        return self.fn(rewards, last_obs)
 
 
 @dataclass
@@ -55,12 +67,8 @@ class BootstrapConfig(ValueConfig):
     kind: str = "bootstrap"
     alpha: float = 1.0  # weight of V(s_L)
     kappa: float = field(default=0.0, metadata=NEUTRAL)  # κ: weight of the summed disagreement
-
-    def adjust(self, guide: GuideConfig) -> None:
-        # V is the guide's own value, so its discount is the guide's training discount
-        # (a bootstrap_gamma out of range is refused by the guide's check, which runs next)
-        if guide.bootstrap_gamma is not None:
-            guide.gamma = guide.bootstrap_gamma
+    # V is the guide's own value, so the guide trains with its bootstrap discount
+    # (gne.config.trained_guide reads it when the guide is built, as NEEDS_GUIDE says)
 
 
 @VALUES.register(BootstrapConfig, name="bootstrap")

@@ -28,11 +28,10 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from gne.bricks import GUIDES, RUNNERS, Runner
-from gne.config import Config, RunnerConfig, hashed
+from gne.config import Config, RunnerConfig, hashed, trained_guide
 from gne.device import resolve_device
 from gne.errors import ConfigError
 from gne.guides.replay import buffer_state, load_buffer_state
-from gne.guides.sac import SACConfig
 from gne.runners.common import EpisodeLog
 from gne.seeds import global_rngs, set_global_rngs
 from gne.systems import System
@@ -142,13 +141,10 @@ class ModelFreeRunner(Runner):
 
     def __init__(self, cfg: Config, system: System):
         self.cfg, self.system = cfg, system
-        if not GUIDES.implemented(cfg.guide):
-            raise ConfigError(f"runner=model_free trains a guide's algorithm, and guide={cfg.guide.kind}: "
-                              "set guide=dqn_paper or guide=sac_paper")
-        if isinstance(cfg.guide, SACConfig) and cfg.guide.backend != "sb3":
-            raise ConfigError(f"runner=model_free trains SB3's SAC; guide.backend={cfg.guide.backend} "
-                              "is the Dyna guide's only: leave guide.backend=sb3")
         self.guide_cls = GUIDES.get(cfg.guide)
+        if not self.guide_cls.MODEL_FREE:
+            raise ConfigError(f"runner=model_free trains a guide's SB3 algorithm on the real system, and "
+                              f"guide={cfg.guide.kind} has none: set guide=dqn_paper or guide=sac_paper")
         self.name = self.agent_name(cfg)
         self.state: Optional[dict[str, Any]] = None
 
@@ -158,7 +154,7 @@ class ModelFreeRunner(Runner):
 
     @staticmethod
     def uses(cfg: Config) -> dict[str, Any]:
-        g = cfg.guide  # the Dyna knobs (model steps, model envs) mean nothing here
+        g = trained_guide(cfg)  # the Dyna knobs (model steps, model envs) mean nothing here
         guide = {f.name: getattr(g, f.name) for f in fields(g)
                  if not f.metadata.get("dyna") and hashed(g, f)}
         return {"env": cfg.env, "budget": {"N": cfg.budget.N, "T": cfg.budget.T},
@@ -175,7 +171,7 @@ class ModelFreeRunner(Runner):
         device = resolve_device(c.device)
         if self.state is None:
             tau = 0
-            agent = self.guide_cls.sb3(c.guide, vec, c.seed, device)
+            agent = self.guide_cls.sb3(trained_guide(c), vec, c.seed, device)
             torch.manual_seed(c.seed)
         else:  # load() builds the agent: no fresh one (SAC's would allocate a 1M-row buffer)
             tau = self.state["episode"] + 1

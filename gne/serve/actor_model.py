@@ -6,9 +6,10 @@ guide and, for ``reward: logged``, reward states; ``actor.yaml``: the same confi
 and a signature: one double column per observable in, per decision out the action, the
 chosen rollout's temperature or ε (``winner_param``), its ``predicted_return``, the model's
 ``predicted_<observable>``, ``planned_steps``, ``deadline_hit`` and ``decision_ms``. Params:
-``deadline_ms`` (the request's time; the planner answers with its best action so far when
-it passes) and ``seed`` (a new episode: a fresh planner, as the loop makes one per episode,
-and every RNG reseeded: the same seed and observations give the loop actor's actions).
+``deadline_ms`` (the request's time; every planner answers with its best action so far when
+it passes, checked where the planner can stop: gne/serve/decide.py) and ``seed`` (a new
+episode: a fresh planner, as the loop makes one per episode, and every RNG reseeded: the same
+seed and observations give the loop actor's actions).
 Within an episode the planner carries its state from one request to the next (CEM's warm
 start, ``planner.keep_best``'s last best sequence) as the loop's does from step to step:
 one server serves one plant's episode at a time, its rows and requests in step order.
@@ -36,8 +37,9 @@ from mlflow.pyfunc import PythonModel
 from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
 from omegaconf import OmegaConf
 
+from gne.bricks import GUIDES
+from gne.config import bricks_of
 from gne.errors import ConfigError
-from gne.guides.sac import SACConfig
 from gne.logs import DECISION_COLUMNS, PREDICTED
 from gne.serve.decide import Decider, DeployConfig, system_of_env
 from gne.systems import make_system
@@ -92,9 +94,6 @@ class ActorModel(PythonModel):
         if deadline_ms is not None:
             if not float(deadline_ms) > 0:
                 raise _bad(f"deadline_ms must be > 0, got {deadline_ms}")
-            if not self.decider.deadline_capable:
-                raise _bad("deadline_ms needs planner=rs (random shooting stops early); this actor "
-                           "plans in full or does not plan")
             deadline = t0 + float(deadline_ms) / 1e3
         if params.get("seed") is not None:  # an episode's first request
             self.decider.begin(int(params["seed"]))
@@ -189,8 +188,7 @@ def signature(cfg: DeployConfig) -> ModelSignature:
 def _requirements(cfg: DeployConfig) -> list[str]:
     """The pinned distributions the served actor loads with (its guide's backend included)."""
     out = []
-    sbx = isinstance(cfg.guide, SACConfig) and cfg.guide.backend == "sbx"  # its checkpoint is SBX's
-    for dist in (*_REQUIREMENTS, *(("sbx-rl", "jax") if sbx else ())):
+    for dist in (*_REQUIREMENTS, *GUIDES.get(cfg.guide).REQUIREMENTS):  # e.g. SBX's checkpoint: sbx-rl, jax
         try:
             out.append(f"{dist}=={metadata.version(dist)}")
         except metadata.PackageNotFoundError:
@@ -252,9 +250,8 @@ def log_run_actor(cfg: Any, model: Any, actor: Any, registered_model_name: Optio
     Returns:
         its ``runs:/<run_id>/actor`` URI.
     """
-    deploy = DeployConfig(system=system_of_env(cfg.env, cfg.budget.T), budget=cfg.budget, model=cfg.model,
-                          guide=cfg.guide, explorer=cfg.explorer, planner=cfg.planner, value=cfg.value,
-                          actor=cfg.actor, seed=cfg.seed, meta={"agent": actor.name})
+    deploy = DeployConfig(system=system_of_env(cfg.env, cfg.budget.T), meta={"agent": actor.name},
+                          **bricks_of(cfg))
     start = make_system(cfg.env, cfg.budget.T).reset(cfg.seed)  # a state a test starts in
     return log_actor(deploy, {"model": model.state_dict(), "actor": actor.state_dict()},
                      registered_model_name, description, example=start)

@@ -2,14 +2,14 @@
 predicts (the chosen rollout's temperature or ε, its predicted return, the model's predicted
 next observation).
 
-Without a deadline a decision is the loop's own call, ``planner.plan(s, model.step, reward,
-score, spread=model.disagreement)`` on the episode's planner, so every planner and value
-knob (``aggregate``, ``temperature``, ``keep_best``, ``kappa``, CEM's warm start) acts as
-in the loop. With one, random shooting plans by ``RandomShooting.shoot``: TRAJOPT
-(``gne.planning.shooting.trajopt``) with the same calls in the same order, so the same RNG
-draws and the same action for the same seed, that stops after the rollout step during which
-the deadline passed and scores the rollouts on the steps done (at least one): the best
-action so far.
+A decision is the loop's own call, ``planner.plan(s, model.step, reward, score,
+spread=model.disagreement, deadline=...)`` on the episode's planner
+(:meth:`gne.actors.ActorPolicy.decide`), so every planner and value knob (``aggregate``,
+``temperature``, ``keep_best``, ``kappa``, CEM's warm start) acts as in the loop, and
+without a deadline the same RNG draws give the same action. A deadline is honoured by every
+planner at its own checks: random shooting after each rollout step (the rollouts are scored
+on the steps done, at least one), CEM and POPLIN after each iteration (at least one), a
+compiled rollout (``planner.compile``) after its one graph, i.e. in full.
 """
 from __future__ import annotations
 
@@ -18,40 +18,22 @@ from dataclasses import dataclass, field
 from typing import Any, Optional
 
 import numpy as np
-import torch
+from omegaconf import MISSING
 
-from gne.actors import PlanningActor, make_actor
-from gne.bricks import EXPLORERS, MODELS, PLANNERS, Score
-from gne.config import (
-    ActorConfig,
-    BudgetConfig,
-    EnvConfig,
-    ExplorerConfig,
-    GuideConfig,
-    ModelConfig,
-    PlannerConfig,
-    ValueConfig,
-)
+from gne.actors import make_actor
+from gne.bricks import MODELS, LearnedReward
+from gne.config import Bricks, EnvConfig
 from gne.loop import seed_everything
-from gne.planning.shooting import RandomShooting, wants_spread
 from gne.systems import System
 from gne.systems.spec import LOGGED, ActionsConfig, ObservableConfig, SystemConfig, spec_system
 
 
 @dataclass
-class DeployConfig:
-    """What the deployed actor is made of (the bricks' configs as the run composed them)."""
+class DeployConfig(Bricks):
+    """What the deployed actor is made of: its system and the bricks' configs as the run or
+    the fit composed them."""
 
-    system: SystemConfig
-    budget: BudgetConfig
-    model: ModelConfig
-    guide: GuideConfig
-    explorer: ExplorerConfig
-    planner: PlannerConfig
-    value: ValueConfig
-    actor: ActorConfig
-    seed: int = 0
-    device: str = "cpu"
+    system: SystemConfig = MISSING
     meta: dict[str, Any] = field(default_factory=dict)  # the run it came from, its errors
 
 
@@ -86,116 +68,52 @@ def system_of_env(env: EnvConfig, T: int) -> SystemConfig:
     return SystemConfig(name=env.name, observations=obs, actions=actions, T=T, reward=env.reward, rbar=env.rbar)
 
 
-class Recorded(Score):
-    """A score that keeps the scores it last returned (the served ``predicted_return``);
-    it scores as the score it wraps, spread included."""
-
-    def __init__(self, score: Score):
-        self.score, self.last = score, torch.empty(0)
-        self.wants_spread = wants_spread(score)
-
-    def __call__(self, rewards: torch.Tensor, last_obs: torch.Tensor,
-                 spread: Optional[torch.Tensor] = None) -> torch.Tensor:
-        self.last = self.score(rewards, last_obs) if spread is None else self.score(rewards, last_obs, spread)
-        return self.last
-
-
 class Decider:
     """The actor of a run, rebuilt from its configs and state: ``decide(obs)`` per step.
 
-    It plans as the loop's :class:`~gne.actors.PlanningActor` does: the same explorer,
-    planner and score objects, the model's disagreement as the spread. The planner is the
-    episode's (the loop makes one per episode): :meth:`begin` starts an episode, fresh
-    planner state (CEM's warm start, ``keep_best``'s last sequence) and every RNG reseeded.
+    A thin adapter over the loop's own actor (:func:`~gne.actors.make_actor`): a decision is
+    its episode policy's :meth:`~gne.bricks.EpisodePolicy.decide`, the loop's planner call
+    with the deadline every planner honours. The policy is the episode's (the loop makes one
+    per episode): :meth:`begin` starts an episode, a fresh policy (CEM's warm start,
+    ``keep_best``'s last sequence) and every RNG reseeded.
     """
 
     def __init__(self, cfg: DeployConfig, state: dict[str, Any]):
         self.cfg = cfg
         self.system: System = spec_system(cfg.system)
         if cfg.system.reward == LOGGED:
-            self.system.reward.load_state_dict(state["reward"])  # type: ignore[attr-defined]
+            assert isinstance(self.system.reward, LearnedReward), "reward: logged is a learned reward"
+            self.system.reward.load_state_dict(state["reward"])
         self.model = MODELS.make(cfg.model, self.system, device=cfg.device)
         self.model.load_state_dict(state["model"])
-        self.actor = make_actor(cfg, self.system, cfg.device)  # type: ignore[arg-type]
+        self.actor = make_actor(cfg, self.system, cfg.device)
         self.actor.load_state_dict(state["actor"])
-        self.plans = isinstance(self.actor, PlanningActor)
-        self.device = torch.device(cfg.device)
-        self.new_planner()
-
-    def new_planner(self) -> None:
-        """The explorer and planner of a new episode, as ``PlanningActor.policy`` makes them."""
-        if self.plans:
-            b, space = self.cfg.budget, self.system.env.action_space
-            self.explorer = EXPLORERS.make(self.cfg.explorer, space, b.n, self.actor.guide)
-            self.planner = PLANNERS.make(self.cfg.planner, b.n, b.L, self.explorer, space)
-            self.params: Optional[np.ndarray] = getattr(self.explorer, "params", None)
-
-    @property
-    def deadline_capable(self) -> bool:
-        """Eager random shooting can stop early; other planners, and a compiled rollout
-        (``planner.compile``: one graph), always plan in full."""
-        return self.plans and isinstance(self.planner, RandomShooting) and not self.planner.cfg.compile
-
-    def seed(self, seed: int) -> None:
-        """Reseed every RNG, as the loop does at the start of an episode."""
-        seed_everything(seed)
+        self.policy = self.actor.policy(self.model)
 
     def begin(self, seed: int) -> None:
-        """A new episode: a fresh planner, every RNG reseeded (the loop's per-episode start)."""
-        self.new_planner()
-        self.seed(seed)
-
-    def _predicted(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """The model's next observation for the played action, its draws (an ensemble's
-        member, a stochastic sample) off the RNG stream the next decisions use, so that
-        predicting changes none of them."""
-        devices = [] if self.device.type != "cuda" else [self.device.index or 0]
-        with torch.random.fork_rng(devices=devices), torch.inference_mode():
-            return self.model.step(obs.reshape(1, -1), action.reshape(1, *action.shape))[0]
+        """A new episode: a fresh policy, every RNG reseeded (the loop's per-episode start)."""
+        self.policy = self.actor.policy(self.model)
+        seed_everything(seed)
 
     def decide(self, s: np.ndarray, deadline: Optional[float] = None) -> dict[str, Any]:
         """One decision.
 
         Args:
             s: the observation [d_s].
-            deadline: as for :func:`gne.planning.shooting.trajopt`.
+            deadline: a ``time.perf_counter()`` value, as for :meth:`gne.bricks.Planner.plan`.
         Returns:
             the action, ``winner_param``, ``predicted_return``, ``predicted_next`` [d_s],
             ``planned_steps``, ``deadline_hit`` and ``decision_ms``.
         """
         t0 = time.perf_counter()
-        obs = torch.as_tensor(np.asarray(s, dtype=np.float32), device=self.device)
-        b, sysm = self.cfg.budget, self.system
-        param, value, steps = float("nan"), float("nan"), 0
-        nxt: Optional[torch.Tensor] = None
-        if not self.plans:  # MBPO(guide): the greedy guide, the model predicts where it leads
-            guide = self.actor.guide
-            assert guide is not None, "MBPO(guide) needs a guide"
-            action = guide.act(obs.reshape(1, -1))[0]
-        else:
-            score = Recorded(self.actor.score)  # type: ignore[attr-defined]
-            if deadline is not None and isinstance(self.planner, RandomShooting):
-                plan, shot = self.planner.shoot(obs, self.model.step, sysm.reward, score,
-                                                self.model.disagreement, deadline)
-                steps = shot.steps
-                if self.planner.cfg.aggregate == "best" and shot.second is not None:
-                    nxt = shot.second[shot.best]  # the played rollout's own s_2
-            else:  # the loop's own call (PlanningActor.policy)
-                plan = self.planner.plan(obs, self.model.step, sysm.reward, score, spread=self.model.disagreement)
-                steps = b.L
-            action = plan.action
-            param = float(plan.info.get("winner_param", float("nan")))
-            # the best rollout's score (CEM: over its iterations; MPPI plays a weighted action)
-            best = plan.info.get("best_score")
-            value = float(score.last[int(plan.info["winner"])] if best is None else best)
-        if nxt is None:
-            nxt = self._predicted(obs, action)
-        a = action.cpu().numpy()
-        return {"action": int(a) if sysm.discrete else a.astype(np.float32).reshape(-1),
-                "winner_param": param, "predicted_return": value,
-                "predicted_next": nxt.cpu().numpy().astype(np.float64).reshape(-1),
-                "planned_steps": steps, "deadline_hit": bool(self.plans and steps < b.L),
+        d = self.policy.decide(s, deadline)
+        a = d.action
+        return {"action": int(a) if self.system.discrete else np.asarray(a, dtype=np.float32).reshape(-1),
+                "winner_param": float(d.info.get("winner_param", float("nan"))),
+                "predicted_return": d.predicted_return,
+                "predicted_next": d.predicted_next.cpu().numpy().astype(np.float64).reshape(-1),
+                "planned_steps": d.steps, "deadline_hit": d.cut,
                 "decision_ms": 1e3 * (time.perf_counter() - t0)}
 
 
-__all__ = ["Decider", "DeployConfig", "Recorded", "system_of_env"]
+__all__ = ["Decider", "DeployConfig", "system_of_env"]
