@@ -127,10 +127,17 @@ class Guide(Protocol):
     SB3: ClassVar[type]  # the stable-baselines3 class sb3() builds
     DISCRETE: ClassVar[bool]  # True: discrete actions; False: a Box
     NULL: ClassVar[bool] = False  # True: no guide (``guide=none``); an actor that needs one refuses it
-    # True: ``sb3()`` is the algorithm the model-free runner trains on the real system
-    MODEL_FREE: ClassVar[bool] = True
-    # the distributions beyond torch's stack its checkpoint needs (a served actor pins them)
-    REQUIREMENTS: ClassVar[tuple[str, ...]] = ()
+
+    @classmethod
+    def model_free(cls, cfg: Any) -> Optional[str]:
+        """None where ``sb3(cfg, ...)`` is what the model-free runner trains on the real
+        system; else why not, with the advice (the runner's one-line refusal)."""
+        return None
+
+    @classmethod
+    def requirements(cls, cfg: Any) -> tuple[str, ...]:
+        """The distributions beyond torch's stack a checkpoint of it needs (a served actor pins them)."""
+        return ()
 
     def learn(self, model: Model, traces: list[Trace]) -> dict[str, float]:
         """MFRL(ξ_prev, p̂, 𝒯): train on the newest model; returns stats to log."""

@@ -17,7 +17,10 @@ class NoGuideConfig(GuideConfig):
 class NoGuide(Guide):
     NAME = "none"
     NULL = True
-    MODEL_FREE = False
+
+    @classmethod
+    def model_free(cls, cfg: NoGuideConfig) -> str:
+        return "guide=none has no algorithm to train: set guide=dqn_paper or guide=sac_paper"
 
     def __init__(self, cfg: NoGuideConfig, *args, **kwargs):
         raise ConfigError("guide=none builds no guide: set guide=dqn (discrete actions) or guide=sac (continuous)")

@@ -173,6 +173,16 @@ class SACGuide(Guide):
              "guide.n_envs=4", "guide.horizon=10", "guide.learning_starts=100",
              "guide.buffer_size=5000", "guide.net_arch=[32,32]")
 
+    @classmethod
+    def model_free(cls, cfg: SACConfig) -> Optional[str]:
+        if cfg.backend != "sb3":
+            return f"guide.backend={cfg.backend} is the Dyna guide's only: leave guide.backend=sb3"
+        return None
+
+    @classmethod
+    def requirements(cls, cfg: SACConfig) -> tuple[str, ...]:
+        return ("sbx-rl", "jax") if cfg.backend == "sbx" else ()  # its checkpoint is SBX's
+
     def __init__(self, cfg: SACConfig, system, seed: int, device: torch.device | str = "cpu"):
         cfg.check()
         if system.discrete:

@@ -1,14 +1,17 @@
 """What a paper artifact needs: rows (label + Hydra overrides + paper figures) and seeds.
 
-The definitions themselves live in ``experiments/<name>.py`` at the project root, each a
-module with one ``EXPERIMENT = Experiment(...)``. Adding a row is adding one ``Row(...)``.
+The definitions are passed to the library, not imported by it: a folder of spec files
+(``<name>.py``, each with one ``EXPERIMENT = Experiment(...)``; the project's are in
+``experiments/``, ``$GNE_SPECS`` names another) or :func:`register_experiment`. Adding a row is
+adding one ``Row(...)``.
 """
 from __future__ import annotations
 
-import importlib
-import pkgutil
+import importlib.util
+import os
 import sys
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import ModuleType
 from typing import Any, Callable, Optional, Sequence
 
@@ -85,36 +88,78 @@ class Experiment:
             raise ValueError(f"experiment {self.name}: duplicate row labels {dupes}")
 
 
-def _experiments_package() -> ModuleType:
-    root = str(project_root())
-    if root not in sys.path:
-        sys.path.insert(0, root)
-    return importlib.import_module("experiments")
+# artifacts registered by code (:func:`register_experiment`), found before the spec folder's
+REGISTERED: dict[str, Experiment] = {}
+SPECS_ENV = "GNE_SPECS"  # the folder of artifact specs, when not the project's experiments/
 
 
-def available() -> list[str]:
-    """Names of the experiment modules under ``experiments/`` that define EXPERIMENT."""
-    pkg = _experiments_package()
-    names = []
-    for info in pkgutil.iter_modules(pkg.__path__):
-        if info.name.startswith("_") or info.name == "common":
-            continue
-        names.append(info.name)
+def register_experiment(exp: Experiment) -> Experiment:
+    """Make ``exp`` an artifact by its name, for :func:`load_experiment` and ``make``.
+
+    Args:
+        exp: the artifact's definition.
+    Returns:
+        ``exp`` (so a module can write ``EXPERIMENT = register_experiment(Experiment(...))``).
+    """
+    REGISTERED[exp.name] = exp
+    return exp
+
+
+def spec_folder() -> Path:
+    """The folder of artifact specs (``<name>.py`` files, each defining ``EXPERIMENT``):
+    ``$GNE_SPECS``, else ``experiments/`` of the project (the source checkout)."""
+    env = os.environ.get(SPECS_ENV)
+    return Path(env) if env else project_root() / "experiments"
+
+
+def _spec_module(path: Path) -> ModuleType:
+    """The module of a spec file, loaded by its path. A spec imports its siblings through
+    their folder (``from experiments.common import ...``): the folder's parent goes on the
+    path, and the module gets the name those imports give it, so it is loaded once."""
+    parent = str(path.parent.parent)
+    if parent not in sys.path:
+        sys.path.insert(0, parent)
+    name = f"{path.parent.name}.{path.stem}"
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None, f"cannot load {path}"
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
+    return module
+
+
+def _spec_files(folder: Optional[Path] = None) -> dict[str, Path]:
+    folder = folder or spec_folder()
+    return {p.stem: p for p in sorted(folder.glob("*.py")) if not p.stem.startswith("_")}
+
+
+def available(folder: Optional[Path] = None) -> list[str]:
+    """Names of the artifacts: the registered ones and the spec files of ``folder`` (None:
+    :func:`spec_folder`) that define EXPERIMENT."""
+    names = set(REGISTERED)
+    for name, path in _spec_files(folder).items():
+        if isinstance(getattr(_spec_module(path), "EXPERIMENT", None), Experiment):
+            names.add(name)
     return sorted(names)
 
 
-def load_experiment(name: str) -> Experiment:
-    """``experiments/<name>.py``'s EXPERIMENT."""
-    _experiments_package()
-    try:
-        module = importlib.import_module(f"experiments.{name}")
-    except ModuleNotFoundError as err:
-        if err.name != f"experiments.{name}":
-            raise
-        raise SystemExit(f"error: no experiment {name!r} (have: {', '.join(available())})") from None
-    exp = getattr(module, "EXPERIMENT", None)
+def load_experiment(name: str, folder: Optional[Path] = None) -> Experiment:
+    """The artifact ``name``: registered, else ``<folder>/<name>.py``'s EXPERIMENT (None:
+    :func:`spec_folder`)."""
+    if name in REGISTERED:
+        return REGISTERED[name]
+    path = _spec_files(folder).get(name)
+    if path is None:
+        raise SystemExit(f"error: no experiment {name!r} (have: {', '.join(available(folder))})")
+    exp = getattr(_spec_module(path), "EXPERIMENT", None)
     if not isinstance(exp, Experiment):
-        raise SystemExit(f"error: experiments/{name}.py defines no EXPERIMENT = Experiment(...)")
+        raise SystemExit(f"error: {path.parent.name}/{name}.py defines no EXPERIMENT = Experiment(...)")
     return exp
 
 

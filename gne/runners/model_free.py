@@ -142,9 +142,9 @@ class ModelFreeRunner(Runner):
     def __init__(self, cfg: Config, system: System):
         self.cfg, self.system = cfg, system
         self.guide_cls = GUIDES.get(cfg.guide)
-        if not self.guide_cls.MODEL_FREE:
-            raise ConfigError(f"runner=model_free trains a guide's SB3 algorithm on the real system, and "
-                              f"guide={cfg.guide.kind} has none: set guide=dqn_paper or guide=sac_paper")
+        why = self.guide_cls.model_free(cfg.guide)
+        if why is not None:
+            raise ConfigError(f"runner=model_free trains a guide's SB3 algorithm on the real system: {why}")
         self.name = self.agent_name(cfg)
         self.state: Optional[dict[str, Any]] = None
 

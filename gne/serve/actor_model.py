@@ -188,7 +188,7 @@ def signature(cfg: DeployConfig) -> ModelSignature:
 def _requirements(cfg: DeployConfig) -> list[str]:
     """The pinned distributions the served actor loads with (its guide's backend included)."""
     out = []
-    for dist in (*_REQUIREMENTS, *GUIDES.get(cfg.guide).REQUIREMENTS):  # e.g. SBX's checkpoint: sbx-rl, jax
+    for dist in (*_REQUIREMENTS, *GUIDES.get(cfg.guide).requirements(cfg.guide)):  # SBX's checkpoint: sbx-rl, jax
         try:
             out.append(f"{dist}=={metadata.version(dist)}")
         except metadata.PackageNotFoundError:
