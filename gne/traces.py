@@ -4,12 +4,24 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Optional
+from typing import Any, Callable, Iterable, Optional, Protocol
 
 import numpy as np
 
-from gne.bricks import Policy
-from gne.systems import System
+# what a live test reads of its policy and its system (gne.bricks.Policy, gne.systems.System),
+# written here so the brick protocols can name Trace without an import circle
+Policy = Callable[[np.ndarray], "tuple[Any, dict[str, float]]"]
+
+
+class System(Protocol):
+    name: str
+    ignore_termination: bool
+
+    def reset(self, seed: int) -> np.ndarray: ...
+
+    def step(self, action: Any) -> tuple[np.ndarray, bool]: ...
+
+    def reward_np(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> np.ndarray: ...
 
 
 @dataclass
