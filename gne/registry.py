@@ -37,6 +37,8 @@ class Registry(Generic[T]):
         return deco
 
     def get(self, cfg: Any) -> type[T]:
+        """The implementation of ``cfg``'s schema (a subclass of a registered schema inherits
+        its brick); a BrickError naming the known schemas otherwise."""
         for klass in type(cfg).__mro__:  # a schema subclass inherits its parent's brick
             if klass in self._impl:
                 return self._impl[klass]
@@ -48,6 +50,7 @@ class Registry(Generic[T]):
                          f"`defaults:` list naming its schema, one of {bases}")
 
     def make(self, cfg: Any, *args: Any, **kwargs: Any) -> T:
+        """Build the implementation of ``cfg``'s schema: ``Impl(cfg, *args, **kwargs)``."""
         factory: Callable[..., T] = self.get(cfg)  # implementations take (cfg, ...)
         return factory(cfg, *args, **kwargs)
 
@@ -56,6 +59,7 @@ class Registry(Generic[T]):
         return [(self.names[s], c) for s, c in self._impl.items() if s in self.names]
 
     def schemas(self) -> list[type]:
+        """Every registered schema."""
         return list(self._impl)
 
     def __iter__(self):

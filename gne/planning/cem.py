@@ -40,6 +40,7 @@ from gne.planning.shooting import past, rollout_sequences, spread_info
 
 @dataclass
 class CEMConfig(IdeasConfig):
+    """``planner=cem``'s knobs (module docstring)."""
     kind: str = "cem"
     iterations: int = 5  # the paper's 5 (Appendix C.2)
     elites: float = 0.1  # a fraction of n in (0, 1), or a count >= 1

@@ -43,6 +43,7 @@ from gne.planning.shooting import RandomShooting, past, rollout_sequences, sprea
 
 @dataclass
 class POPLINConfig(IdeasConfig):
+    """``planner=poplin``'s knobs (module docstring)."""
     kind: str = "poplin"
     iterations: int = 2  # CEM iterations after the proposals
     fraction: float = 0.5  # share of n that the proposals (iteration 0) get

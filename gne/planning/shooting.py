@@ -151,6 +151,7 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
 
 @dataclass
 class RSConfig(IdeasConfig):
+    """``planner=rs``'s knobs: those of every planner, and ``compile``."""
     kind: str = "rs"
     # the rollout as one compiled graph (gne/planning/compiled.py): other draws, so in the hash when on
     compile: bool = field(default=False, metadata=NEUTRAL)

@@ -45,12 +45,14 @@ class ScoreFunction(Score):
 
 @dataclass
 class TotalConfig(ValueConfig):
+    """``value=total``: TOTALREWARD, plus κ·Σ disagreement."""
     kind: str = "total"
     kappa: float = field(default=0.0, metadata=NEUTRAL)  # κ: weight of the summed disagreement
 
 
 @VALUES.register(TotalConfig, name="total")
 class TotalReward(Score):
+    """TOTALREWARD: Σ_t r_t (+ κ·Σ_t u_t)."""
     NEEDS_GUIDE = False
 
     def __init__(self, cfg: TotalConfig, guide=None):
@@ -64,6 +66,7 @@ class TotalReward(Score):
 
 @dataclass
 class BootstrapConfig(ValueConfig):
+    """``value=bootstrap``: BOOTSTRAP(V, α), plus κ·Σ disagreement."""
     kind: str = "bootstrap"
     alpha: float = 1.0  # weight of V(s_L)
     kappa: float = field(default=0.0, metadata=NEUTRAL)  # κ: weight of the summed disagreement
@@ -73,6 +76,7 @@ class BootstrapConfig(ValueConfig):
 
 @VALUES.register(BootstrapConfig, name="bootstrap")
 class Bootstrap(Score):
+    """BOOTSTRAP: Σ_t r_t + α·V(s_L) with the guide's V (+ κ·Σ_t u_t)."""
     NEEDS_GUIDE = True
 
     def __init__(self, cfg: BootstrapConfig, guide):

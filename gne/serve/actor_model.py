@@ -56,6 +56,7 @@ class ActorModel(PythonModel):
     """``predict(observations)`` -> one decision per row, rows planned in order."""
 
     def load_context(self, context: Any) -> None:
+        """Build the actor from its artifact (MLflow calls it once, when the model is loaded)."""
         blob = read_blob(Path(context.artifacts[ARTIFACT]) / "actor.pt")
         self.cfg: DeployConfig = blob["config"]
         torch.set_num_threads(int(blob.get("threads", 1)))  # a decision is one small batch
@@ -84,6 +85,8 @@ class ActorModel(PythonModel):
 
     def predict(self, context: Any, model_input: pd.DataFrame,
                 params: Optional[dict[str, Any]] = None) -> pd.DataFrame:
+        """One decision per row of ``model_input`` (a column per observable), rows in
+        order; ``params``: ``deadline_ms``, ``seed`` (the module docstring)."""
         t0 = time.perf_counter()
         params = params or {}
         if not isinstance(model_input, pd.DataFrame):
