@@ -29,6 +29,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from gne import bricks
 from gne.config import LOGGED, RewardModelConfig
 from gne.errors import ConfigError
 
@@ -47,7 +48,7 @@ def load_callable(path: str) -> Callable:
     return obj
 
 
-class LearnedReward:
+class LearnedReward(bricks.LearnedReward):
     """A reward learned from transitions and their logged rewards; called as any reward.
 
     Its input is z = (s, a, s') with a discrete action one-hot, normalised by the mean and
