@@ -16,13 +16,14 @@ venv: .venv/.installed
 	$(PIP) install -q -e '.[test,lint,cluster,sbx]'
 	touch $@
 
-# A short Acrobot experiment (RSActor, 20 episodes) into the default store ./mlflow.db, on the
-# fit preset acrobot_fast (its first 11 fits are the paper's, the later ones capped: ≈ 35 s
-# against ≈ 50 s with the full fit, docs/benchmarks.md). One torch thread: two on a 2-core
+# A short Acrobot experiment (RSActor, 20 episodes) into the default store ./mlflow.db, on
+# Acrobot's defaults: the fit preset acrobot_fast (its first 11 fits are the paper's, the
+# later ones capped: ≈ 35 s against ≈ 50 s with the full fit, docs/benchmarks.md) and the
+# compiled rollout (planner=rs_compiled; its first decision compiles it). One torch thread: two on a 2-core
 # machine run ~10x slower as soon as anything else runs. On an idle machine with many cores
 # more threads help: make run THREADS=8
 run: venv
-	$(PY) -m gne.run env=acrobot model=acrobot_fast budget.N=20 threads=$(or $(THREADS),1)
+	$(PY) -m gne.run env=acrobot budget.N=20 threads=$(or $(THREADS),1)
 
 # the suite without the long end-to-end tests (every brick's contract and the real MLflow
 # store are in it: a few minutes on 2 cores); test-slow: the rest (real servers, sweeps of

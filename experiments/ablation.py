@@ -12,7 +12,7 @@ heated, bootstrap score; the guide trains on the same model, the ensemble's prop
 included), POPLIN-A's CEM refinement of G&E's proposals at the same n·L budget, and POPLIN-A on
 the ensemble's mean. MAR here is the mean of episodes 11-20, MRCP(1.8) within those 20.
 """
-from experiments.common import Experiment, Row
+from experiments.common import Experiment, Row, made_with
 
 N20 = ("budget.N=20",)
 FIT = ("model.max_steps=1500", "model.warm_patience=10", "model.warm_lr_drops=1")
@@ -58,6 +58,6 @@ EXPERIMENT = Experiment(
     name="ablation",
     title="Ablation: ensemble size, propagation, uncertainty score and planner ideas "
           "(Acrobot RSActor(n=100,L=10) and DQN(n=100,L=10)-G&E, first 20 episodes, capped fit)",
-    rows=ROWS,
+    rows=made_with(ROWS),
     seeds=(0, 1, 2),
 )

@@ -11,7 +11,7 @@ cap was measured on Acrobot only), seeds 0-2: 64-83 CPU min a seed on a 2-core C
 runs what is missing; many cores via `hydra/launcher=slurm` (docs/cluster.md).
 """
 from experiments.ablation import ensemble
-from experiments.common import SEEDS, Experiment, Row
+from experiments.common import SEEDS, Experiment, Row, made_with
 from experiments.table1 import table1_row
 
 ROWS = (
@@ -32,6 +32,6 @@ EXPERIMENT = Experiment(
     name="beyond",
     title="Beyond the paper: uncertainty-aware agents at Table 1's budget (MAR ↑, MRCP(r̄) ↓, "
           "mean ± 90% CI over seeds)",
-    rows=ROWS,
+    rows=made_with(ROWS),
     seeds=SEEDS,
 )

@@ -14,7 +14,7 @@ import dataclasses
 
 from experiments.ablation import ROWS
 from experiments.beyond import ROWS as BEYOND
-from experiments.common import Experiment, Row
+from experiments.common import Experiment, Row, made_with
 from experiments.table1 import table1_row
 
 PICK = ("RSActor, DMDN (E=1)", "RSActor, ensemble E=3 mean", "RSActor, ensemble E=3 TS1, optimistic κ=1",
@@ -23,7 +23,7 @@ PICK = ("RSActor, DMDN (E=1)", "RSActor, ensemble E=3 mean", "RSActor, ensemble 
 EXPERIMENT = Experiment(
     name="early",
     title="Early learning: the first 20 episodes (Acrobot) and 15 (Cartpole), the paper's agents and ours",
-    rows=(Row("RSActor(n=100,L=10), model=acrobot_fast (N=100)", ["explorer=random", "model=acrobot_fast"],
+    rows=made_with((Row("RSActor(n=100,L=10), model=acrobot_fast (N=100)", ["explorer=random", "model=acrobot_fast"],
               seeds=(0, 1, 2, 3, 4)),
           *(r for r in ROWS if r.label.startswith("RSActor") and r.label in PICK),
           Row("DQN(n=100,L=10)-Guide&Explore (N=100)", ["explorer=heating", "value=bootstrap"],
@@ -31,7 +31,7 @@ EXPERIMENT = Experiment(
           *(r for r in ROWS if r.label.startswith("DQN") and r.label in PICK),
           dataclasses.replace(table1_row("SAC(n=500,L=20)-Guide&Explore"),
                               label="SAC(n=500,L=20)-Guide&Explore (N=35)", seeds=(0, 1, 2, 3, 4)),
-          *(r for r in BEYOND if r.env == "cartpole" and "ensemble" in r.label)),
+          *(r for r in BEYOND if r.env == "cartpole" and "ensemble" in r.label))),
     kind="curves",
     seeds=(0, 1, 2),
     options={"episodes": {"acrobot": 20, "cartpole": 15}, "panels": ["RSActor", "DQN", "SAC"]},

@@ -27,7 +27,7 @@ cores shared). The Cartpole oracle is MuJoCo on CPU threads, so a heavy cell nee
 cores, not a GPU: on a 16-core machine add ``threads=16`` (the rollout pool uses
 torch's thread count; results are identical at any thread count).
 """
-from experiments.common import Experiment, Row
+from experiments.common import Experiment, Row, made_with
 
 NS = (100, 1_000, 10_000)
 LS = (10, 20, 50, 100, 200)
@@ -70,7 +70,7 @@ EXPERIMENT = Experiment(
     name="fig10",
     title=(f"Fig. 10: RSActor and CEM (n, L) on the real Cartpole swing-up dynamics "
            f"(model=oracle), {N_TEST} test episodes of 1000 steps per seed; MRCP not meaningful"),
-    rows=ROWS,
+    rows=made_with(ROWS),
     kind="grid",
     seeds=(0, 1, 2),
     quick=("budget.N=2", "budget.T=300"),  # 2 test episodes of 300 steps (swing-up + a little)

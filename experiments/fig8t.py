@@ -2,7 +2,7 @@
 of log10 T over timesteps) for the first, middle and last episode of
 DQN(n=100,L=10)-Guide&Explore on Acrobot — which part of the heated family the planner
 picks as the guide improves (the heating counterpart of the paper's ε figure)."""
-from experiments.common import QUICK, SEEDS, Experiment
+from experiments.common import QUICK, SEEDS, Experiment, made_with
 from experiments.table1 import ACROBOT
 
 GE = next(r for r in ACROBOT if r.label == "DQN(n=100,L=10)-Guide&Explore")
@@ -10,7 +10,7 @@ GE = next(r for r in ACROBOT if r.label == "DQN(n=100,L=10)-Guide&Explore")
 EXPERIMENT = Experiment(
     name="fig8t",
     title="Selected temperature per timestep (moving average of log10 T), Acrobot DQN-G&E",
-    rows=(GE,),
+    rows=made_with((GE,)),
     kind="selected_param",
     seeds=SEEDS,
     quick=QUICK,

@@ -20,7 +20,7 @@ cores shared; per-run start-up and MLflow not included):
 The CPU cells sum to ≈ 6.4 CPU-min per seed (≈ 32 for 5 seeds); the two n = 100k cells
 with L >= 10 (> 5 CPU-min per seed each) are marked GPU work and run with ``--gpu``.
 """
-from experiments.common import SEEDS, Experiment, Row
+from experiments.common import SEEDS, Experiment, Row, made_with
 
 NS = (10, 100, 1_000, 10_000, 100_000)
 LS = (1, 5, 10, 20)
@@ -40,7 +40,7 @@ EXPERIMENT = Experiment(
     name="fig9",
     title=(f"Fig. 9: RSActor (n, L) on the real Acrobot dynamics (model=oracle), "
            f"{N_TEST} test episodes of 200 steps per seed; MRCP not meaningful"),
-    rows=ROWS,
+    rows=made_with(ROWS),
     kind="grid",
     seeds=SEEDS,
     quick=("budget.N=2",),  # 2 test episodes per seed

@@ -5,7 +5,7 @@ It shows MAR per (n, L) of the full learning loop. Rows with n·L >= 100k rollou
 decision are GPU work (≈ 50 min per seed and more on the 2-core CPU) and skipped unless
 ``--gpu``.
 """
-from experiments.common import QUICK, SEEDS, Experiment, Row
+from experiments.common import QUICK, SEEDS, Experiment, Row, made_with
 from gne.report.spec import needs_gpu
 
 NS = (10, 100, 1_000, 10_000, 100_000)
@@ -20,7 +20,7 @@ ROWS = tuple(
 EXPERIMENT = Experiment(
     name="fig9_model",
     title="RSActor (n, L) grid on Acrobot, planning on the learned model (iterated loop)",
-    rows=ROWS,
+    rows=made_with(ROWS),
     kind="grid",
     seeds=SEEDS,
     quick=QUICK,

@@ -18,7 +18,7 @@ paper's Sec. 4.3 argument; the default now: Table 1's runs, the same config hash
 line of one point. Cost of a seed on a 2-core CPU, in CPU minutes: ≈ 15–17 at 10k, ≈ 21–24 at
 40k (the table's CPU min/seed gives each row's median, 160k's too).
 """
-from experiments.common import QUICK, Experiment, Ref, Row
+from experiments.common import QUICK, Experiment, Ref, Row, made_with
 
 STEPS = (10_000, 40_000, 160_000)
 T1 = "Table 1"
@@ -48,7 +48,7 @@ X = {label: int(label.rsplit(" ", 1)[1][:-1]) * 1000 * (1.1 if REAL in label els
 EXPERIMENT = Experiment(
     name="frontier",
     title="Guide compute frontier on Acrobot: MAR against the guide's model steps per episode",
-    rows=ROWS,
+    rows=made_with(ROWS),
     kind="frontier",
     seeds=(0, 1, 2),
     quick=QUICK,

@@ -22,7 +22,7 @@ missing (resumable); the 17 runs beyond Table 1's are archived.
 """
 import dataclasses
 
-from experiments.common import Experiment, Row
+from experiments.common import Experiment, Row, made_with
 from experiments.table1 import table1_row
 
 GE = ["guide=sac", "explorer=heating", "value=bootstrap"]
@@ -46,6 +46,6 @@ EXPERIMENT = Experiment(
     name="levers",
     title="G&E's cost levers against Table 1's rows: Acrobot's fast fit and compiled rollout, "
           "Cartpole's SBX guide and fast tanh (MAR ↑, MRCP ↓, CPU min a seed)",
-    rows=ROWS,
+    rows=made_with(ROWS),
     seeds=(0, 1, 2),
 )

@@ -1,7 +1,7 @@
 """Table 1: agent evaluation on Acrobot (N=100, T=200) and Cartpole swing-up (N=35, T=1000)."""
 import math
 
-from experiments.common import QUICK, SEEDS, Experiment, Ref, Row
+from experiments.common import QUICK, SEEDS, Experiment, Ref, Row, made_with
 
 T1 = "Table 1"
 
@@ -50,7 +50,7 @@ def table1_row(label: str) -> Row:
 EXPERIMENT = Experiment(
     name="table1",
     title="Table 1: agent evaluation (MAR ↑, MRCP(r̄) ↓, mean ± 90% CI over seeds)",
-    rows=ACROBOT + CARTPOLE,
+    rows=made_with(ACROBOT + CARTPOLE),
     seeds=SEEDS,
     quick=QUICK,
 )

@@ -1,7 +1,7 @@
 """Table 6 (Appendix B): importance of the explorer, with a weak DQN guide on Acrobot."""
 import math
 
-from experiments.common import QUICK, SEEDS, Experiment, Ref, Row
+from experiments.common import QUICK, SEEDS, Experiment, Ref, Row, made_with
 
 T6 = "Table 6"
 INF = math.inf
@@ -70,7 +70,7 @@ def u_shape(table) -> list[str]:
 EXPERIMENT = Experiment(
     name="table6",
     title="Table 6: importance of the explorer (weak DQN guide, Acrobot; MAR ↑, MRCP(1.8) ↓)",
-    rows=ROWS,
+    rows=made_with(ROWS),
     seeds=SEEDS,
     quick=QUICK,
     checks=(u_shape,),

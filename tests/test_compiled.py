@@ -41,9 +41,10 @@ def test_compiled_is_eager_shooting_on_deterministic_bricks():
 
 
 def test_compile_is_in_the_hash_only_when_on_and_refuses_what_it_does_not_compile():
-    base = compose("explorer=heating", "value=bootstrap")
-    assert config_hash(compose("explorer=heating", "value=bootstrap", "planner.compile=false")) == config_hash(base)
-    assert config_hash(compose("explorer=heating", "value=bootstrap", "planner.compile=true")) != config_hash(base)
+    ge = ("explorer=heating", "value=bootstrap", "planner=rs")
+    base = compose(*ge)
+    assert config_hash(compose(*ge, "planner.compile=false")) == config_hash(base)
+    assert config_hash(compose(*ge, "planner.compile=true")) != config_hash(base)
     with pytest.raises(ConfigError, match="planner.keep_best"):
         RSConfig(compile=True, keep_best=True).check()
 

@@ -154,13 +154,14 @@ def test_config_names_the_bad_key_and_follows_the_env():
     with pytest.raises(ConfigError, match="model.members must be >= 1"):
         EnsembleConfig(members=0).check()
     acro, cart = compose("model=ensemble"), compose("env=cartpole", "model=ensemble")
-    assert acro.model.member == compose().model  # the system's own model, knob for knob
-    assert cart.model.member == compose("env=cartpole").model
+    # the system's own (the paper's) model, knob for knob, not the default's levers
+    assert acro.model.member == compose("model=acrobot").model
+    assert cart.model.member == compose("env=cartpole", "model=cartpole").model
     assert config_hash(acro) != config_hash(compose("model=ensemble", "model.members=3"))
 
 
 def test_neutral_knobs_leave_the_hashes_alone():
-    for base in [(), ("explorer=heating", "value=bootstrap"), ("planner=cem",)]:
+    for base in [("planner=rs",), ("explorer=heating", "value=bootstrap", "planner=rs"), ("planner=cem",)]:
         h = config_hash(compose(*base))
         assert config_hash(compose(*base, "value.kappa=0")) == h
         assert config_hash(compose(*base, "value.kappa=0.5")) != h

@@ -96,11 +96,11 @@ def test_a_warm_fit_continues_the_previous_weights_a_cold_one_does_not():
 
 
 def test_the_levers_at_their_defaults_leave_the_config_hash_alone():
-    base = config_hash(compose("env=acrobot"))
-    assert config_hash(compose("env=acrobot", "model.max_steps=0", "model.min_delta=0.0001",
+    base = config_hash(compose("env=acrobot", "model=acrobot"))
+    assert config_hash(compose("env=acrobot", "model=acrobot", "model.max_steps=0", "model.min_delta=0.0001",
                                "model.warm_optimizer=false", "model.warm_from=0")) == base
-    assert config_hash(compose("env=acrobot", "model.max_steps=1500")) != base
-    assert config_hash(compose("env=acrobot", "model.warm_patience=10")) != base
+    assert config_hash(compose("env=acrobot", "model=acrobot", "model.max_steps=1500")) != base
+    assert config_hash(compose("env=acrobot", "model=acrobot", "model.warm_patience=10")) != base
 
 
 @pytest.mark.parametrize("key,value", [("max_steps", -1), ("min_delta", -1.0), ("warm_lr", 0.0),
@@ -115,8 +115,9 @@ def test_model_acrobot_fast_is_the_measured_lever_config():
     # docs/benchmarks.md's five RSActor seeds ran with these knobs: the preset must be them
     knobs = ("model.max_steps=1500", "model.warm_patience=10", "model.warm_lr_drops=1",
              "model.warm_from=2400")
-    assert config_hash(compose("env=acrobot", "model=acrobot_fast")) == config_hash(compose("env=acrobot", *knobs))
-    assert config_hash(compose("env=acrobot", "model=acrobot_fast")) != config_hash(compose("env=acrobot"))
+    fast = config_hash(compose("env=acrobot", "model=acrobot_fast"))
+    assert fast == config_hash(compose("env=acrobot", "model=acrobot", *knobs))
+    assert fast != config_hash(compose("env=acrobot", "model=acrobot"))
 
 
 # -- model.fast_tanh: the hidden layers' tanh as 2·σ(2x) − 1 ----------------------------------
@@ -148,6 +149,6 @@ def test_fast_tanh_builds_the_same_net_with_the_other_tanh(kind):
 
 
 def test_fast_tanh_is_in_the_hash_only_when_on():
-    base = config_hash(compose("env=cartpole"))
-    assert config_hash(compose("env=cartpole", "model.fast_tanh=false")) == base
-    assert config_hash(compose("env=cartpole", "model.fast_tanh=true")) != base
+    base = config_hash(compose("env=cartpole", "model=cartpole"))
+    assert config_hash(compose("env=cartpole", "model=cartpole", "model.fast_tanh=false")) == base
+    assert config_hash(compose("env=cartpole", "model=cartpole", "model.fast_tanh=true")) != base

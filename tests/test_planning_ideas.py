@@ -144,7 +144,7 @@ def test_knobs_are_checked_and_stay_out_of_the_hash_at_their_defaults():
         RSConfig(aggregate="vote").check()
     with pytest.raises(ConfigError, match="planner.temperature must be > 0"):
         CEMConfig(temperature=0.0).check()
-    for base in [(), ("planner=cem",), ("explorer=heating", "value=bootstrap")]:
+    for base in [("planner=rs",), ("planner=cem",), ("explorer=heating", "value=bootstrap", "planner=rs")]:
         h = config_hash(compose(*base))
         same = ("planner.aggregate=best", "planner.temperature=1.0", "planner.keep_best=false")
         assert config_hash(compose(*base, *same)) == h

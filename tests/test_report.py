@@ -400,16 +400,16 @@ def test_experiment_definitions_compose(store):
 
     h1, hf, h6 = hashes("table1"), hashes("frontier"), hashes("table6")
     # the DQN default has the real transitions in its buffer: Table 1's rows are the
-    # frontier's real-transitions points, the same as a plain gne.run
+    # frontier's real-transitions points, the same as a plain gne.run on the paper's model
     assert hf["MBPO(DQN) + real transitions 40k"] == h1["MBPO(DQN)"] == config_hash(compose(
-        "env=acrobot", "explorer=none", "seed=0"))
+        "env=acrobot", "model=acrobot", "explorer=none", "seed=0"))
     assert (hf["DQN(n=100,L=10)-Guide&Explore + real transitions 40k"]
             == h1["DQN(n=100,L=10)-Guide&Explore"])
     # the budget points pin them off: the runs stored before the default changed, whose 40k
     # MBPO(DQN) is Table 6's calibrated weak guide (guide=dqn_weak)
     assert h6["DQN"] == hf["MBPO(DQN) 40k"] not in (h1["MBPO(DQN)"], hf["MBPO(DQN) 10k"])
     assert hf["MBPO(DQN) 40k"] == config_hash(compose(
-        "env=acrobot", "explorer=none", "guide.real_transitions=false", "seed=0"))
+        "env=acrobot", "model=acrobot", "explorer=none", "guide.real_transitions=false", "seed=0"))
     # beyond the paper: its paper rows are Table 1's runs, its ensemble rows compose
     hb = hashes("beyond")
     assert len(hb) == len(load_experiment("beyond").rows)

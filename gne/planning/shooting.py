@@ -159,7 +159,7 @@ class RSConfig(IdeasConfig):
         super().check()
         require(not (self.compile and self.keep_best),
                 "planner.compile=true compiles the plain rollout: it does not combine with "
-                "planner.keep_best=true")
+                "planner.keep_best=true (Acrobot's default planner is rs_compiled: add planner=rs)")
 
 
 @PLANNERS.register(RSConfig, name="rs")

@@ -13,7 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Optional
 
-from gne.config import config_hash, register, validate
+from gne.config import config_hash, paper_choices, register, validate
 from gne.errors import describe
 from gne.store.display import command_overrides
 from gne.store.location import project_root
@@ -67,7 +67,11 @@ class Rehasher:
         tags = rec.get("tags", {})
         words = command_overrides(tags.get("mlflow.source.name", "")) or [f"env={tags.get('gne.env', '')}"]
         # the seed (in a multirun command a list) and where the run was stored: from the yaml
-        key = tuple(w for w in words if not w.lstrip("+~").startswith(("seed=", "tracking.", "hydra")))
+        words = [w for w in words if not w.lstrip("+~").startswith(("seed=", "tracking.", "hydra"))]
+        # the groups a command leaves to the defaults were the paper's options when it ran
+        # (a later run's config.yaml records every value, so merged over them it is unchanged)
+        env = next((w.split("=", 1)[1] for w in words if w.lstrip("+").startswith("env=")), "acrobot")
+        key = tuple([*paper_choices(words, env), *words])
         if key not in self._base:
             self._base[key] = compose("config", overrides=list(key))
         merged = OmegaConf.merge(self._base[key], OmegaConf.load(yaml_file))
