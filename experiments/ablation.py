@@ -61,3 +61,17 @@ EXPERIMENT = Experiment(
     rows=made_with(ROWS),
     seeds=(0, 1, 2),
 )
+
+# The paper's future work in this protocol, first as their own artifact (experiments/future.py,
+# `make future`): the rows join ROWS (the same runs, reused) once their 3 seeds are archived.
+FUTURE = (
+    # (c) a front-loaded guide schedule, the compute frontier's guide
+    # steps where they buy MRCP: 160k model steps in each of the first 5 trainings, 20k after
+    # (1.1M in 20 episodes against the rows' 0.8M)
+    Row("DQN-G&E, DMDN, front-loaded guide (160k x5, then 20k)",
+        [*GE, *FIT, "guide.front_steps=160000", "guide.front_episodes=5", "guide.steps_per_episode=20000"]),
+    # (b) dual policy iteration: after each episode's training, 500 steps of a large-margin
+    # loss (margin 0.8 in Q's units) towards the planner's chosen actions on the real states
+    Row("DQN-G&E, DMDN, dual policy iteration (500 steps, m=0.8)",
+        [*GE, *FIT, "guide.imitate_steps=500", "guide.imitate_margin=0.8"]),
+)

@@ -19,6 +19,7 @@ import torch
 
 from gne.bricks import GUIDES, Guide
 from gne.config import APPLIED, DYNA, NEUTRAL, GuideConfig, positive, require
+from gne.guides.dual import imitate, planner_choices
 from gne.guides.replay import add_real_transitions
 from gne.guides.sb3_fast import LeanDQN
 from gne.models.model_env import ModelVecEnv
@@ -58,12 +59,35 @@ class DQNConfig(GuideConfig):
     # torch's fused Adam in the guide (LeanDQN, docs/guide_profile.md): ≈ 1.1x more gradient
     # steps per CPU-second again, but not SB3's Adam bit for bit (trajectories drift apart)
     fused_adam: bool = field(default=False, metadata=NEUTRAL)
+    # a front-loaded schedule (the paper's future work; the compute frontier's guide steps buy
+    # early MRCP): the first ``front_episodes`` trainings take ``front_steps`` model steps
+    # each, the later ones ``steps_per_episode``. 0: off, every episode alike (hash-neutral)
+    front_steps: int = field(default=0, metadata={**DYNA, **NEUTRAL})
+    front_episodes: int = field(default=0, metadata={**DYNA, **NEUTRAL})
+    # dual policy iteration (gne/guides/dual.py): after each episode's training, this many
+    # gradient steps of a large-margin loss towards the planner's chosen actions on the real
+    # states (0: off, hash-neutral); the margin m in Q's units
+    imitate_steps: int = field(default=0, metadata={**DYNA, **NEUTRAL})
+    imitate_margin: float = field(default=0.8, metadata={**DYNA, **NEUTRAL})
+
+    def steps_at(self, episodes: int) -> int:
+        """Model steps of the training that follows ``episodes`` real episodes (the random
+        one included: the first training is ``steps_at(1)``)."""
+        front = self.front_steps > 0 and episodes <= self.front_episodes
+        return self.front_steps if front else self.steps_per_episode
 
     def check(self) -> None:
         super().check()
         positive(self, "guide", "n_envs", "horizon", "batch_size", "train_freq",
                  "target_update_interval", "buffer_size")
         require(self.steps_per_episode >= 0, f"guide.steps_per_episode must be >= 0, got {self.steps_per_episode}")
+        require(self.front_steps >= 0 and self.front_episodes >= 0,
+                f"guide.front_steps and guide.front_episodes must be >= 0, "
+                f"got {self.front_steps}, {self.front_episodes}")
+        require(self.front_steps == 0 or self.front_episodes >= 1,
+                "guide.front_steps needs guide.front_episodes >= 1 (the episodes it applies to)")
+        require(self.imitate_steps >= 0, f"guide.imitate_steps must be >= 0, got {self.imitate_steps}")
+        require(self.imitate_margin >= 0, f"guide.imitate_margin must be >= 0, got {self.imitate_margin}")
         require(0.0 <= self.gamma <= 1.0, f"guide.gamma must be in [0, 1], got {self.gamma}")
         require(all(h >= 1 for h in self.net_arch), f"guide.net_arch must be positive layer sizes, got {self.net_arch}")
 
@@ -133,8 +157,17 @@ class DQNGuide(Guide):
         if self.cfg.real_transitions:
             n_real = add_real_transitions(self.agent.replay_buffer, traces, self.system.reward)
             stats["guide_real_transitions"] = float(n_real)
-        self.agent.learn(self.cfg.steps_per_episode, reset_num_timesteps=reset, progress_bar=False)
-        self.train_seconds = time.perf_counter() - t0
+        # the episode count from the traces, not a counter: a resumed run keeps its schedule
+        steps = self.cfg.steps_at(len(traces))
+        self.agent.learn(steps, reset_num_timesteps=reset, progress_bar=False)
+        if self.cfg.front_steps:
+            stats["guide_steps"] = float(steps)
+        if self.cfg.imitate_steps:
+            obs, acts = planner_choices(traces)
+            stats["guide_imitation_loss"] = imitate(
+                self.agent.q_net, self.agent.policy.optimizer, obs, acts, self.cfg.imitate_steps,
+                self.cfg.batch_size, self.cfg.imitate_margin, self.device)
+        self.train_seconds = time.perf_counter() - t0  # the imitation steps included
         return {"guide_seconds": self.train_seconds, **stats}
 
     @torch.inference_mode()
