@@ -128,7 +128,7 @@ def test_a_bad_yaml_names_the_yaml_the_key_and_the_fix(mysys, tmp_path, name, te
 
 @pytest.mark.parametrize("overrides, line", [
     (("model=nosuch",),
-     "error: model=nosuch: no such option (choose from: acrobot, acrobot_fast, cartpole, darmdn, dmdn, ensemble, "
+     "error: model=nosuch: no such option (choose from: acrobot, acrobot_fast, cartpole, cartpole_fast, darmdn, dmdn, ensemble, "
      "mysys, oracle)"),
     (("budget.n=0",), "error: budget.n must be >= 1, got 0"),
     (("model.hiden=3",),
