@@ -12,7 +12,7 @@ heated, bootstrap score; the guide trains on the same model, the ensemble's prop
 included), POPLIN-A's CEM refinement of G&E's proposals at the same n·L budget, and POPLIN-A on
 the ensemble's mean. MAR here is the mean of episodes 11-20, MRCP(1.8) within those 20.
 """
-from experiments.common import Experiment, Row
+from experiments.common import Experiment, Row, made_with
 
 N20 = ("budget.N=20",)
 FIT = ("model.max_steps=1500", "model.warm_patience=10", "model.warm_lr_drops=1")
@@ -58,6 +58,20 @@ EXPERIMENT = Experiment(
     name="ablation",
     title="Ablation: ensemble size, propagation, uncertainty score and planner ideas "
           "(Acrobot RSActor(n=100,L=10) and DQN(n=100,L=10)-G&E, first 20 episodes, capped fit)",
-    rows=ROWS,
+    rows=made_with(ROWS),
     seeds=(0, 1, 2),
+)
+
+# The paper's future work in this protocol, first as their own artifact (experiments/future.py,
+# `make future`): the rows join ROWS (the same runs, reused) once their 3 seeds are archived.
+FUTURE = (
+    # (c) a front-loaded guide schedule, the compute frontier's guide
+    # steps where they buy MRCP: 160k model steps in each of the first 5 trainings, 20k after
+    # (1.1M in 20 episodes against the rows' 0.8M)
+    Row("DQN-G&E, DMDN, front-loaded guide (160k x5, then 20k)",
+        [*GE, *FIT, "guide.front_steps=160000", "guide.front_episodes=5", "guide.steps_per_episode=20000"]),
+    # (b) dual policy iteration: after each episode's training, 500 steps of a large-margin
+    # loss (margin 0.8 in Q's units) towards the planner's chosen actions on the real states
+    Row("DQN-G&E, DMDN, dual policy iteration (500 steps, m=0.8)",
+        [*GE, *FIT, "guide.imitate_steps=500", "guide.imitate_margin=0.8"]),
 )

@@ -84,10 +84,13 @@ def _ignored(b: Bricks, groups: tuple[str, ...]) -> list[str]:
     """``group=option`` of each of ``groups`` that is not its group's default at its defaults
     (explorer=none counting as the explorer's default too): the bricks a user chose."""
     defaults = {"explorer": ("random", "none"), "planner": ("rs",), "value": ("total",)}
+    # a system's own default planner may compile its rollout (Acrobot's rs_compiled): how the
+    # rollout runs, not a choice the greedy actor could ignore
+    not_choices = {"kind", "compile"}
     out = []
     for group in groups:
         cfg = getattr(b, group)
-        at_defaults = all(getattr(cfg, f.name) == f.default for f in fields(cfg) if f.name != "kind")
+        at_defaults = all(getattr(cfg, f.name) == f.default for f in fields(cfg) if f.name not in not_choices)
         if cfg.kind not in defaults[group] or not at_defaults:
             out.append(f"{group}={cfg.kind}" + ("" if at_defaults else " (with its knobs set)"))
     return out

@@ -43,7 +43,8 @@ def test_explorer_needing_a_guide_is_refused_without_one(make_cfg):
     (("actor=greedy", "explorer=heating", "planner=cem", "value=bootstrap"),
      "actor=greedy plays the guide alone (MBPO(guide)) and would ignore explorer=heating, planner=cem, "
      "value=bootstrap: drop them, or plan with them by actor=planning"),
-    (("explorer=none", "planner.keep_best=true"), "would ignore planner=rs (with its knobs set): drop it"),
+    (("explorer=none", "planner=rs", "planner.keep_best=true"),
+     "would ignore planner=rs (with its knobs set): drop it"),
     (("explorer=none", "actor=planning"),
      "actor=planning plans over the explorer's shooting policies and explorer=none has none: set "
      "explorer=random, heating or epsgreedy, or drop actor=planning"),
