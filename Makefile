@@ -100,6 +100,12 @@ UI_PORT ?= 5000
 .PHONY: ui
 ui: venv
 	$(PY) -m gne.report.ui --port $(UI_PORT) $(if $(URI),--uri $(URI))
+
+# make ui on a fresh store, checked in headless chromium against the committed tables
+# (bench/ui_check.py); exit 2, no browser to drive, is a skip it prints
+.PHONY: ui-check
+ui-check: venv
+	$(PY) bench/ui_check.py || [ $$? -eq 2 ]
 # --- end report targets ---
 
 # --- tracking server targets ---

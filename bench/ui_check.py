@@ -1,17 +1,25 @@
 """The MLflow UI as a newcomer meets it, checked in a real browser (headless Chromium).
 
 What ``make ui`` does on a fresh clone, in a fresh store (a temporary sqlite file, so the
-project's own store is untouched): restore the committed run archive, serve ``mlflow ui``
-on 127.0.0.1, then open each system's runs table in Debian's ``chromium`` (driven over the
-DevTools protocol) and check what it shows: one experiment per system holding that
-system's runs alone, the runs named by ``gne.label`` (model-free DQN, the multi-ε agent,
-Table 6's weak guide told apart from Table 1's), the ``mar`` / ``mrcp`` columns, and the
-chart view's ``mean_reward``. Screenshots go to ``bench/results/ui_*.png``.
+project's own store is untouched): restore the committed run archive and write each paper
+artifact's summary runs, serve ``mlflow ui`` on 127.0.0.1, then open in Debian's
+``chromium`` (driven over the DevTools protocol):
 
-    .venv/bin/python bench/ui_check.py [--port 5077] [--store DIR]
+- the landing address ``make ui`` prints (and the README gives): Table 1's experiment in
+  MLflow's model-training runs view, not the GenAI page;
+- every artifact's experiment (``gne/table1``, … one per committed ``<stem>.rows.json``): each
+  row of the committed ``<stem>.md`` must be a run there, its MAR / MRCP cells as the table
+  prints them and its ``mar`` metric equal to the table's to three digits; no run name may be
+  cut (the name column shows each whole);
+- the chart view (one click) of Table 1 and Table 6: ``mean_reward`` charts, every row.
 
-Exits 0 when every check holds, 1 when one fails, 2 (skipped) without ``chromium``
-(``apt-get install -y chromium``) or the ``websockets`` package.
+A missing row or a differing number fails the check. Screenshots go to
+``bench/results/ui_landing.png``, ``ui_table1_chart.png``, ``ui_table6_chart.png``.
+
+    .venv/bin/python bench/ui_check.py [--port 5077] [--store DIR] [--results DIR]
+
+Exits 0 when every check holds, 1 when one fails, 2 (skipped, and says so) without
+``chromium`` (``apt-get install -y chromium``) or the ``websockets`` package.
 """
 from __future__ import annotations
 
@@ -19,6 +27,7 @@ import argparse
 import base64
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -31,6 +40,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # this checkout's gne, whatever the environment installed
 RESULTS = ROOT / "bench" / "results"
 SKIP = 2
 
@@ -159,16 +169,21 @@ class Browser:
 
 
 def ui_urls(base: str) -> dict[str, str]:
-    """Experiment name -> its runs table, as ``make ui`` prints them, from a serving UI."""
-    from gne.report.ui import RUNS_VIEW
+    """Experiment name -> its address, as ``make ui`` prints them, from a serving UI."""
+    from gne.report.summary import VIEW_KEY
+    from gne.report.ui import ML_VIEW, RUNS_VIEW
 
     req = urllib.request.Request(f"{base}/api/2.0/mlflow/experiments/search", method="POST",
                                  data=json.dumps({"max_results": 1000}).encode(),
                                  headers={"Content-Type": "application/json"})
     with urllib.request.urlopen(req, timeout=30) as r:
         exps = json.load(r).get("experiments", [])
-    return {e["name"]: f"{base}/#/experiments/{e['experiment_id']}/{RUNS_VIEW}"
-            for e in exps if e["name"] != "Default"}
+    out = {}
+    for e in exps:
+        artifact = any(t["key"] == "gne.kind" for t in e.get("tags", []))
+        view = f"runs?{ML_VIEW}&viewStateShareKey={VIEW_KEY}" if artifact else RUNS_VIEW
+        out[e["name"]] = f"{base}/#/experiments/{e['experiment_id']}/{view}"
+    return out
 
 
 def check(results: list[tuple[bool, str]], ok: bool, what: str) -> None:
@@ -176,11 +191,126 @@ def check(results: list[tuple[bool, str]], ok: bool, what: str) -> None:
     print(f"{'ok  ' if ok else 'FAIL'} {what}", flush=True)
 
 
+_CELL = re.compile(r"(?<!\\)\|")
+
+
+def md_rows(md: str) -> dict[str, tuple[str, str]]:
+    """Row label -> (MAR cell, MRCP cell) of every table in a committed artifact's Markdown.
+
+    Args:
+        md: the text of ``experiments/results/<stem>.md``.
+
+    Returns:
+        One entry per table row, the cells as printed (``2.408 ± 0.136``, ``inf (1/5 reached)``).
+    """
+    out: dict[str, tuple[str, str]] = {}
+    cols: Optional[list[str]] = None
+    for line in md.splitlines():
+        if not line.startswith("|"):
+            cols = None
+            continue
+        cells = [c.strip().replace("\\|", "|") for c in _CELL.split(line.strip()[1:-1])]
+        if cols is None:
+            cols = cells
+        elif not set(line) <= set("|-"):
+            row = dict(zip(cols, cells, strict=False))
+            mar = next(v for k, v in row.items() if k.startswith("MAR"))
+            mrcp = next(v for k, v in row.items() if k.startswith("MRCP"))
+            out[row["agent"]] = (mar, mrcp)
+    return out
+
+
+def compare_rows(table: dict[str, tuple[str, str]], shown: dict[str, dict[str, str]]) -> list[str]:
+    """What differs between an artifact's table and its summary runs as the UI shows them.
+
+    Args:
+        table: :func:`md_rows` of the committed ``.md``.
+        shown: run name -> the UI's cells (``metrics.`mar``` …, ``tags.`gne.mar``` …, ``cut``).
+
+    Returns:
+        One line per missing row, differing cell, cut name or name shown twice; empty when
+        the UI shows the table.
+    """
+    from gne.report.summary import short_name
+
+    bad = []
+    for label, (mar, mrcp) in table.items():
+        name = short_name(label)
+        cells = shown.get(name)
+        if cells is None:
+            bad.append(f"row {label!r} (run {name!r}) missing")
+            continue
+        if cells.get("tags.`gne.mar`") != mar or cells.get("tags.`gne.mrcp`") != mrcp:
+            bad.append(f"{name}: MAR / MRCP {cells.get('tags.`gne.mar`')!r} / {cells.get('tags.`gne.mrcp`')!r}, "
+                       f"the table {mar!r} / {mrcp!r}")
+        value = cells.get("metrics.`mar`", "-")
+        want = mar.split(" ")[0]
+        try:
+            got = f"{float(value):.3f}"
+        except ValueError:
+            got = "–"
+        if got != want:
+            bad.append(f"{name}: metric mar {value!r} is not the table's {want}")
+        if cells.get("cut"):
+            bad.append(f"{name}: its name is cut in the runs table")
+    if len(shown) != len(table):
+        bad.append(f"{len(shown)} run(s) shown, the table has {len(table)} row(s)")
+    return bad
+
+
+# every rendered row of the runs table: its name (whole or cut) and each cell by column id
+_ROWS_JS = """(() => { const out = {};
+  for (const r of document.querySelectorAll('[role=row][row-index]')) {
+    const i = r.getAttribute('row-index'); const o = out[i] = out[i] || {};
+    for (const c of r.querySelectorAll('[col-id]')) {
+      const id = c.getAttribute('col-id');
+      if (id === 'attributes.`Run Name`') { const a = c.querySelector('a') || c;
+        o.name = a.innerText.trim(); o.cut = a.scrollWidth > a.clientWidth + 1; }
+      else o[id] = c.innerText.trim(); } }
+  return Object.values(out).filter(o => o.name); })()"""
+
+
+def shown_rows(browser: Browser, n: int, seconds: float = 90) -> dict[str, dict[str, str]]:
+    """The runs table's rows by run name, once ``n`` have their ``gne.mar`` cell."""
+    end = time.monotonic() + seconds
+    rows: list[dict] = []
+    while time.monotonic() < end:
+        rows = browser.eval(_ROWS_JS) or []
+        if len(rows) >= n and all(r.get("tags.`gne.mar`") for r in rows):
+            break
+        time.sleep(1)
+    return {r["name"]: r for r in rows}
+
+
+def chart_view(browser: Browser, shot: Path, labels: list[str]) -> tuple[bool, str]:
+    """Click the chart view (the second icon of the view switch) and wait for the learning
+    curves: every row named in the chart view's run list, a ``mean_reward`` chart drawn."""
+    from gne.report.summary import short_name
+
+    browser.click("", css="[role=radiogroup] label:nth-of-type(2)")
+    names = [short_name(lb) for lb in labels]
+    end = time.monotonic() + 90
+    text = ""
+    while time.monotonic() < end:
+        text = browser.eval("document.body.innerText") or ""
+        if "mean_reward" in text and all(n in text for n in names):
+            break
+        time.sleep(1)
+    time.sleep(5)  # the curves draw once every run's histories have arrived
+    browser.screenshot(shot)
+    missing = [n for n in names if n not in text]
+    ok = "mean_reward" in text and not missing
+    return ok, f"mean_reward charts; rows missing from the chart view: {missing or 'none'}"
+
+
 def main(argv: Optional[list[str]] = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--port", type=int, default=None, help="the UI's port (default: a free one)")
-    p.add_argument("--store", type=Path, default=None, help="folder of the fresh store (default: a temporary one)")
+    p.add_argument("--store", type=Path, default=None,
+                   help="folder of the store (default: a fresh temporary one; a kept one is restored only once)")
     p.add_argument("--ui", default=None, help="check a UI already serving here (e.g. http://127.0.0.1:5000) instead")
+    p.add_argument("--results", type=Path, default=ROOT / "experiments" / "results",
+                   help="the committed tables to compare with (default experiments/results)")
     a = p.parse_args(argv)
     exe = shutil.which("chromium") or shutil.which("chromium-browser")
     if exe is None:
@@ -194,6 +324,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     RESULTS.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix="gne-ui-"))
     store = a.store or tmp
+    store.mkdir(parents=True, exist_ok=True)
     uri = f"sqlite:///{store.resolve() / 'mlflow.db'}"
     port = a.port or free_port()
     base = f"http://127.0.0.1:{port}"
@@ -205,74 +336,50 @@ def main(argv: Optional[list[str]] = None) -> int:
     results: list[tuple[bool, str]] = []
     browser = None
     try:
+        landing = None
         if server is None:
             base = a.ui.rstrip("/")
             urls = ui_urls(base)
         else:
             log = []
             assert server.stdout is not None
-            for line in server.stdout:  # restore, then the addresses, then "serving"
+            for line in server.stdout:  # restore, summaries, the addresses, then "serving"
                 log.append(line.rstrip())
                 print(f"  | {line}", end="", flush=True)
                 if line.startswith("serving"):
                     break
             urls = dict(ln.strip().split(": ", 1) for ln in log if ln.startswith("  ") and ": http" in ln)
-        check(results, set(urls) == {"gne/acrobot", "gne/cartpole"},
-              f"one experiment per system: {sorted(urls)}")
+            landing = next((ln.split(" ", 1)[1] for ln in log if ln.startswith("open ")), None)
         check(results, wait_http(f"{base}/health", 300), f"mlflow ui answers on {base} "
               f"({time.perf_counter() - t0:.0f} s after make ui started, restore included)")
+        stems = sorted(p.name.removesuffix(".rows.json") for p in a.results.glob("*.rows.json"))
+        check(results, all(f"gne/{s}" in urls for s in stems) and {"gne/acrobot", "gne/cartpole"} <= set(urls),
+              f"an experiment per system and per artifact: {sorted(urls)}")
         browser = Browser(exe, tmp / "profile")
         browser.call("Page.enable")
-        # the README's address: the first experiment's runs table
-        browser.open(f"{base}/#/experiments/1/runs")
+        browser.call("Emulation.setDeviceMetricsOverride", width=1800, height=1300, deviceScaleFactor=1, mobile=False)
+        landing = landing or urls.get("gne/table1", "")
+        readme = (ROOT / "README.md").read_text(encoding="utf-8")
+        check(results, landing.replace(base, "http://127.0.0.1:5000") in readme or a.ui is not None,
+              f"the README gives the landing address make ui prints ({landing})")
+        browser.open(landing)
         text = browser.wait_text("RSActor(n=100,L=10)", 180)  # a cold UI on a busy machine is slow
-        check(results, "No Experiment" not in text and "gne/acrobot" in text,
-              f"the README's URL #/experiments/1/runs opens gne/acrobot (page: {text[:300]!r})")
-        browser.open(urls["gne/acrobot"])
-        text = browser.wait_text("model-free DQN")
-        time.sleep(3)  # let the table settle before the picture
-        text = browser.eval("document.body.innerText") or ""
-        shot = browser.screenshot(RESULTS / "ui_acrobot_runs.png")
-        for name in ("model-free DQN [guide=dqn_paper budget.N=249]-seed0",
-                     "DQN(n=100,L=10)-EpsGreedyExplore(ε per rollout) [guide=dqn_weak]-seed",
-                     "MBPO(DQN) [guide=dqn_weak]-seed", "MBPO(DQN)-seed0", "RSActor(n=100,L=10)-seed"):
-            check(results, name in text, f"acrobot runs table shows a run named {name!r}")
-        check(results, "cartpole" not in text.lower() and "SAC" not in text, "no Cartpole run in gne/acrobot")
-        # the README's clicks: Columns → mar, mrcp; Group by → gne.label; the chart view
         browser.click("", css="[data-component-id='mlflow.assistant.chat_panel.close']")  # room for columns
-        panel = "[data-component-id='mlflow.experiment_page.runs_table.column_selector'] .du-bois-light-tree-title"
-        for metric in ("mar", "mrcp"):
-            if metric not in browser.headers():
-                browser.click("Columns", "button")
-                browser.click(metric, panel)
-                browser.escape()
-        headers = browser.headers()
-        check(results, {"mar", "mrcp"} <= set(headers), f"Columns → mar, mrcp shows them (headers: {headers})")
-        browser.click("Group by", "button")
-        browser.click("gne.label", "[role=menuitemcheckbox]")
-        browser.escape()
         time.sleep(3)
-        text = browser.eval("document.body.innerText") or ""
-        shot = browser.screenshot(RESULTS / "ui_acrobot_runs.png")
-        groups = [ln.removeprefix("Group: ") for ln in text.splitlines() if ln.startswith("Group: ")]
-        check(results, len(groups) >= 10 and {"MBPO(DQN)", "MBPO(DQN) [guide=dqn_weak]"} <= set(groups),
-              f"Group by → gne.label: {len(groups)} groups, Table 1's MBPO(DQN) apart from Table 6's "
-              f"weak guide ({groups})")
-        print(f"screenshot {shot}")
-        browser.open(urls["gne/cartpole"])
-        text = browser.wait_text("model-free SAC")
-        check(results, "model-free SAC [guide=sac_paper budget.N=149]-seed0" in text
-              and "acrobot" not in text.lower() and "DQN" not in text, "gne/cartpole holds Cartpole's runs alone")
-        browser.screenshot(RESULTS / "ui_cartpole_runs.png")
-        browser.open(urls["gne/acrobot"].split("?")[0] + "?compareRunsMode=CHART")  # grouped still
-        text = browser.wait_text("mean_reward")
-        check(results, "mean_reward" in text and "mar" in text and "mrcp" in text,
-              "the chart view has charts of mean_reward (per episode), mar and mrcp")
-        # the learning curves alone: type mean_reward into "Search metric charts"
-        if browser.click("", css="input[placeholder='Search metric charts']"):
-            browser.call("Input.insertText", text="mean_reward")
-        time.sleep(20)  # the curves draw once every group's histories have arrived
-        print(f"screenshot {browser.screenshot(RESULTS / 'ui_acrobot_charts.png')}")
+        browser.screenshot(RESULTS / "ui_landing.png")
+        check(results, "gne/table1" in text and "Run Name" in text and "Traces" in text
+              and browser.eval("!!document.querySelector('[role=radiogroup] label')"),
+              "the landing is Table 1's experiment in the model-training runs view")
+        for stem in stems:
+            table = md_rows((a.results / f"{stem}.md").read_text(encoding="utf-8"))
+            browser.open(urls[f"gne/{stem}"])
+            shown = shown_rows(browser, len(table))
+            bad = compare_rows(table, shown)
+            check(results, not bad, f"gne/{stem}: {len(table)} row(s) of {stem}.md, MAR / MRCP as the table "
+                                    f"prints them" + (f": {'; '.join(bad)}" if bad else ""))
+            if stem in ("table1", "table6"):
+                ok, what = chart_view(browser, RESULTS / f"ui_{stem}_chart.png", list(table))
+                check(results, ok, f"gne/{stem}: one click to the chart view: {what}")
     except Exception as err:  # noqa: BLE001 - a failed step is a failed check, then clean up
         check(results, False, f"{type(err).__name__}: {err}")
     finally:
@@ -284,10 +391,10 @@ def main(argv: Optional[list[str]] = None) -> int:
                 server.wait(20)
             except subprocess.TimeoutExpired:
                 os.killpg(server.pid, signal.SIGKILL)
-        if a.store is None:
-            shutil.rmtree(tmp, ignore_errors=True)
+        shutil.rmtree(tmp, ignore_errors=True)
     failed = [w for ok, w in results if not ok]
-    print(f"{len(results) - len(failed)} of {len(results)} checks hold" + (f"; failed: {failed}" if failed else ""))
+    print(f"{len(results) - len(failed)} of {len(results)} checks hold ({time.perf_counter() - t0:.0f} s)"
+          + (f"; failed: {failed}" if failed else ""))
     return 1 if failed else 0
 
 

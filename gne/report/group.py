@@ -50,8 +50,9 @@ def _variants(df: pd.DataFrame, fps: list[str]) -> dict[str, str]:
 
 
 def group_runs(df: pd.DataFrame, uri: Optional[str], group: Sequence[str] = ("gne.agent",),
-               rbar: Optional[float] = None) -> list[TableRow]:
-    """One TableRow per (env, group values, budget, config); MAR/MRCP per seed, then pooled."""
+               rbar: Optional[float] = None, costs: bool = True) -> list[TableRow]:
+    """One TableRow per (env, group values, budget, config); MAR/MRCP per seed, then pooled;
+    ``costs=False`` leaves out each run's minutes (a read of three metrics per run)."""
     if df.empty:
         return []
     df = df.copy()
@@ -81,14 +82,14 @@ def group_runs(df: pd.DataFrame, uri: Optional[str], group: Sequence[str] = ("gn
                 seeds.append(s)
                 hs.append(hist[run["run_id"]])
                 ids[s] = run["run_id"]
-            costs = [run_cost(client, client.get_run(rid)) for rid in ids.values()]
+            timed = [run_cost(client, client.get_run(rid)) for rid in ids.values()] if costs else []
             test = str(first.get("tags.gne.episodes", "")) == "test"
             rows.append(TableRow(
                 env=env or "?", agent=name or "?", pooled=pool(hs, seeds, r_bar, T, test), rbar=r_bar,
                 budget=budget, variant=variants[fp],
                 histories={s: h for s, h in zip(seeds, hs, strict=True) if h}, run_ids=ids,
-                wall_min=[c.wall_min for c in costs], decision_ms=[c.decision_ms for c in costs],
-                cpu_min=[c.cpu_min for c in costs],
+                wall_min=[c.wall_min for c in timed], decision_ms=[c.decision_ms for c in timed],
+                cpu_min=[c.cpu_min for c in timed],
                 status=("some runs have no mean_reward" if not all(h for h in hs) else
                         "test episodes: MAR = mean over τ ≥ 1, no MRCP" if test else ""),
             ))

@@ -27,6 +27,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from gne.report import summary
 from gne.report.collect import collect
 from gne.report.execute import run_missing
 from gne.report.plan import RowPlan, plan, print_plan, seedlist
@@ -39,6 +40,8 @@ from gne.store import resolve_uri
 
 # what `make figures` / the name `figures` stands for
 FIGURES = ("fig6", "fig6b", "fig8", "fig8t", "fig9", "fig10", "frontier")
+# the kinds whose rows are agents with learning curves: each row a summary run in the UI
+SUMMARIZED = ("table", "curves")
 
 
 def selected_rows(exp: Experiment, only: Optional[Sequence[str]]) -> set[str]:
@@ -115,7 +118,16 @@ def make(exp: Experiment, uri: Optional[str] = None, experiment: str = "gne",
         print("\n" + markdown(table, title, notes))
         print(f"dry run: nothing written ({outputs_prefix(exp, quick, extra, None)}.md is as it was; --out writes)")
     else:
-        write_artifact(exp, table, outputs_prefix(exp, quick, extra, out), uri, title, notes)
+        prefix = outputs_prefix(exp, quick, extra, out)
+        write_artifact(exp, table, prefix, uri, title, notes)
+        if exp.kind in SUMMARIZED:
+            rows = summary.rows_record(exp.name, prefix.name, plans)
+            print(f"wrote {summary.write_rows(prefix, rows)}")
+            if out is None and not dry_run:  # the committed artifact: its rows in the UI too
+                exp_id = summary.publish(uri, experiment, rows, [prefix.with_name(prefix.name + ext)
+                                                                 for ext in (".md", ".png")], exp.title)
+                print(f"{exp.name}: its rows as summary runs in experiment "
+                      f"{summary.experiment_name(experiment, prefix.name)!r} (id {exp_id})", flush=True)
     return table
 
 

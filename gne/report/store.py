@@ -12,6 +12,7 @@ from mlflow.tracking import MlflowClient
 
 from gne.config import UNHASHED_PREFIXES
 from gne.store import mean_rewards, resolve_uri, store_client
+from gne.store.display import ARTIFACT_KIND, KIND_TAG
 
 HASH = "tags.gne.config_hash"
 BUDGET_KEYS = ("N", "T", "n", "L")
@@ -31,10 +32,12 @@ def _tracking(uri: str) -> Iterator[None]:
 
 def with_systems(client: MlflowClient, experiments: Sequence[str]) -> list[str]:
     """The store's experiments among ``experiments`` and their per-system ones
-    (``<name>/<system>``, :func:`gne.store.display.system_experiment`), in store order."""
+    (``<name>/<system>``, :func:`gne.store.display.system_experiment`), in store order; an
+    artifact's experiment of summary runs (``<name>/table1``, :mod:`gne.report.summary`) is
+    not one of them."""
     wanted = set(experiments)
     return [e.name for e in client.search_experiments()
-            if e.name in wanted or e.name.rpartition("/")[0] in wanted]
+            if e.name in wanted or (e.name.rpartition("/")[0] in wanted and e.tags.get(KIND_TAG) != ARTIFACT_KIND)]
 
 
 def search(uri: Optional[str], experiments: Sequence[str], filter_string: str = "",

@@ -53,7 +53,8 @@ from gne.store import archive as run_archive
 from gne.store import project_root
 
 RUNS = "experiments/runs"
-DATA = (".md", ".csv", ".series.csv")  # an artifact's data files; its .png is not compared
+# an artifact's data files (its rows' config hashes in .rows.json); its .png is not compared
+DATA = (".md", ".csv", ".series.csv", ".rows.json")
 
 # Committed artifacts whose runs are not all in the archive yet, and why: they are reported,
 # not compared, and do not fail. The goal (issue #32) is to empty this; an artifact that

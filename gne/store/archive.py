@@ -44,8 +44,9 @@ import os
 import shutil
 import sys
 import tempfile
+import time
 from pathlib import Path
-from typing import Any, Iterator, Optional, Sequence
+from typing import Any, Callable, Iterator, Optional, Sequence
 
 import mlflow
 from mlflow.entities import Metric, Param, Run
@@ -59,6 +60,7 @@ from gne.store.display import (
     describe_experiment,
     display_tags,
     portable_values,
+    relabelled,
     system_experiment,
 )
 from gne.store.location import prepare_store, project_root, resolve_uri, store_client
@@ -69,6 +71,7 @@ from gne.store.runs import previous_runs
 FORMAT = 1
 RUN_FILE = "run.json"
 RESTORED_TAG, ARCHIVED_ID_TAG = "gne.restored_from", "gne.archived_run_id"
+PROGRESS_EVERY = 25
 # a process's claim on a run, meaningless once the run is FINISHED (and wrong in another store)
 NOT_KEPT = CLAIM_TAGS
 
@@ -251,7 +254,7 @@ def restore_run(client: MlflowClient, exp_id: str, rec: dict[str, Any]) -> str:
         where = str(folder)
     old = _old_root(rec, folder.parent)  # read before the translation takes the paths out
     rec = translated(rec, folder.parent)
-    tags = {**rec["tags"], RESTORED_TAG: where, ARCHIVED_ID_TAG: rec["run_id"]}
+    tags = {**rec["tags"], **relabelled(rec), RESTORED_TAG: where, ARCHIVED_ID_TAG: rec["run_id"]}
     run = client.create_run(exp_id, start_time=rec["start_time"], tags=tags)
     rid = run.info.run_id
     try:
@@ -277,19 +280,21 @@ def target_experiment(rec: dict[str, Any]) -> str:
     return system_experiment(rec["experiment"], env) if env else rec["experiment"]
 
 
-def restore(uri: Optional[str], root: Optional[Path] = None) -> int:
+def restore(uri: Optional[str], root: Optional[Path] = None,
+            progress: Optional[Callable[[str], None]] = None) -> int:
     """Import every archived run whose config hash has no FINISHED run in the store (the
     store's own runs win, in its system's experiment or the one it was made for) and whose
     config.yaml still hashes to its folder's name (:func:`gne.store.rehash.stale`; else one
     line on stderr names the folder); returns how many were imported. The experiments are
     made in name order (``gne/acrobot`` before ``gne/cartpole``), so a fresh store numbers
-    them alike everywhere."""
+    them alike everywhere. ``progress`` (e.g. ``print``) gets a line every
+    :data:`PROGRESS_EVERY` runs restored."""
     root = root or default_dir()
     if not root.is_dir():
         return 0
     uri = resolve_uri(uri)
     client = store_client(uri)
-    n = 0
+    n, t0 = 0, time.perf_counter()
     with _locked(root):
         todo = []
         for rec in archived(root):
@@ -317,6 +322,8 @@ def restore(uri: Optional[str], root: Optional[Path] = None) -> int:
                 describe_experiment(client, experiments[target], env)
             restore_run(client, experiments[target], rec)
             n += 1
+            if progress is not None and (n % PROGRESS_EVERY == 0 or n == len(todo)):
+                progress(f"  restored {n} of {len(todo)} run(s) ({time.perf_counter() - t0:.0f} s)")
     return n
 
 
@@ -374,7 +381,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 0
     uri = resolve_uri(a.uri)
     if a.action == "restore":
-        print(f"restored {restore(uri, root)} run(s) from {root} into {uri}")
+        print(f"restored {restore(uri, root, print)} run(s) from {root} into {uri}")
         return 0
     mlflow.set_tracking_uri(uri)
     names = [e.name for e in store_client(uri).search_experiments()

@@ -27,9 +27,14 @@ NOT_CONFIG_PREFIXES = ("tracking.", "hydra.", "hydra/")
 # what an agent's name already states (RSActor, MBPO, EpsGreedyExplore(ε=...), model-free,
 # (n=..,L=..)): left out of its label, kept in gne.overrides
 IN_NAME = ("explorer", "actor", "runner", "budget.n", "budget.L", "explorer.epsilon")
+# what an agent's name means beyond its bricks: the paper's Guide&Explore scores rollouts with
+# the guide's bootstrapped value (Table 1's "DQN(n=100,L=10)-Guide&Explore" is value=bootstrap)
+IMPLIED = {"Guide&Explore": ("value=bootstrap",)}
 # the experiment gne.run writes to by default, before runs were kept per system
 BASE_EXPERIMENT = "gne"
 NOTE_TAG = "mlflow.note.content"  # the experiment's description on its page in the UI
+# the experiment tag that marks a paper artifact's experiment of summary runs (gne.report.summary)
+KIND_TAG, ARTIFACT_KIND = "gne.kind", "artifact"
 
 
 def system_experiment(experiment: str, env: str) -> str:
@@ -119,6 +124,21 @@ def default_choices() -> dict[str, str]:
     return {str(k): str(v) for item in defaults if isinstance(item, dict) for k, v in item.items()}
 
 
+@functools.lru_cache(maxsize=None)
+def same_option(group: str, option: str) -> Optional[str]:
+    """The option that ``group``'s ``option`` only names again, where its file is nothing but
+    ``defaults: [<other>, _self_]`` (``guide/cartpole.yaml`` is ``sac``); else None."""
+    conf = Path(__file__).resolve().parents[2] / "conf" / group / f"{option}.yaml"
+    try:
+        body = yaml.safe_load(conf.read_text())
+    except (OSError, yaml.YAMLError):
+        return None
+    if not isinstance(body, dict) or set(body) != {"defaults"}:
+        return None
+    named = [d for d in body["defaults"] if d != "_self_"]
+    return str(named[0]) if len(named) == 1 and isinstance(named[0], str) else None
+
+
 def command_overrides(command: str) -> Optional[list[str]]:
     """The overrides of a ``python -m gne.run ...`` command line (tag ``mlflow.source.name``),
     None when it is another command."""
@@ -151,8 +171,10 @@ def config_overrides(overrides: Sequence[str], env: str) -> list[str]:
         if key in NOT_CONFIG or key.startswith(NOT_CONFIG_PREFIXES):
             continue
         default = defaults.get(key)
-        if default is not None and value == default.replace("${env}", env):
-            continue
+        if default is not None:
+            chosen = default.replace("${env}", env)
+            if value in (chosen, same_option(key, chosen)):  # guide=sac on Cartpole is its default
+                continue
         out.append(f"{key}={value}")
     return out
 
@@ -181,7 +203,12 @@ def label(agent: str, params: dict[str, str], overrides: Optional[Sequence[str]]
     Returns:
         E.g. ``MBPO(DQN)`` or ``MBPO(DQN) [guide=dqn_weak]``.
     """
-    rest = [o for o in overrides or () if o.partition("=")[0] not in IN_NAME]
+    implied = IMPLIED.get(next((k for k in IMPLIED if k in agent), ""), ())
+    given = {o.partition("=")[0] for o in overrides or ()}
+    rest = [o for o in overrides or () if o.partition("=")[0] not in IN_NAME and o not in implied]
+    if overrides is not None:  # a name without what it implies says so (G&E on value=total)
+        rest += [f"{k}={default_choices().get(k, '?')}" for k, _, _ in (i.partition("=") for i in implied)
+                 if k not in given]
     name = table_name(agent, params)
     return f"{name} [{' '.join(rest)}]" if rest else name
 
@@ -207,3 +234,15 @@ def display_tags(agent: str, params: dict[str, str], overrides: Optional[Sequenc
     if differ is not None:
         tags[OVERRIDES_TAG] = " ".join(differ) or DEFAULTS
     return tags
+
+
+def relabelled(rec: dict) -> dict[str, str]:
+    """The display tags (``gne.label``, ``gne.overrides``, run name) a record gets with the
+    current code's naming, where its command is known: display only, outside the config hash,
+    so a record archived under an older naming restores named as a run made now."""
+    tags = rec.get("tags", {})
+    overrides = command_overrides(tags.get("mlflow.source.name", ""))
+    if "gne.agent" not in tags or overrides is None:
+        return {}
+    return display_tags(tags["gne.agent"], rec.get("params", {}), overrides, tags.get("gne.env", ""),
+                        tags.get("gne.seed", rec.get("params", {}).get("seed", "")))
