@@ -265,7 +265,9 @@ _ROWS_JS = """(() => { const out = {};
     for (const c of r.querySelectorAll('[col-id]')) {
       const id = c.getAttribute('col-id');
       if (id === 'attributes.`Run Name`') { const a = c.querySelector('a') || c;
-        o.name = a.innerText.trim(); o.cut = a.scrollWidth > a.clientWidth + 1; }
+        o.name = a.innerText.trim();
+        o.cut = [c, ...c.querySelectorAll('*')].some(e => e.innerText && e.innerText.trim() === o.name
+                                                     && e.clientWidth > 0 && e.scrollWidth > e.clientWidth + 1); }
       else o[id] = c.innerText.trim(); } }
   return Object.values(out).filter(o => o.name); })()"""
 
@@ -299,8 +301,9 @@ def chart_view(browser: Browser, shot: Path, labels: list[str]) -> tuple[bool, s
     time.sleep(5)  # the curves draw once every run's histories have arrived
     browser.screenshot(shot)
     missing = [n for n in names if n not in text]
-    ok = "mean_reward" in text and not missing
-    return ok, f"mean_reward charts; rows missing from the chart view: {missing or 'none'}"
+    cut = [r["name"] for r in browser.eval(_ROWS_JS) or [] if r.get("cut")]
+    ok = "mean_reward" in text and not missing and not cut
+    return ok, f"mean_reward charts; rows missing from the chart view: {missing or 'none'}; names cut: {cut or 'none'}"
 
 
 def main(argv: Optional[list[str]] = None) -> int:

@@ -678,12 +678,12 @@ def test_an_archived_run_of_one_experiment_restores_into_its_systems(new_store, 
     assert tags["gne.config_hash"] == rec["tags"]["gne.config_hash"]  # what reuse matches, as it was
     yaml_text = Path(client.download_artifacts(run.info.run_id, "config.yaml", str(tmp_path))).read_text()
     assert "uri: sqlite:///mlflow.db" in yaml_text and "archive: experiments/runs" in yaml_text
-    # what make ui prints: the experiment's runs table, sorted by MAR
+    # what make ui prints: the experiment's runs table in the model-training view, sorted by MAR
     from gne.report.ui import experiment_urls
 
     assert experiment_urls(uri, "http://127.0.0.1:5000") == [
         ("gne/acrobot", f"http://127.0.0.1:5000/#/experiments/{exp.experiment_id}/runs"
-                        "?orderByKey=metrics.%60mar%60&orderByAsc=false")]
+                        "?workflowType=machine_learning&orderByKey=metrics.%60mar%60&orderByAsc=false")]
     t1 = load_experiment("table1")
     (rp,) = plan(t1, uri, "gne", seeds=[0], rows=[r for r in t1.rows if r.label == "model-free DQN"],
                  check_actor=False)

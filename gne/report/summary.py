@@ -48,7 +48,7 @@ EXPERIMENT_KIND = ("mlflow.experimentKind", "custom_model_development")
 VIEW_KEY = "gne"  # the shared view ``?viewStateShareKey=gne`` (experiment tag mlflow.sharedViewState.gne)
 NAME_WIDTH = 260  # px of the runs table's name column in that view (MLflow's own: 188)
 NAME_COLUMN = "attributes.`Run Name`"  # that column's id in the UI's table
-SHORT = 24  # characters a run name keeps (what NAME_WIDTH shows whole)
+SHORT = 20  # characters a run name keeps: what the chart view's run list shows whole
 Z90 = 1.645
 
 
@@ -79,25 +79,31 @@ def write_rows(prefix: Path, record: dict[str, Any]) -> Path:
     return path
 
 
+# the paper's long names and the artifacts' long phrases, as a run name shortens them
+SHORTER = ((r"Guide&Explore", "G&E"), (r"EpsGreedyExplore\(ε=([^)]*)\)", r"εGreedy ε=\1"),
+           (r"EpsGreedyExplore", "εGreedy"), (r"ensemble E=", "E="), (r", ", " "), (r"DMDN \(E=1\)", "DMDN"),
+           (r"(optimistic|pessimistic) κ", "κ"), (r"keep best \(iCEM\)", "iCEM"), (r"MPPI λ=[0-9.]+", "MPPI"),
+           (r"POPLIN-A \(i=2\)", "POPLIN"), (r" \+ real transitions", "+real"),
+           (r"fast fit \+ compiled rollout", "fast+compile"), (r"SBX guide \+ fast tanh", "SBX+tanh"),
+           (r"SBX guide", "SBX"), (r"model=acrobot_fast", "fast"))
+
+
 def short_name(label: str) -> str:
-    """A row's run name: its label as the table prints it, the paper's long names shortened
-    (``Guide&Explore`` → ``G&E``, ``EpsGreedyExplore`` → ``εGreedy``, ``ensemble E=3`` →
-    ``E=3``, the planning budget ``(n=…,L=…)`` dropped where the name is still too long)
-    so that :data:`SHORT` characters show it whole.
+    """A row's run name: its label as the table prints it, the long names shortened
+    (:data:`SHORTER`: ``Guide&Explore`` → ``G&E``, ``EpsGreedyExplore(ε=x)`` → ``εGreedy ε=x``,
+    ``ensemble E=3`` → ``E=3``, …) and, where that is still longer than :data:`SHORT`
+    characters, the planning budget ``(n=…,L=…)`` dropped, so that the runs table and the
+    chart view show it whole.
 
     Args:
         label: the row's label (``DQN(n=100,L=10)-EpsGreedyExplore(ε=0.0001)``).
 
     Returns:
-        E.g. ``DQN-εGreedy(ε=0.0001)``.
+        E.g. ``DQN-εGreedy ε=0.0001``.
     """
-    s = label.replace("Guide&Explore", "G&E").replace("EpsGreedyExplore", "εGreedy")
-    for long, short in (("ensemble E=", "E="), (", ", " "), ("optimistic κ", "κ"), ("pessimistic κ", "κ"),
-                        ("keep best (iCEM)", "iCEM"), (" + real transitions", "+real"),
-                        ("fast fit + compiled rollout", "fast+compiled"), ("POPLIN-A (i=2)", "POPLIN")):
-        if len(s) <= SHORT:
-            break
-        s = s.replace(long, short)
+    s = label
+    for pattern, repl in SHORTER:
+        s = re.sub(pattern, repl, s)
     if len(s) > SHORT:
         s = re.sub(r"\(n=[^,()]+,L=[^,()]+\)", "", s, count=1)
     return s
