@@ -85,3 +85,24 @@ def test_publish_one_run_per_row_kept_replaced_and_removed(tmp_path):
     summary.publish(uri, "gne", record)
     last = client.search_runs([exp_id])
     assert [r.info.run_name for r in last] == ["MBPO(DQN)"] and last[0].info.run_id != runs["MBPO(DQN)"].info.run_id
+
+
+def test_labels_read_as_the_tables_name_the_rows():
+    """No override equal to the default in a label (guide=sac is Cartpole's guide); Table 1's
+    G&E reads as Table 1 prints it (value=bootstrap is what Guide&Explore means), a G&E on the
+    default value says so; the config hash is not a display tag's business (label only)."""
+    from gne.store.display import display_tags
+
+    sac = display_tags("SAC(n=500,L=20)-Guide&Explore", {},
+                       ["env=cartpole", "guide=sac", "explorer=heating", "value=bootstrap", "seed=3"], "cartpole", 3)
+    assert sac["gne.label"] == "SAC(n=500,L=20)-Guide&Explore"
+    assert sac["gne.overrides"] == "explorer=heating value=bootstrap"
+    mbpo = display_tags("MBPO(SAC)", {}, ["env=cartpole", "guide=sac", "explorer=none"], "cartpole", 0)
+    assert mbpo["gne.label"] == "MBPO(SAC)"
+    assert display_tags("MBPO(SAC)", {}, ["guide=sac_sbx", "explorer=none"], "cartpole", 0)["gne.label"] == \
+        "MBPO(SAC) [guide=sac_sbx]"
+    dqn = display_tags("DQN(n=100,L=10)-Guide&Explore", {}, ["env=acrobot", "explorer=heating", "value=bootstrap"],
+                       "acrobot", 0)
+    assert dqn["gne.label"] == "DQN(n=100,L=10)-Guide&Explore"
+    total = display_tags("DQN(n=100,L=10)-Guide&Explore", {}, ["explorer=heating"], "acrobot", 0)
+    assert total["gne.label"] == "DQN(n=100,L=10)-Guide&Explore [value=total]"

@@ -6,8 +6,9 @@ results ``experiments/results`` as committed (``git archive HEAD``; ``--worktree
 as they lie now, e.g. before committing them) — it restores the archive, then makes every
 committed artifact as ``make <name> DRY=1 OUT=<temporary prefix>`` does
 (:func:`gne.report.make.make` at the seeds its first note names, as ``SEEDS=`` would: the
-same plan, collect and write) and compares each committed ``<name>.md``, ``<name>.csv`` and
-``<name>.series.csv`` with the one made. ``<name>.quick`` files are made with ``--quick``.
+same plan, collect and write) and compares each committed ``<name>.md``, ``<name>.csv``,
+``<name>.series.csv`` and ``<name>.rows.json`` (the rows' config hashes behind the UI's summary
+runs, :mod:`gne.report.summary`) with the one made. ``<name>.quick`` files are made with ``--quick``.
 
 Ignored, and nothing else: the store's name in the first note (``- seeds …; <store>,
 experiment …``), since the committed file names the store it was made from and this one reads

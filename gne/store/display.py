@@ -72,8 +72,11 @@ def describe_experiment(client: MlflowClient, exp_id: str, env: str) -> None:
         return
     client.set_experiment_tag(exp_id, NOTE_TAG, (
         f"The {env} runs: one run per (config, seed); the paper's MAR and MRCP are the metrics "
-        "`mar` and `mrcp`. To compare agents: Group by → Tags → gne.label (one curve per "
-        "config, averaged over its seeds), then the Chart view's `mean_reward` (per episode τ). "
+        "`mar` and `mrcp`. A paper table's rows are the experiments `gne/table1`, `gne/table6`, … "
+        "(one run per row). To compare any runs here, filter first (the table loads 100 runs, and "
+        "grouping and charts see only those), e.g. tags.`gne.label` LIKE 'MBPO%', then Group by → "
+        "Tags → gne.label (one curve per config, averaged over its seeds) and the Chart view's "
+        "`mean_reward` (per episode τ). "
         "`gne.overrides` is what to add to `python -m gne.run env=" + env + "` to rerun a "
         "config; `gne.config_hash` is what reuse matches."))
 
