@@ -298,7 +298,12 @@ def chart_view(browser: Browser, shot: Path, labels: list[str]) -> tuple[bool, s
         if "mean_reward" in text and all(n in text for n in names):
             break
         time.sleep(1)
-    time.sleep(5)  # the curves draw once every run's histories have arrived
+    end = time.monotonic() + 120  # the curves draw once every run's histories have arrived
+    while time.monotonic() < end and not browser.eval(
+            "document.querySelectorAll('.scatterlayer .trace').length > 0 && "
+            "!document.querySelector('[class*=spinner], [data-testid*=spinner], .anticon-loading')"):
+        time.sleep(1)
+    time.sleep(3)
     browser.screenshot(shot)
     missing = [n for n in names if n not in text]
     cut = [r["name"] for r in browser.eval(_ROWS_JS) or [] if r.get("cut")]
