@@ -7,7 +7,7 @@ paper-protocol runs, and their tables are written as ``<name>.quick.md``.
 import dataclasses
 from typing import Sequence
 
-from gne.config import paper_choices
+from gne.pins import paper_choices
 from gne.report.spec import DEFAULT_SEEDS, Experiment, Ref, Row  # noqa: F401  (re-export)
 
 QUICK = (
@@ -23,7 +23,7 @@ SEEDS = DEFAULT_SEEDS  # 0..4; the paper used at least 4 seeds per agent
 
 # gne.run's defaults are now the levers that keep Table 1's numbers (conf/env/<env>.yaml:
 # Acrobot model=acrobot_fast planner=rs_compiled, Cartpole model=cartpole_fast); each
-# artifact pins the paper's model and plain random shooting (gne.config.PAPER_CHOICES) for
+# artifact pins the paper's model and plain random shooting (gne.pins.PAPER_CHOICES) for
 # the rows that do not choose the group themselves, so its archived runs keep their config
 # hashes and are reused.
 

@@ -2,7 +2,8 @@
 configuration (experiments/common.py), and an archived run made before keeps its hash."""
 import pytest
 
-from gne.config import ConfigError, compose, config_hash, paper_choices
+from gne.config import ConfigError, compose, config_hash
+from gne.pins import paper_choices
 from gne.store.archive import archived
 from gne.store.location import project_root
 from gne.store.rehash import Rehasher, stale

@@ -13,8 +13,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Optional
 
-from gne.config import config_hash, paper_choices, register, validate
+from gne.config import config_hash, register, validate
 from gne.errors import describe
+from gne.pins import paper_choices
 from gne.store.display import command_overrides
 from gne.store.location import project_root
 
