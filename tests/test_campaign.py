@@ -339,8 +339,9 @@ def test_campaign_two_rounds_over_http(tmp_path):
 
 
 # every planner / value knob away from its default, on an ensemble; π0 rollouts, so that
-# each knob changes these actions (tests/test_serve_knobs.py checks that it does)
-KNOBS = ["explorer=random", "value=total", "planner.aggregate=mppi", "planner.temperature=0.05",
+# each knob changes these actions (tests/test_serve_knobs.py checks that it does); the plain
+# rollout (keep_best and κ do not combine with Acrobot's default compiled one)
+KNOBS = ["explorer=random", "value=total", "planner=rs", "planner.aggregate=mppi", "planner.temperature=0.05",
          "planner.keep_best=true", "value.kappa=0.5", "model=ensemble", "model.members=2",
          "model.member.patience=5", "model.member.lr_drops=0"]
 

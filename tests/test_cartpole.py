@@ -137,7 +137,9 @@ def test_dm_control_time_limit_never_ends_the_episode(env):
 
 
 def test_make_system_from_config():
-    cfg = EnvConfig(**yaml.safe_load(ENV_YAML.read_text()))
+    fields = yaml.safe_load(ENV_YAML.read_text())
+    fields.pop("defaults", None)  # the env's choice of other groups' options (Hydra's)
+    cfg = EnvConfig(**fields)
     assert cfg.name == "cartpole" and cfg.rbar == 0.5 and cfg.ignore_termination
     system = make_system(cfg, T=1000)
     try:

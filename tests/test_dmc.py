@@ -93,9 +93,10 @@ def test_a_reward_model_beside_a_known_reward_is_refused():
 
 
 def test_the_benchmark_systems_keep_their_config_hash():
-    """The fields a system gained (task, reward_model) are out of the hash at their default."""
-    assert config_hash(compose("env=acrobot")) == "f257d9501eb11990"
-    assert config_hash(compose("env=cartpole")) == "dcf5c4a92f029f4f"
+    """The fields a system gained (task, reward_model) are out of the hash at their default
+    (at the paper's model and planner, which the archived runs were made with)."""
+    assert config_hash(compose("env=acrobot", "model=acrobot", "planner=rs")) == "f257d9501eb11990"
+    assert config_hash(compose("env=cartpole", "model=cartpole")) == "dcf5c4a92f029f4f"
 
 
 # -- the learned reward ----------------------------------------------------------------------

@@ -24,7 +24,9 @@ CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
 def _env_cfg(name: str) -> EnvConfig:
-    return EnvConfig(**OmegaConf.to_container(OmegaConf.load(CONF / "env" / f"{name}.yaml")))
+    fields = OmegaConf.to_container(OmegaConf.load(CONF / "env" / f"{name}.yaml"))
+    fields.pop("defaults", None)  # the env's choice of other groups' options (Hydra's)
+    return EnvConfig(**fields)
 
 
 # -- Acrobot: gymnasium's equations ----------------------------------------------------------

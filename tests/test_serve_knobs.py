@@ -117,7 +117,8 @@ def test_fit_takes_an_ensemble_with_its_members_model_named(tmp_path):
     from tests.test_campaign import OBS, ROOT, write_random_logs
 
     with pytest.raises(ConfigError,
-                       match=r"add model@model\.member=<acrobot\|acrobot_fast\|cartpole\|darmdn\|dmc\|dmdn\|gym>"):
+                       match=r"add model@model\.member=<acrobot\|acrobot_fast\|cartpole\|cartpole_fast\|"
+                             r"darmdn\|dmc\|dmdn\|gym>"):
         compose("logs=x", "model=ensemble")
     cli = subprocess.run([sys.executable, "-m", "gne.fit", "logs=x", "model=ensemble"], capture_output=True,
                          text=True, cwd=ROOT, timeout=120)

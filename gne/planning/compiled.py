@@ -48,6 +48,9 @@ def rollout_fn(policies: ShootingPolicies, step: Step, reward: Reward, score: Sc
     return roll
 
 
+RECOMPILE_LIMIT = 256  # graphs of the rollout one process may hold (torch's default: 8)
+
+
 def compiled_rollout(policies: ShootingPolicies, step: Step, reward: Reward, score: Score, n: int,
                      L: int, device: torch.device) -> Rollout:
     """:func:`rollout_fn` under ``torch.compile`` (CUDA graphs on a GPU); compiled on first call."""
@@ -64,6 +67,10 @@ def compiled_trajopt(roll: Rollout, s: torch.Tensor) -> tuple[torch.Tensor, torc
         (:func:`~gne.planning.shooting.best_rollout`).
     """
     # past torch's recompile limit dynamo would fall back to eager, with eager's draws: a run's
-    # numbers would then depend on what its process compiled before, so that is an error
-    with torch._dynamo.config.patch(fail_on_recompile_limit_hit=True):
+    # numbers would then depend on what its process compiled before, so that is an error. The
+    # limit is per code object: every distinct (explorer, score, model) a process plans with is
+    # one graph of this rollout (a sweep of configs in one process, a test worker), so it is
+    # raised well past torch's 8
+    with torch._dynamo.config.patch(fail_on_recompile_limit_hit=True, recompile_limit=RECOMPILE_LIMIT,
+                                    accumulated_recompile_limit=4 * RECOMPILE_LIMIT):
         return roll(s)

@@ -7,6 +7,7 @@ inside :meth:`Recorder.running` (:mod:`gne.store.lifecycle`).
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import socket
@@ -22,7 +23,7 @@ import torch
 from mlflow.entities import Run
 
 from gne import provenance
-from gne.config import Config, config_hash, flatten, group_hash
+from gne.config import Config, config_hash, flatten, group_hash, trained_guide
 from gne.errors import OwnerLost, describe
 from gne.store import owners
 from gne.store.display import LABEL_TAG, display_tags, lookup_experiments, portable_values
@@ -58,8 +59,10 @@ class Recorder(Resumable, RunLifecycle):
         self.client = store_client(self.uri)
         self.chash = config_hash(cfg)
         self.resolved_yaml = resolved_yaml
-        # the config as strings, paths relative to the project root (no machine's folders)
-        self._flat = portable_values({k: str(v) for k, v in flatten(cfg).items()})
+        # the config as strings, paths relative to the project root (no machine's folders); the
+        # guide as it is trained (value=bootstrap's discount applied), as the hash sees it
+        applied = dataclasses.replace(cfg, guide=trained_guide(cfg))
+        self._flat = portable_values({k: str(v) for k, v in flatten(applied).items()})
         # how the UI names the run (gne.label, the run name): the log lines name it the same way
         self._shown = display_tags(agent, self._flat, provenance.job_overrides(), cfg.env.name, cfg.seed)
         self.run_id: Optional[str] = None
