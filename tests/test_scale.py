@@ -16,7 +16,7 @@ from gne.store import mean_rewards
 from tests.helpers import PROCESSES, ROOT, SERVICES, free_port, gne, store_runs
 
 pytestmark = pytest.mark.slow
-SMOKE = ("budget=smoke",)
+SMOKE = ("budget=smoke", "planner=rs")  # the plain rollout: no compile in each of many jobs
 N = 3  # budget=smoke
 
 

@@ -16,7 +16,7 @@ from tests.helpers import SERVICES, gne, store_runs
 from tests.slurm import LocalSlurm, SlurmError
 
 pytestmark = [pytest.mark.slow, SERVICES]  # one Slurm a host, PostgreSQL
-SMOKE = ("budget=smoke",)
+SMOKE = ("budget=smoke", "planner=rs")  # the plain rollout: no compile in each of many jobs
 # one core and 1 GB per job (the node has 2 CPUs): the sweep runs 2 jobs at a time
 LAUNCH = ("hydra/launcher=slurm", "hydra.launcher.mem_gb=1")
 
