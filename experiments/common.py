@@ -22,7 +22,7 @@ SEEDS = DEFAULT_SEEDS  # 0..4; the paper used at least 4 seeds per agent
 # hide a row on purpose, give it Row(..., unavailable="why").
 
 # gne.run's defaults are now the levers that keep Table 1's numbers (conf/env/<env>.yaml:
-# Acrobot model=acrobot_fast planner=rs_compiled, Cartpole model=cartpole_fast); each
+# Acrobot model=acrobot_fast, Cartpole model=cartpole_fast); each
 # artifact pins the paper's model and plain random shooting (gne.pins.PAPER_CHOICES) for
 # the rows that do not choose the group themselves, so its archived runs keep their config
 # hashes and are reused.

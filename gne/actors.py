@@ -84,8 +84,7 @@ def _ignored(b: Bricks, groups: tuple[str, ...]) -> list[str]:
     """``group=option`` of each of ``groups`` that is not its group's default at its defaults
     (explorer=none counting as the explorer's default too): the bricks a user chose."""
     defaults = {"explorer": ("random", "none"), "planner": ("rs",), "value": ("total",)}
-    # a system's own default planner may compile its rollout (Acrobot's rs_compiled): how the
-    # rollout runs, not a choice the greedy actor could ignore
+    # whether the rollout is compiled says how it runs, not a choice the greedy actor ignores
     not_choices = {"kind", "compile"}
     out = []
     for group in groups:

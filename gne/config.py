@@ -298,7 +298,7 @@ def check_bricks(b: Bricks) -> None:
     # before any work, not at the first decision
     require(not (getattr(b.planner, "compile", False) and getattr(b.value, "kappa", 0.0)),
             "planner.compile=true compiles the plain rollout: it does not combine with value.kappa "
-            "(Acrobot's default planner is rs_compiled: add planner=rs)")
+            "(planner=rs_compiled compiles it: use planner=rs)")
     ACTORS.get(b.actor).check_bricks(b)
 
 

@@ -2,8 +2,8 @@
 from __future__ import annotations
 
 # The model and planner options every run stored before gne.run's defaults became the levers
-# was made with (now conf/env/<env>.yaml overrides them: Acrobot model=acrobot_fast
-# planner=rs_compiled, Cartpole model=cartpole_fast): the paper's model of the system and
+# was made with (now conf/env/<env>.yaml overrides the model: Acrobot model=acrobot_fast,
+# Cartpole model=cartpole_fast): the paper's model of the system and
 # plain random shooting. The artifacts pin them (experiments/common.py) and an
 # archived run's command is re-read with them (gne.store.rehash), so neither changes a hash.
 PAPER_CHOICES = {"model": "{env}", "planner": "rs"}

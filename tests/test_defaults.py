@@ -12,8 +12,7 @@ GE = ("explorer=heating", "value=bootstrap")
 
 
 def test_the_defaults_are_the_measured_levers():
-    assert config_hash(compose(*GE)) == config_hash(compose(*GE, "model=acrobot_fast", "planner=rs",
-                                                            "planner.compile=true"))
+    assert config_hash(compose(*GE)) == config_hash(compose(*GE, "model=acrobot_fast", "planner=rs"))
     assert config_hash(compose("env=cartpole", *GE)) == config_hash(
         compose("env=cartpole", *GE, "model=cartpole", "model.fast_tanh=true"))
     # an option named on the command line wins over the system's
@@ -32,9 +31,9 @@ def test_the_paper_choices_pin_only_the_groups_a_row_leaves_to_the_defaults():
     assert made_with([row]) == (row,)  # twice is once
 
 
-def test_the_compiled_default_refuses_a_disagreement_score_before_any_work():
+def test_the_compiled_rollout_refuses_a_disagreement_score_before_any_work():
     with pytest.raises(ConfigError, match="value.kappa .*planner=rs"):
-        compose("model=ensemble", "value.kappa=1")
+        compose("model=ensemble", "value.kappa=1", "planner=rs_compiled")
     assert compose("model=ensemble", "value.kappa=1", "planner=rs").value.kappa == 1
 
 

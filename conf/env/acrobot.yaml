@@ -1,9 +1,10 @@
 # gymnasium's Acrobot dynamics, the paper's continuous reward, fixed T, no termination
 defaults:
-  # gne.run's defaults for Acrobot: the levers that keep Table 1's numbers (the capped fit,
-  # the compiled rollout); model=acrobot planner=rs are the paper's (what Table 1 ran)
+  # gne.run's default model for Acrobot: the capped fit, a lever that keeps Table 1's numbers;
+  # model=acrobot is the paper's (what Table 1 ran). The compiled rollout (planner=rs_compiled)
+  # is not a default: each episode's planner compiles a new graph, and a process that plans
+  # many episodes or runs passes dynamo's recompile limit
   - override /model@_global_.model: acrobot_fast
-  - override /planner@_global_.planner: rs_compiled
   - _self_
 name: acrobot
 id: Acrobot-v1

@@ -160,7 +160,7 @@ class RSConfig(IdeasConfig):
         super().check()
         require(not (self.compile and self.keep_best),
                 "planner.compile=true compiles the plain rollout: it does not combine with "
-                "planner.keep_best=true (Acrobot's default planner is rs_compiled: add planner=rs)")
+                "planner.keep_best=true (planner=rs_compiled compiles it: use planner=rs)")
 
 
 @PLANNERS.register(RSConfig, name="rs")
