@@ -40,7 +40,7 @@ def auth_env(folder: Path) -> dict[str, str]:
                    "authorization_function = mlflow.server.auth:authenticate_request_basic_auth\n"
                    "grant_default_workspace_access = false\n")
     ini.chmod(0o600)
-    key = folder / "flask.key"  # the auth app's CSRF secret, kept so a restart keeps sessions
+    key = folder / "flask.key"  # the auth app's CSRF secret, kept so a restart keeps logged-in clients
     if not key.exists():
         key.write_text(secrets.token_hex(32))
         key.chmod(0o600)

@@ -13,6 +13,7 @@ This module imports neither torch nor MLflow: it checks a request in microsecond
 """
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import json
 import math
@@ -55,9 +56,9 @@ class Limits:
 
     def check(self) -> None:
         """Refuse limits that admit nothing."""
-        for name in ("max_rows", "max_bytes", "time_limit_s"):
-            if not getattr(self, name) > 0:
-                raise RequestError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name, value in dataclasses.asdict(self).items():
+            if not value > 0:
+                raise RequestError(f"{name} must be > 0, got {value}")
 
 
 def quote(value: Any) -> str:
