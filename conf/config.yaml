@@ -12,6 +12,8 @@ defaults:
   # last: Hydra resolves the defaults from the bottom, so a nested default (model=ensemble's
   # member: ${env}) sees the env's choice only if env comes after the overridden groups
   - env: acrobot
+  - preset: none
+  - optional preset_env: ${preset}_${env}
   - _self_
 
 seed: 0

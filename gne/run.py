@@ -27,6 +27,7 @@ from gne.cli import cli
 from gne.config import Config, register, validate
 from gne.errors import ConfigError, JobKilled
 from gne.guards import check_reward
+from gne.planning.compiled import fresh_graphs
 from gne.runners.common import EpisodeLog
 from gne.seeds import expand_seed_ranges
 from gne.store import Recorder, current_run_id, mean_rewards
@@ -65,6 +66,7 @@ def run(cfg: DictConfig) -> float:
     if signum is not None:  # a job that a stopped sweep had queued
         raise JobKilled(f"not started: the sweep was stopped by signal {signum}")
     torch.set_num_threads(c.threads)  # joblib reuses workers: set it every job
+    fresh_graphs()  # a sweep's jobs in one process each start under the recompile limit
     if mlflow.active_run() is not None:  # likewise a stale active run from a previous job
         mlflow.end_run()
     system = make_system(c.env, c.budget.T)

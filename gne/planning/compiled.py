@@ -15,6 +15,7 @@ default. Measured in ``bench/bench_compile.py`` (docs/benchmarks.md).
 """
 from __future__ import annotations
 
+import sys
 from typing import Callable
 
 import torch
@@ -49,6 +50,15 @@ def rollout_fn(policies: ShootingPolicies, step: Step, reward: Reward, score: Sc
 
 
 RECOMPILE_LIMIT = 256  # graphs of the rollout one process may hold (torch's default: 8)
+
+
+def fresh_graphs() -> None:
+    """Forget the graphs compiled so far (``torch._dynamo.reset``): called as each run starts, so
+    a sweep's jobs in one process (Hydra's basic launcher, a test worker) each start with
+    :data:`RECOMPILE_LIMIT` graphs to spend. What a run computes does not depend on the graphs
+    an earlier run left (:func:`compiled_trajopt`)."""
+    if "torch._dynamo" in sys.modules:  # nothing compiled yet: importing dynamo costs seconds
+        torch._dynamo.reset()
 
 
 def compiled_rollout(policies: ShootingPolicies, step: Step, reward: Reward, score: Score, n: int,

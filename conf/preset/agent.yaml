@@ -1,0 +1,4 @@
+# @package _global_
+defaults:
+  - override /explorer: heating
+  - override /value: bootstrap
