@@ -78,8 +78,8 @@ REPORT_ARGS = $(if $(SEEDS),--seeds $(SEEDS)) $(if $(call yes,$(QUICK)),--quick)
 	$(if $(URI),--uri $(URI)) $(if $(EXPERIMENT),--experiment $(EXPERIMENT)) \
 	$(foreach s,$(SET),--set $(s)) $(if $(OUT),--out $(OUT)) $(if $(ROWS),--rows "$(ROWS)")
 
-.PHONY: table1 table6 ablation future early beyond levers fig6 fig6b fig8 fig8t fig9 fig9_model fig10 frontier figures report
-table1 table6 ablation future early beyond levers fig6 fig6b fig8 fig8t fig9 fig9_model fig10 frontier: venv
+.PHONY: table1 table6 agent ablation future early beyond levers fig6 fig6b fig8 fig8t fig9 fig9_model fig10 frontier figures report
+table1 table6 agent ablation future early beyond levers fig6 fig6b fig8 fig8t fig9 fig9_model fig10 frontier: venv
 	$(PY) -m gne.report.make $@ $(REPORT_ARGS)
 
 figures: venv

@@ -49,9 +49,12 @@ def _rbar_str(r: Optional[float]) -> str:
     return "r̄" if r is None else f"{r:g}"
 
 
-def cells(row: TableRow, with_paper: bool) -> dict[str, str]:
+def cells(row: TableRow, with_paper: bool, worst: bool = False) -> dict[str, str]:
     mar, mrcp = fmt_pooled(row.pooled)
-    out = {"agent": row.label, "MAR ↑": mar, "MRCP ↓": mrcp, "seeds": str(row.pooled.m)}
+    out = {"agent": row.label, "MAR ↑": mar}
+    if worst:  # what an engineer's one campaign may meet
+        out["worst MAR"] = f"{min(row.pooled.mar):.3f}" if row.pooled.m else DASH
+    out |= {"MRCP ↓": mrcp, "seeds": str(row.pooled.m)}
     if with_paper:
         out["paper MAR"], out["paper MRCP"] = _paper_cells(row.paper)
     out["budget (N,T,n,L)"] = row.budget_str
@@ -96,15 +99,16 @@ def on_test_episodes(rows: Sequence[TableRow]) -> bool:
 
 
 def markdown(rows: Sequence[TableRow], title: str = "", notes: Sequence[str] = (),
-             with_paper: bool = True) -> str:
-    """One table per env; the MRCP header names r̄ when the env's rows agree on it."""
+             with_paper: bool = True, worst: bool = False) -> str:
+    """One table per env; the MRCP header names r̄ when the env's rows agree on it; ``worst``:
+    a column of the lowest seed's MAR."""
     lines = [f"## {title}", ""] if title else []
     for env, group in sections(rows):
         rbars = {r.rbar for r in group if r.rbar is not None}
         rbar = rbars.pop() if len(rbars) == 1 else None
         records = []
         for r in group:
-            c = cells(r, with_paper)
+            c = cells(r, with_paper, worst)
             if rbar is None and r.rbar is not None:  # mixed r̄ within an env: say it per row
                 c["MRCP ↓"] = f"{c['MRCP ↓']} (r̄={r.rbar:g})"
             records.append(c)
@@ -120,7 +124,8 @@ def markdown(rows: Sequence[TableRow], title: str = "", notes: Sequence[str] = (
         score = ("MAR: mean reward over the last ⌊N/2⌋ episodes, per seed; MRCP(r̄): system-access "
                  "steps before the first episode whose centred 5-episode mean exceeds r̄, per seed "
                  "(inf: never). Cells:")
-    lines.append(score + " mean ± 1.645·s/√m over the m seeds (– : one seed). min/seed: "
+    worst_s = "worst MAR: the lowest seed's. " if worst else ""
+    lines.append(score + " mean ± 1.645·s/√m over the m seeds (– : one seed). " + worst_s + "min/seed: "
                  "median over seeds of a run's wall minutes (its episodes' summed: not the time an "
                  "interrupted run lay stopped); CPU min/seed: the same of its process's CPU minutes "
                  "(at threads=1 what a run cost where others shared the cores, which its wall "
@@ -132,8 +137,9 @@ def _num(x: Optional[float]) -> Optional[float]:
     return None if x is None or (isinstance(x, float) and math.isnan(x)) else x
 
 
-def dataframe(rows: Sequence[TableRow]) -> pd.DataFrame:
-    """Machine-readable: numbers per column (inf for an MRCP never reached, empty for n/a)."""
+def dataframe(rows: Sequence[TableRow], worst: bool = False) -> pd.DataFrame:
+    """Machine-readable: numbers per column (inf for an MRCP never reached, empty for n/a);
+    ``worst``: a ``mar_worst`` column after ``mar_ci90``."""
     recs = []
     for r in rows:
         p = r.pooled
@@ -144,6 +150,7 @@ def dataframe(rows: Sequence[TableRow]) -> pd.DataFrame:
         recs.append({
             "env": r.env, "agent": r.agent, "variant": r.variant,
             "mar": _num(mar), "mar_ci90": _num(mar_ci),
+            **({"mar_worst": min(p.mar) if p.m else None} if worst else {}),
             "mrcp": _num(mrcp), "mrcp_ci90": _num(mrcp_ci),
             "rbar": r.rbar, "seeds": p.m, "seed_list": " ".join(map(str, p.seeds)),
             "mrcp_reached": p.reached,
@@ -163,13 +170,13 @@ def dataframe(rows: Sequence[TableRow]) -> pd.DataFrame:
 
 
 def write(rows: Sequence[TableRow], prefix: Path, title: str = "", notes: Sequence[str] = (),
-          with_paper: bool = True) -> tuple[Path, Path]:
+          with_paper: bool = True, worst: bool = False) -> tuple[Path, Path]:
     """``prefix``.md and ``prefix``.csv (written to a temporary name, then moved)."""
     prefix = Path(prefix)
     prefix.parent.mkdir(parents=True, exist_ok=True)
     md, csv = prefix.with_name(prefix.name + ".md"), prefix.with_name(prefix.name + ".csv")
-    for path, text in ((md, markdown(rows, title, notes, with_paper)),
-                       (csv, dataframe(rows).to_csv(index=False))):
+    for path, text in ((md, markdown(rows, title, notes, with_paper, worst)),
+                       (csv, dataframe(rows, worst).to_csv(index=False))):
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text(text, encoding="utf-8")
         tmp.replace(path)

@@ -144,8 +144,10 @@ def protocol(exp: Experiment, quick: bool, extra: Sequence[str]) -> str:
 
 def write_artifact(exp: Experiment, table: Sequence[TableRow], prefix: Path, uri: str, title: str,
                    notes: Sequence[str]) -> None:
-    """``prefix``.md / .csv (printed too), then the kind's figure ``prefix``.png."""
-    md, csv = write_table(table, prefix, title, notes)
-    print("\n" + markdown(table, title, notes))
+    """``prefix``.md / .csv (printed too), then the kind's figure ``prefix``.png;
+    ``exp.options["worst"]``: a worst-seed MAR column."""
+    worst = bool(exp.options.get("worst", False))
+    md, csv = write_table(table, prefix, title, notes, worst=worst)
+    print("\n" + markdown(table, title, notes, worst=worst))
     print(f"wrote {md} and {csv}")
     figure(exp, table, prefix, uri, title)
