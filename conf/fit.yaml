@@ -3,11 +3,15 @@
 # (docs/campaign.md). The brick groups are the loop's. No env group (the system is a file):
 # model=ensemble names its members' model, model@model.member=acrobot (gne.fit says so).
 # guide: dqn for a system with discrete actions, sac for a box, unless guide= says.
+# The defaults are gne's agent (preset=agent in gne.run): G&E on the fast fit
+# (model=acrobot_fast: the fit capped once 2 400 transitions are in). Not its compiled rollout:
+# a served actor's first decision would compile it (seconds), and one graph cannot be cut by a
+# request's deadline.
 defaults:
   - base_fit
   - system: acrobot
   - budget: acrobot
-  - model: acrobot
+  - model: acrobot_fast
   - guide: dqn
   - explorer: heating
   - planner: rs
