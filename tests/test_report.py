@@ -387,6 +387,22 @@ def test_rows_that_fail_are_reported_and_the_table_still_renders(store, tmp_path
     assert "| launched |" in md and "| invalid |" in md
 
 
+def test_the_agent_preset_is_the_levers_rows_and_its_table1_rows_are_table1s(store):
+    """preset=agent composes to the levers rows' configs (their archived seeds are the agent's),
+    and the agent table's Table 1 rows keep Table 1's pins."""
+    def hashes(name):
+        return {p.row.label: config_hash(p.config)
+                for p in plan(load_experiment(name), store, EXP, seeds=[0], check_actor=False)
+                if p.config is not None}
+
+    ha, hl, h1 = hashes("agent"), hashes("levers"), hashes("table1")
+    assert ha["gne's agent, DQN(n=100,L=10)-G&E"] == hl["DQN(n=100,L=10)-G&E, fast fit + compiled rollout"]
+    assert ha["gne's agent, SAC(n=500,L=20)-G&E"] == hl["SAC(n=500,L=20)-G&E, fast tanh"]
+    for label in ("DQN(n=100,L=10)-Guide&Explore", "SAC(n=500,L=20)-Guide&Explore"):
+        assert ha[label] == h1[label] != ha[f"gne's agent, {label.split('-')[0]}-G&E"]
+    assert load_experiment("agent").rows[0].seeds == tuple(range(10))
+
+
 def test_experiment_definitions_compose(store):
     names = available()
     assert {"table1", "table6", "fig6", "fig8", "fig9", "frontier"} <= set(names)
