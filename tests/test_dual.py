@@ -55,6 +55,10 @@ def test_the_guide_learns_the_planners_choices_on_the_real_states():
     stats = guide.learn(ToyModel(), [random, chosen])
     assert stats["guide_imitation_loss"] < 0.05
     assert (guide.act(torch.as_tensor(obs[:-1])) == 1).all()
+    # after the random episode alone (a run's episode 1) nothing is the planner's: no loss, not
+    # a nan that stops the run
+    first = DQNGuide(cfg, system, seed=0)
+    assert "guide_imitation_loss" not in first.learn(ToyModel(), [random])
     # off: nothing imitated, no loss reported
     off = DQNGuide(DQNConfig(steps_per_episode=0, n_envs=4, net_arch=[16]), system, seed=0)
     assert "guide_imitation_loss" not in off.learn(ToyModel(), [random, chosen])

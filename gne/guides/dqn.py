@@ -164,9 +164,10 @@ class DQNGuide(Guide):
             stats["guide_steps"] = float(steps)
         if self.cfg.imitate_steps:
             obs, acts = planner_choices(traces)
-            stats["guide_imitation_loss"] = imitate(
-                self.agent.q_net, self.agent.policy.optimizer, obs, acts, self.cfg.imitate_steps,
-                self.cfg.batch_size, self.cfg.imitate_margin, self.device)
+            if len(obs):  # after the random episode alone nothing is the planner's: no loss (not nan)
+                stats["guide_imitation_loss"] = imitate(
+                    self.agent.q_net, self.agent.policy.optimizer, obs, acts, self.cfg.imitate_steps,
+                    self.cfg.batch_size, self.cfg.imitate_margin, self.device)
         self.train_seconds = time.perf_counter() - t0  # the imitation steps included
         return {"guide_seconds": self.train_seconds, **stats}
 
