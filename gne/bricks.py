@@ -166,6 +166,15 @@ class Guide(Protocol):
         """V(s) [n] of obs [n, d_s], for BOOTSTRAP."""
         ...
 
+    def uncertain(self) -> bool:
+        """Whether it models its value uncertainty σ_Q (:meth:`optimistic_value` reads it)."""
+        return False
+
+    def optimistic_value(self, obs: torch.Tensor, kappa: float) -> torch.Tensor:
+        """max_a [Q(s, a) + κ·σ_Q(s, a)] [n] of obs [n, d_s]; without an uncertainty (σ_Q = 0)
+        its :meth:`value`."""
+        return self.value(obs)
+
     def act(self, obs: torch.Tensor) -> torch.Tensor:
         """The greedy guide on obs [n, d_s]: argmax_a Q(s, a) [n], or μ(s) [n, d_a]."""
         ...

@@ -12,7 +12,7 @@ import copy
 import io
 import time
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Optional, cast
 
 import numpy as np
 import torch
@@ -20,6 +20,7 @@ import torch
 from gne.bricks import GUIDES, Guide
 from gne.config import APPLIED, DYNA, NEUTRAL, GuideConfig, positive, require
 from gne.guides.dual import imitate, planner_choices
+from gne.guides.heads import HeadsDQN, HeadsQNetwork, heads_fn, q_spread
 from gne.guides.replay import add_real_transitions
 from gne.guides.sb3_fast import LeanDQN
 from gne.models.model_env import ModelVecEnv
@@ -69,6 +70,11 @@ class DQNConfig(GuideConfig):
     # states (0: off, hash-neutral); the margin m in Q's units
     imitate_steps: int = field(default=0, metadata={**DYNA, **NEUTRAL})
     imitate_margin: float = field(default=0.8, metadata={**DYNA, **NEUTRAL})
+    # the guide's value uncertainty (gne/guides/heads.py): K bootstrapped Q heads on a shared
+    # torso, each trained on its own Bernoulli(head_p) sample of the buffer; Q is their mean,
+    # σ_Q their spread (value.kappa_v reads it). 1: one head, today's guide (hash-neutral)
+    q_heads: int = field(default=1, metadata=NEUTRAL)
+    head_p: float = field(default=0.5, metadata=NEUTRAL)
 
     def steps_at(self, episodes: int) -> int:
         """Model steps of the training that follows ``episodes`` real episodes (the random
@@ -88,6 +94,10 @@ class DQNConfig(GuideConfig):
                 "guide.front_steps needs guide.front_episodes >= 1 (the episodes it applies to)")
         require(self.imitate_steps >= 0, f"guide.imitate_steps must be >= 0, got {self.imitate_steps}")
         require(self.imitate_margin >= 0, f"guide.imitate_margin must be >= 0, got {self.imitate_margin}")
+        require(self.q_heads >= 1, f"guide.q_heads must be >= 1, got {self.q_heads}")
+        require(0.0 < self.head_p <= 1.0, f"guide.head_p must be in (0, 1], got {self.head_p}")
+        require(self.q_heads >= 2 or self.head_p == 0.5,
+                f"guide.head_p={self.head_p} samples the buffer per Q head: it needs guide.q_heads >= 2")
         require(0.0 <= self.gamma <= 1.0, f"guide.gamma must be in [0, 1], got {self.gamma}")
         require(all(h >= 1 for h in self.net_arch), f"guide.net_arch must be positive layer sizes, got {self.net_arch}")
 
@@ -125,11 +135,21 @@ class DQNGuide(Guide):
         self.agent: Optional[LeanDQN] = None
         self.train_seconds = 0.0
 
+    @classmethod
+    def model_free(cls, cfg: DQNConfig) -> Optional[str]:
+        if cfg.q_heads > 1:  # its checkpoint is HeadsDQN's, and only a planner reads σ_Q
+            return "guide.q_heads is the planner's value uncertainty: leave guide.q_heads=1"
+        return None
+
     @staticmethod
     def sb3(c: DQNConfig, env, seed: int, device: torch.device | str = "cpu") -> LeanDQN:
         """SB3 DQN with every knob from the guide config (Table 3 names), as LeanDQN: SB3's
         learning rule without its per-step overhead (bit for bit SB3's DQN unless
-        ``fused_adam``; gne/guides/sb3_fast.py)."""
+        ``fused_adam``; gne/guides/sb3_fast.py); with ``q_heads`` >= 2 its bootstrapped-heads
+        subclass (gne/guides/heads.py, masks drawn from ``seed``)."""
+        if c.q_heads > 1:
+            return HeadsDQN("MlpPolicy", env, n_heads=c.q_heads, head_p=c.head_p, mask_seed=seed,
+                            fused_adam=c.fused_adam, device=device, **dqn_knobs(c, seed))
         return LeanDQN("MlpPolicy", env, fused_adam=c.fused_adam, device=device, **dqn_knobs(c, seed))
 
     def _env(self, model, traces, seed: int) -> ModelVecEnv:
@@ -168,6 +188,10 @@ class DQNGuide(Guide):
                 self.agent.q_net, self.agent.policy.optimizer, obs, acts, self.cfg.imitate_steps,
                 self.cfg.batch_size, self.cfg.imitate_margin, self.device)
         self.train_seconds = time.perf_counter() - t0  # the imitation steps included
+        if self.cfg.q_heads > 1:  # the scale value.kappa_v multiplies, on the real states
+            states = torch.as_tensor(np.concatenate([tr.obs for tr in traces]), device=self.device)
+            mean, std = self.q_stats(states)
+            stats["guide_q_std"] = float(std.gather(-1, mean.argmax(-1, keepdim=True)).mean())
         return {"guide_seconds": self.train_seconds, **stats}
 
     @torch.inference_mode()
@@ -177,6 +201,25 @@ class DQNGuide(Guide):
         # LeanDQN's direct path (flat Box observations: straight to the MLP, the same tensors
         # as SB3's QNetwork.forward) saves the wrapper's calls on the planner's hot path
         return self.agent._lean_q_fn(self.agent.q_net)(obs)
+
+    @torch.inference_mode()
+    def q_stats(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The Q heads' mean and spread σ_Q for a batch: [n, d_s] -> ([n, |A|], [n, |A|]);
+        one head (``guide.q_heads=1``): (Q, 0)."""
+        assert self.agent is not None, "the guide has not learned yet"
+        if not isinstance(self.agent, HeadsDQN):
+            q = self.q_values(obs)
+            return q, torch.zeros_like(q)
+        net = cast(HeadsQNetwork, self.agent.q_net)  # HeadsDQN's policy builds HeadsQNetworks
+        return q_spread(heads_fn(net, self.agent.observation_space)(obs))
+
+    def uncertain(self) -> bool:
+        return self.cfg.q_heads > 1
+
+    def optimistic_value(self, obs: torch.Tensor, kappa: float) -> torch.Tensor:
+        """max_a [Q(s, a) + κ·σ_Q(s, a)] [n] of obs [n, d_s]: V with κ·σ_Q of optimism."""
+        mean, std = self.q_stats(obs)
+        return (mean + kappa * std).max(-1).values
 
     def dist(self, obs: torch.Tensor) -> torch.distributions.Categorical:
         """Categorical(softmax(Q̃)): heating it to T gives softmax(Q̃/T) (paper App. A.3)."""
@@ -209,5 +252,6 @@ class DQNGuide(Guide):
     def load_state_dict(self, state: Optional[dict]) -> None:
         if state is None:
             return
-        self.agent = LeanDQN.load(io.BytesIO(state["sb3"]), device=self.device)
+        cls = HeadsDQN if self.cfg.q_heads > 1 else LeanDQN  # the class sb3() built
+        self.agent = cls.load(io.BytesIO(state["sb3"]), device=self.device)
         self.agent.load_replay_buffer(io.BytesIO(state["buffer"]))

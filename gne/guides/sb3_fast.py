@@ -126,6 +126,11 @@ class LeanReplayMixin(OffPolicyAlgorithm):
 
     def _lean_sample(self, batch_size: int, views: tuple[th.Tensor, ...]):
         """SB3's ``ReplayBuffer.sample`` (same RNG draws, same transitions), one gather each."""
+        return self._lean_sample_indexed(batch_size, views)[:5]
+
+    def _lean_sample_indexed(self, batch_size: int, views: tuple[th.Tensor, ...]):
+        """:meth:`_lean_sample` and the flat buffer slots it drew, [B] int64 on the CPU (what
+        per-slot data beside the buffer, e.g. bootstrap masks, is indexed with)."""
         rb = self.replay_buffer
         assert rb is not None, "sampling before the replay buffer exists"
         upper = rb.buffer_size if rb.full else rb.pos
@@ -137,7 +142,7 @@ class LeanReplayMixin(OffPolicyAlgorithm):
         out: tuple[th.Tensor, ...] = (obs, actions, next_obs, dones, rewards.reshape(-1, 1))
         if self.device.type != "cpu":
             out = tuple(t.to(self.device, non_blocking=True) for t in out)
-        return out
+        return (*out, idx)
 
 
 class LeanDQN(LeanReplayMixin, DQN):

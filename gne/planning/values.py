@@ -4,16 +4,20 @@ Either takes ``kappa`` (κ): the score plus κ·Σ_t u_t, u_t the model's per-st
 along the rollout (an ensemble's, gne/models/ensemble.py): κ > 0 is optimistic (it seeks what
 the model does not know yet: exploration), κ < 0 pessimistic (it avoids it: robustness).
 κ = 0, the default, is the paper's score; a model without members disagrees nowhere (u = 0).
+BOOTSTRAP's ``kappa_v`` (κ_V) is the same idea for the guide's value: V(s_L) = max_a [Q(s_L, a)
++ κ_V·σ_Q(s_L, a)], σ_Q the spread of its bootstrapped Q heads (``guide.q_heads``,
+gne/guides/heads.py): κ_V > 0 steers towards the end states whose value the guide is unsure of.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Callable, Optional
 
 import torch
 
 from gne.bricks import VALUES, Score
-from gne.config import NEUTRAL, ValueConfig
+from gne.config import NEUTRAL, ValueConfig, require
 
 
 def total_reward(rewards: torch.Tensor) -> torch.Tensor:
@@ -70,6 +74,8 @@ class BootstrapConfig(ValueConfig):
     kind: str = "bootstrap"
     alpha: float = 1.0  # weight of V(s_L)
     kappa: float = field(default=0.0, metadata=NEUTRAL)  # κ: weight of the summed disagreement
+    # κ_V: weight of the guide's value uncertainty σ_Q in V(s_L) (0: the paper's V)
+    kappa_v: float = field(default=0.0, metadata=NEUTRAL)
     # V is the guide's own value, so the guide trains with its bootstrap discount
     # (gne.config.trained_guide reads it when the guide is built, as NEEDS_GUIDE says)
 
@@ -82,6 +88,11 @@ class Bootstrap(Score):
     def __init__(self, cfg: BootstrapConfig, guide):
         self.value, self.alpha, self.kappa = guide.value, cfg.alpha, cfg.kappa
         self.wants_spread = bool(cfg.kappa)
+        if cfg.kappa_v:
+            # a guide without σ_Q would make κ_V silently nothing
+            require(guide.uncertain(), f"value.kappa_v={cfg.kappa_v} weighs the guide's value uncertainty: "
+                                       "it needs guide=dqn with guide.q_heads >= 2")
+            self.value = partial(guide.optimistic_value, kappa=cfg.kappa_v)
 
     def __call__(self, rewards: torch.Tensor, last_obs: torch.Tensor,
                  spread: Optional[torch.Tensor] = None) -> torch.Tensor:
