@@ -74,4 +74,11 @@ FUTURE = (
     # loss (margin 0.8 in Q's units) towards the planner's chosen actions on the real states
     Row("DQN-G&E, DMDN, dual policy iteration (500 steps, m=0.8)",
         [*GE, *FIT, "guide.imitate_steps=500", "guide.imitate_margin=0.8"]),
+    # (a) value uncertainty for exploration: 5 bootstrapped Q heads (gne/guides/heads.py), the
+    # guide's Q their mean, and the bootstrap score optimistic where they disagree: V(s_L) =
+    # max_a Q + κ_V·σ_Q. κ_V = 10 from σ_Q's scale in seed 0's first episodes: across the n
+    # rollouts σ_Q(s_L) varies ≈ 1/70 of what the scores do, so κ_V·σ_Q moves a choice by
+    # ≈ 1/7 of the scores' spread (κ_V = 1 would change next to none)
+    Row("DQN-G&E, DMDN, value uncertainty (K=5 heads, κ_V=10)",
+        [*GE, *FIT, "guide.q_heads=5", "value.kappa_v=10"]),
 )
