@@ -81,4 +81,6 @@ FUTURE = (
     # ≈ 1/7 of the scores' spread (κ_V = 1 would change next to none)
     Row("DQN-G&E, DMDN, value uncertainty (K=5 heads, κ_V=10)",
         [*GE, *FIT, "guide.q_heads=5", "value.kappa_v=10"]),
+    # its control: the same 5 heads, no optimism (κ_V = 0): what the heads' mean Q does alone
+    Row("DQN-G&E, DMDN, K=5 Q heads, no optimism (κ_V=0)", [*GE, *FIT, "guide.q_heads=5"]),
 )
