@@ -54,16 +54,8 @@ ROWS = (
     Row("DQN-G&E, ensemble E=3 mean, POPLIN-A (i=2)", [*GE, *ensemble(3, "mean"), "planner=poplin"]),
 )
 
-EXPERIMENT = Experiment(
-    name="ablation",
-    title="Ablation: ensemble size, propagation, uncertainty score and planner ideas "
-          "(Acrobot RSActor(n=100,L=10) and DQN(n=100,L=10)-G&E, first 20 episodes, capped fit)",
-    rows=made_with(ROWS),
-    seeds=(0, 1, 2),
-)
-
-# The paper's future work in this protocol, first as their own artifact (experiments/future.py,
-# `make future`): the rows join ROWS (the same runs, reused) once their 3 seeds are archived.
+# The paper's future work in this protocol, also its own artifact (experiments/future.py,
+# `make future`): its rows, 3 seeds each archived, end the ablation table (the same runs).
 FUTURE = (
     # (c) a front-loaded guide schedule, the compute frontier's guide
     # steps where they buy MRCP: 160k model steps in each of the first 5 trainings, 20k after
@@ -83,4 +75,12 @@ FUTURE = (
         [*GE, *FIT, "guide.q_heads=5", "value.kappa_v=10"]),
     # its control: the same 5 heads, no optimism (κ_V = 0): what the heads' mean Q does alone
     Row("DQN-G&E, DMDN, K=5 Q heads, no optimism (κ_V=0)", [*GE, *FIT, "guide.q_heads=5"]),
+)
+
+EXPERIMENT = Experiment(
+    name="ablation",
+    title="Ablation: ensemble size, propagation, uncertainty score, planner ideas and the paper's future work "
+          "(Acrobot RSActor(n=100,L=10) and DQN(n=100,L=10)-G&E, first 20 episodes, capped fit)",
+    rows=made_with((*ROWS, *FUTURE)),
+    seeds=(0, 1, 2),
 )
