@@ -11,10 +11,13 @@ for that schema::
     class DQNGuide: ...
 
 and ``GUIDES.make(cfg.guide, ...)`` builds whatever the composed config names. An
-implementation may declare ``SMOKE``: the overrides under which a smoke run
-(``budget=smoke``) uses it, quickly — the contract tests (tests/test_contracts.py) run every
-registered implementation that way: records N+1 points, the paper-style name, same seed ->
-same numbers, a killed run resumes to the numbers of an uninterrupted one. Nothing in
+implementation may declare (:class:`Brick`) ``SMOKE``: the overrides under which a smoke run
+(``budget=smoke``) uses it, quickly; ``ACTIONS``: the action types it serves; ``CASES``: its
+further contract cases. The contract tests (tests/test_contracts.py) run every registered
+implementation that way, on a system of each action type it serves, as it is and in each
+case: records N+1 points, the paper-style name, same seed -> same numbers, a killed run
+resumes to the numbers of an uninterrupted one; on a system of another action type it is
+refused before any work. Nothing in
 ``run.py`` or ``actors.py`` tests a brick's ``kind``. Every module of the brick packages is
 imported by :func:`load_bricks`, so a new brick is one new file plus one yaml.
 
@@ -39,6 +42,21 @@ if TYPE_CHECKING:
 # -- the protocols -------------------------------------------------------------------------
 # An implementation subclasses its protocol, so it inherits the defaults of the optional
 # capabilities declared here: nothing outside a brick probes it with getattr.
+
+DISCRETE, CONTINUOUS = "discrete", "continuous"  # the action types a brick may serve
+
+
+class Brick(Protocol):
+    """What every brick declares for the contract tests (tests/test_contracts.py), which run
+    each registered implementation at ``budget=smoke`` on one system of each action type it
+    serves (Acrobot: discrete, Cartpole: continuous), once as it is and once per declared case."""
+
+    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
+    # the action types it serves; on another, building it raises ConfigError before any work
+    ACTIONS: ClassVar[tuple[str, ...]] = (DISCRETE, CONTINUOUS)
+    # its further contract cases, each the overrides of one (e.g. ``("model.sampling=stochastic",)``)
+    CASES: ClassVar[tuple[tuple[str, ...], ...]] = ()
+
 
 Step = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]  # (obs [n, d_s], act [n, ...]) -> next obs [n, d_s]
 Spread = Callable[[], Optional[torch.Tensor]]  # () -> the last step's disagreement [n] or None
@@ -70,13 +88,11 @@ class LearnedReward(Reward, Protocol):
 
 
 @runtime_checkable
-class Model(Protocol):
+class Model(Brick, Protocol):
     """p̂, the system model: LEARN and a batched one-step prediction.
 
     Built as ``MODELS.make(cfg.model, system, device=device)``.
     """
-
-    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
 
     LEARNS: ClassVar[bool] = True  # False: nothing is learned (the true dynamics); the loop skips LEARN
 
@@ -112,7 +128,7 @@ class Model(Protocol):
 
 
 @runtime_checkable
-class Guide(Protocol):
+class Guide(Brick, Protocol):
     """ξ: a model-free policy trained on the model (Dyna-style).
 
     Built as ``GUIDES.make(cfg.guide, system, seed=seed, device=device)``; raises
@@ -122,11 +138,8 @@ class Guide(Protocol):
     ``SB3.load`` (``SB3``: the class ``sb3`` returns).
     """
 
-    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
-
     NAME: ClassVar[str]  # the guide's part of the agent name: "DQN", "SAC"
     SB3: ClassVar[type]  # the stable-baselines3 class sb3() builds
-    DISCRETE: ClassVar[bool]  # True: discrete actions; False: a Box
     NULL: ClassVar[bool] = False  # True: no guide (``guide=none``); an actor that needs one refuses it
 
     @classmethod
@@ -176,13 +189,11 @@ class Guide(Protocol):
 
 
 @runtime_checkable
-class Explorer(Protocol):
+class Explorer(Brick, Protocol):
     """n shooting policies ρ_1..ρ_n as one batched call (row i is ρ_i).
 
     Built as ``EXPLORERS.make(cfg.explorer, action_space, n, guide)``.
     """
-
-    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
 
     NEEDS_GUIDE: ClassVar[bool] = False  # True: it decorates a guide (the actor builds one)
     NULL: ClassVar[bool] = False  # True: no shooting policies (``explorer=none``: nothing to plan over)
@@ -212,10 +223,8 @@ class Plan:
 
 
 @runtime_checkable
-class Score(Protocol):
+class Score(Brick, Protocol):
     """The value of each rollout (TOTALREWARD, BOOTSTRAP)."""
-
-    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
 
     NEEDS_GUIDE: ClassVar[bool] = False  # True: it reads the guide's value
     wants_spread: bool = False  # True: it reads the model's disagreement (planners pass it)
@@ -229,14 +238,12 @@ class Score(Protocol):
 
 
 @runtime_checkable
-class Planner(Protocol):
+class Planner(Brick, Protocol):
     """TRAJOPT: choose the next action from state s by imagined rollouts.
 
     Built once per episode as ``PLANNERS.make(cfg.planner, n, L, explorer, action_space)``
     (a planner may carry state from one decision to the next, e.g. CEM's warm start).
     """
-
-    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
 
     @classmethod
     def agent_name(cls, cfg: Any, n: int, L: int, explorer_label: Optional[str],
@@ -289,13 +296,11 @@ class EpisodePolicy(Protocol):
 
 
 @runtime_checkable
-class Actor(Protocol):
+class Actor(Brick, Protocol):
     """ACTOR: builds the policy deployed on the real system for the next episode.
 
     Built as ``ACTORS.get(cfg.actor)(bricks, system, device)`` (:class:`gne.config.Bricks`).
     """
-
-    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
 
     name: str  # the paper-style agent name (tag ``gne.agent``)
 
@@ -328,10 +333,8 @@ class Actor(Protocol):
 
 
 @runtime_checkable
-class Runner(Protocol):
+class Runner(Brick, Protocol):
     """What one (config, seed) run executes, built as ``Runner(cfg, system)``."""
-
-    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
 
     name: str  # the paper-style agent name
     # "learning": every episode learns from the ones before (a learning curve, MRCP);

@@ -12,7 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import Field, dataclass, field, fields, is_dataclass, replace
-from typing import Any, Optional
+from typing import Any, ClassVar, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
@@ -118,6 +118,11 @@ class BudgetConfig:
 @dataclass
 class BrickConfig:
     """What every brick's schema has: its ``kind`` (the option's name) and range checks."""
+
+    # keys that archived configs of this brick record and this schema no longer has, each with
+    # the value at which leaving it out is the same run (a NEUTRAL knob at its default, or a
+    # knob another schema took over): the archive's rehash drops them (gne/store/rehash.py)
+    RETIRED: ClassVar[dict[str, Any]] = {}
 
     kind: str = MISSING
 

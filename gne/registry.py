@@ -69,18 +69,23 @@ class Registry(Generic[T]):
 
 BRICK_PACKAGES = ("gne.models", "gne.guides", "gne.explorers", "gne.planning", "gne.runners")
 BRICK_MODULES = ("gne.actors",)
+# modules of the brick packages that register nothing and import an optional extra: the brick
+# that needs one imports it when it is built (JAX takes seconds to import, and may be absent)
+LAZY_MODULES = frozenset({"gne.guides.sbx_jax"})
 _loaded = False
 
 
 def load_bricks() -> None:
-    """Import every module of the brick packages, so that each registers itself."""
+    """Import every module of the brick packages (but :data:`LAZY_MODULES`), so that each
+    registers itself."""
     global _loaded
     if _loaded:
         return
     for pkg_name in BRICK_PACKAGES:
         pkg = importlib.import_module(pkg_name)
         for info in pkgutil.iter_modules(pkg.__path__):
-            importlib.import_module(f"{pkg_name}.{info.name}")
+            if f"{pkg_name}.{info.name}" not in LAZY_MODULES:
+                importlib.import_module(f"{pkg_name}.{info.name}")
     for name in BRICK_MODULES:
         importlib.import_module(name)
     _loaded = True

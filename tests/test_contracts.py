@@ -128,11 +128,12 @@ def test_agent_names_are_the_papers(overrides, name):
     assert RUNNERS.get(cfg.runner).agent_name(cfg) == name
 
 
-@pytest.mark.parametrize("name, impl", [pytest.param(n, i, id=f"guide={n}") for n, i in GUIDES.options()
-                                         if n != "none"])
+@pytest.mark.parametrize("name, impl", [pytest.param(n, i, id=f"guide={n}") for n, i in GUIDES.options()])
 def test_guide_names_the_sb3_class_it_builds(name, impl):
     # the model-free runner resumes with Guide.SB3.load: it must be the class sb3() builds
     from gne.systems import make_system
     cfg = compose(*_overrides("guide", _option("guide", name), impl))
+    if impl.model_free(cfg.guide) is not None:
+        pytest.skip(f"guide={name} is no model-free runner's")
     system = make_system(cfg.env, cfg.budget.T)
     assert type(impl.sb3(cfg.guide, system.env, seed=0)) is impl.SB3

@@ -5,6 +5,7 @@ Box [−1, 2] (so that rescaling mistakes show); its exact dynamics serve as the
 """
 import importlib.util
 import random
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -72,12 +73,13 @@ def toy():
     return system, traces
 
 
-def small(**over) -> SACConfig:
+def small(schema: type = SACConfig, **over) -> Any:
+    """A quick config of either SAC guide (``schema``: SACConfig or SBXSACConfig)."""
     base = dict(steps_per_episode=1200, n_envs=8, horizon=20, learning_starts=200,
                 buffer_size=20_000, train_freq=1, gradient_steps=2, batch_size=64,
                 net_arch=[32, 32], learning_rate=3e-3, gamma=0.9, tau=0.05,
                 target_update_interval=1, from_scratch=False)
-    return SACConfig(**{**base, **over})
+    return schema(**{**base, **over})
 
 
 GRID = torch.tensor([[-0.8], [-0.4], [-0.2], [0.2], [0.4], [0.8]])
@@ -132,24 +134,26 @@ def test_act_dist_value_shapes_and_bounds(toy):
     assert torch.allclose(v, q.min(1).values, atol=1e-5)
 
 
-# every backend of the guide resumes exactly (sbx: the optional extra, tests/test_sbx_guide.py)
-BACKENDS = ["sb3", pytest.param("sbx", marks=pytest.mark.skipif(
+# both SAC guides resume exactly (sac_sbx: the optional extra, tests/test_sbx_guide.py)
+GUIDE_OPTIONS = ["sac", pytest.param("sac_sbx", marks=pytest.mark.skipif(
     importlib.util.find_spec("sbx") is None, reason="the sbx extra is not installed"))]
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("option", GUIDE_OPTIONS)
 @pytest.mark.parametrize("from_scratch", [False, True])
-def test_state_dict_round_trip_and_exact_resume(toy, from_scratch, backend):
+def test_state_dict_round_trip_and_exact_resume(toy, from_scratch, option):
     system, traces = toy
-    cfg = small(steps_per_episode=500, from_scratch=from_scratch, backend=backend)
+    schema = next(s for s in GUIDES.schemas() if GUIDES.names.get(s) == option)
+    guide_cls = GUIDES.get(schema())
+    cfg = small(schema, steps_per_episode=500, from_scratch=from_scratch)
     model = ToyModel()
-    uninterrupted = SACGuide(cfg, system, seed=0)
+    uninterrupted = guide_cls(cfg, system, seed=0)
     reseed(10)
     uninterrupted.learn(model, traces[:2])
     state = uninterrupted.state_dict()
     assert (state["buffer"] is None) == from_scratch  # a fresh SAC each episode keeps none
 
-    restored = SACGuide(cfg, system, seed=0)
+    restored = guide_cls(cfg, system, seed=0)
     restored.load_state_dict(state)
     obs = torch.rand(9, 1) * 2 - 1
     assert torch.equal(restored.act(obs), uninterrupted.act(obs))
@@ -166,7 +170,7 @@ def test_state_dict_round_trip_and_exact_resume(toy, from_scratch, backend):
     assert (uninterrupted.agent.num_timesteps >= 1000) == (not from_scratch)
 
     reseed(11)  # and a different episode RNG state gives a different guide
-    other = SACGuide(cfg, system, seed=0)
+    other = guide_cls(cfg, system, seed=0)
     other.load_state_dict(state)
     reseed(12)
     other.learn(model, traces)
@@ -204,7 +208,7 @@ def test_sac_refuses_a_discrete_system():
 
 def test_registered_under_its_schema():
     assert GUIDES.get(SACConfig()) is SACGuide
-    assert SACGuide.NAME == "SAC" and SACGuide.DISCRETE is False
+    assert SACGuide.NAME == "SAC" and SACGuide.ACTIONS == ("continuous",)
 
 
 @pytest.mark.parametrize("over, key", [

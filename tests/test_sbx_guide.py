@@ -1,7 +1,10 @@
-"""The SAC guide on SBX (``guide.backend=sbx``, gne/guides/sbx_sac.py): it learns, its torch
-copy reads as SBX's own networks do, its target critics count SB3's interval, its checkpoint
-names it (exact resume: tests/test_sac.py, over both backends), and the configs it cannot
-serve say so. The toy system is tests/test_sac.py's."""
+"""The SAC guide on SBX (``guide=sac_sbx``, gne/guides/sac_sbx.py, its JAX code in
+gne/guides/sbx_jax.py): it learns, its torch copy reads as SBX's own networks do, its target
+critics count SB3's interval, its checkpoint is its own (exact resume: tests/test_sac.py, over
+both SAC guides), its archived runs keep their hashes, and the configs it cannot serve say so.
+The toy system is tests/test_sac.py's."""
+from dataclasses import fields
+
 import numpy as np
 import optax
 import pytest
@@ -11,9 +14,10 @@ pytest.importorskip("sbx")
 
 from test_sac import GRID, ToyModel, model_return, reseed, small, toy  # noqa: E402, F401
 
-from gne.config import ConfigError, compose  # noqa: E402
+from gne.config import ConfigError, compose, config_hash  # noqa: E402
 from gne.guides.sac import SACConfig, SACGuide  # noqa: E402
-from gne.guides.sbx_sac import SBXSAC  # noqa: E402
+from gne.guides.sac_sbx import SBXSACConfig, SBXSACGuide  # noqa: E402
+from gne.guides.sbx_jax import SBXSAC  # noqa: E402
 from gne.runners.model_free import ModelFreeRunner  # noqa: E402
 from gne.systems import make_system  # noqa: E402
 
@@ -22,7 +26,7 @@ from gne.systems import make_system  # noqa: E402
 def learned(toy):  # noqa: F811 (the fixture imported above)
     system, traces = toy
     reseed(0)
-    guide = SACGuide(small(steps_per_episode=2400, backend="sbx"), system, seed=0)
+    guide = SBXSACGuide(small(SBXSACConfig, steps_per_episode=2400), system, seed=0)
     stats = guide.learn(ToyModel(), traces)
     return guide, stats
 
@@ -73,57 +77,80 @@ def jax_leaves(tree):
     return jax.tree_util.tree_leaves(tree)
 
 
-def test_a_checkpoint_names_its_backend(learned, toy):  # noqa: F811 (the fixture imported above)
-    """Exact resume is tests/test_sac.py's, over both backends."""
+def test_a_checkpoint_is_its_own(learned, toy):  # noqa: F811 (the fixture imported above)
+    """Exact resume is tests/test_sac.py's, over both SAC guides."""
     state = learned[0].state_dict()
-    assert state["backend"] == "sbx" and state["buffer"] is not None
-    with pytest.raises(ConfigError, match="trained by guide.backend=sbx, not sb3"):
+    assert "sbx" in state and "sb3" not in state and state["buffer"] is not None
+    with pytest.raises(ConfigError, match="not trained by guide=sac "):
         SACGuide(small(), toy[0], seed=0).load_state_dict(state)
+    with pytest.raises(ConfigError, match="not trained by guide=sac_sbx"):
+        SBXSACGuide(small(SBXSACConfig), toy[0], seed=0).load_state_dict({"sb3": b"", "buffer": None})
 
 
 @pytest.mark.parametrize("over, key", [
-    (dict(backend="jax"), "guide.backend must be 'sb3' or 'sbx', got 'jax'"),
-    (dict(backend="sbx", fused_adam=True), "guide.fused_adam is LeanSAC's"),
+    (dict(backend="jax"), r"guide.kind and guide.backend of guide=sac_sbx are its hash's \(sac, sbx\)"),
+    (dict(kind="sac_sbx"), "guide=sac is LeanSAC's SAC"),
+    (dict(xla_threads=-1), "guide.xla_threads must be >= 0"),
 ])
 def test_config_errors_name_the_key(over, key):
     with pytest.raises(ConfigError, match=key):
-        SACConfig(**over).check()
+        SBXSACConfig(**over).check()
+
+
+def test_the_sbx_knobs_are_its_own():
+    # a knob of the other SAC guide is no knob of this one (Hydra refuses it by name)
+    for guide, knob in (("sac", "guide.xla_threads=1"), ("sac", "guide.backend=sbx"),
+                        ("sac_sbx", "guide.fused_adam=true")):
+        with pytest.raises(Exception, match=knob.split("=")[0].split(".")[1]):
+            compose("env=cartpole", f"guide={guide}", knob)
 
 
 def test_the_model_free_runner_refuses_sbx():
-    cfg = compose("env=cartpole", "guide=sac_paper", "runner=model_free", "guide.backend=sbx")
-    with pytest.raises(ConfigError, match="guide.backend=sbx is the Dyna guide's only"):
+    cfg = compose("env=cartpole", "guide=sac_sbx", "runner=model_free")
+    with pytest.raises(ConfigError, match="guide=sac_sbx is a Dyna guide only"):
         ModelFreeRunner(cfg, make_system(cfg.env, cfg.budget.T))
 
 
-def test_the_backend_keeps_sb3_hashes_and_changes_its_own():
-    from gne.config import config_hash
-    base = ["env=cartpole", "guide=sac", "explorer=heating", "value=bootstrap"]
-    assert config_hash(compose(*base)) == config_hash(compose(*base, "guide.backend=sb3"))
-    assert config_hash(compose(*base)) != config_hash(compose(*base, "guide.backend=sbx"))
+# the archived runs of guide=sac_sbx (experiments/levers.py), seed 0: (overrides, config hash)
+ARCHIVED = [
+    (("explorer=heating", "value=bootstrap"), "81a35ad0df51e294"),
+    (("explorer=heating", "value=bootstrap", "model.fast_tanh=true"), "7d09e78614383d7d"),
+    (("explorer=heating", "value=bootstrap", "guide.xla_threads=0"), "53f5ab187ea2f2e8"),
+    (("explorer=none",), "357c1c2faa58e8af"),
+]
 
 
-def test_the_preset_is_the_default_guide_on_sbx():
-    from gne.config import config_hash
-    preset = compose("env=cartpole", "guide=sac_sbx")
-    assert preset.guide.backend == "sbx"
-    assert config_hash(preset) == config_hash(compose("env=cartpole", "guide=sac", "guide.backend=sbx"))
+@pytest.mark.parametrize("overrides, chash", ARCHIVED)
+def test_the_archived_runs_keep_their_hashes(overrides, chash):
+    # the commands as the archive's rehash composes them: the paper's choices of the groups
+    # the command left to the defaults (gne.pins), so conf/env's later defaults do not count
+    from gne.pins import paper_choices
+
+    words = ["env=cartpole", "guide=sac_sbx", *overrides]
+    assert config_hash(compose(*paper_choices(words, "cartpole"), *words)) == chash
+
+
+def test_the_preset_has_the_default_guides_knobs():
+    sbx, sb3 = compose("env=cartpole", "guide=sac_sbx").guide, compose("env=cartpole", "guide=sac").guide
+    assert isinstance(sbx, SBXSACConfig) and (sbx.kind, sbx.backend, sbx.xla_threads) == ("sac", "sbx", 1)
+    shared = [f.name for f in fields(SBXSACConfig) if f.name in {g.name for g in fields(SACConfig)}]
+    assert [getattr(sbx, k) for k in shared] == [getattr(sb3, k) for k in shared]
 
 
 def test_a_served_actor_on_sbx_requires_it():
     from types import SimpleNamespace
 
     from gne.serve.actor_model import _requirements
-    names = [r.split("==")[0] for r in _requirements(SimpleNamespace(guide=SACConfig(backend="sbx")))]
+    names = [r.split("==")[0] for r in _requirements(SimpleNamespace(guide=SBXSACConfig()))]
     assert {"sbx-rl", "jax", "torch", "stable-baselines3"} <= set(names)
     assert "sbx-rl" not in [r.split("==")[0] for r in _requirements(SimpleNamespace(guide=SACConfig()))]
 
 
 POOL_PROBE = """
 import json, os, sys
-from gne.guides import sbx_sac
+from gne.guides import sbx_jax
 import jax, jax.numpy as jnp
-sbx_sac.start_xla(int(sys.argv[1]))
+sbx_jax.start_xla(int(sys.argv[1]))
 jax.jit(lambda a: a @ a)(jnp.ones((64, 64))).block_until_ready()
 pool, widths = 0, set()
 for t in os.listdir("/proc/self/task"):
@@ -131,7 +158,7 @@ for t in os.listdir("/proc/self/task"):
     pool += stat[stat.index("(") + 1:stat.rindex(")")] == "tf_XLAEigen"
     widths.add(len(os.sched_getaffinity(int(t))))
 try:
-    sbx_sac.start_xla(int(sys.argv[1]) + 1)
+    sbx_jax.start_xla(int(sys.argv[1]) + 1)
     again = "accepted"
 except Exception as err:
     again = type(err).__name__
@@ -157,11 +184,3 @@ def test_xla_threads_sizes_xlas_pool_and_gives_the_cpus_back(threads):
                          text=True, env=env, check=True, timeout=300).stdout
     got = json.loads(out.strip().splitlines()[-1])
     assert got == {"pool": threads or cpus, "widths": [cpus], "again": "ConfigError"}
-
-
-def test_xla_threads_is_the_sbx_backends_knob():
-    with pytest.raises(ConfigError, match="guide.xla_threads is XLA's"):
-        compose("env=cartpole", "guide=sac", "guide.xla_threads=1")
-    with pytest.raises(ConfigError, match="guide.xla_threads must be >= 0"):
-        compose("env=cartpole", "guide=sac_sbx", "guide.xla_threads=-1")
-    assert compose("env=cartpole", "guide=sac_sbx").guide.xla_threads == 1

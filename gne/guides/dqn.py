@@ -17,7 +17,7 @@ from typing import Optional
 import numpy as np
 import torch
 
-from gne.bricks import GUIDES, Guide
+from gne.bricks import DISCRETE, GUIDES, Guide
 from gne.config import APPLIED, DYNA, NEUTRAL, GuideConfig, positive, require
 from gne.guides.dual import imitate, planner_choices
 from gne.guides.replay import add_real_transitions
@@ -113,7 +113,7 @@ def dqn_knobs(cfg: DQNConfig, seed: int) -> dict:
 @GUIDES.register(DQNConfig, name="dqn")
 class DQNGuide(Guide):
     NAME = "DQN"
-    DISCRETE = True
+    ACTIONS = (DISCRETE,)
     SB3 = LeanDQN  # the class sb3() builds: what a checkpoint of it is loaded with
     SMOKE = ("explorer=heating", "value=bootstrap", "guide.steps_per_episode=600",
              "guide.learning_starts=200", "guide.n_envs=4", "guide.horizon=20")

@@ -215,6 +215,8 @@ class MDNModel(Model):
     """
 
     LEARNS = True  # the loop runs LEARN before every episode
+    # a draw from the mixture instead of its mean: the RNG stream a resumed run must restore
+    CASES = (("model.sampling=stochastic",),)
 
     def __init__(self, cfg: MDNConfig, system, device: torch.device | str = "cpu"):
         obs_dim, act_dim = system.obs_dim, system.act_dim

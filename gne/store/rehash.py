@@ -13,7 +13,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Optional
 
-from gne.config import config_hash, register, validate
+from omegaconf import DictConfig, OmegaConf
+
+from gne.config import BRICKS, config_hash, register, validate
 from gne.errors import describe
 from gne.pins import paper_choices
 from gne.store.display import command_overrides
@@ -26,7 +28,8 @@ class Rehasher:
     """The config hash of archived records under the current code: the command a run was made
     with (tag ``mlflow.source.name``; a record without one: ``env=<system>``) composed as
     ``gne.run`` composes it now, so that each config group has the code's schema and a knob
-    the record lacks its default; the recorded ``config.yaml`` merged over it, validated and
+    the record lacks its default; the recorded ``config.yaml`` (less the keys its schemas
+    retired: :func:`drop_retired`) merged over it, validated and
     hashed (:func:`gne.config.config_hash`). A context manager (Hydra's config search path);
     each command is composed once (a composition takes about half a second)."""
 
@@ -60,7 +63,6 @@ class Rehasher:
             validating it (e.g. a value the code no longer has).
         """
         from hydra import compose
-        from omegaconf import DictConfig, OmegaConf
 
         yaml_file = Path(rec["folder"]) / "config.yaml"
         if not yaml_file.is_file():
@@ -75,10 +77,32 @@ class Rehasher:
         key = tuple([*paper_choices(words, env), *words])
         if key not in self._base:
             self._base[key] = compose("config", overrides=list(key))
-        merged = OmegaConf.merge(self._base[key], OmegaConf.load(yaml_file))
+        recorded = OmegaConf.load(yaml_file)
+        if isinstance(recorded, DictConfig):
+            drop_retired(self._base[key], recorded)
+        merged = OmegaConf.merge(self._base[key], recorded)
         if not isinstance(merged, DictConfig):  # a yaml list merged into the config's mapping
             raise TypeError(f"{yaml_file} is not a mapping")
         return config_hash(validate(merged))
+
+
+def drop_retired(base: DictConfig, recorded: DictConfig) -> None:
+    """Leave out of a recorded config the keys its bricks' schemas retired at the value that
+    makes leaving them out the same run (:attr:`gne.config.BrickConfig.RETIRED`), so that
+    the record merges into the code's schema; a key at another value stays (and fails the
+    merge: that record cannot be vouched for).
+
+    Args:
+        base: the config the record's command composes now (each group typed by its schema).
+        recorded: the record's config.yaml, edited in place.
+    """
+    for group in BRICKS:
+        node, schema = recorded.get(group), OmegaConf.get_type(base, group) if group in base else None
+        if not isinstance(node, DictConfig) or schema is None:
+            continue
+        for k, v in getattr(schema, "RETIRED", {}).items():
+            if k in node and node[k] == v:
+                del node[k]
 
 
 def stale(rehash: Rehasher, rec: dict[str, Any]) -> Optional[str]:

@@ -1,10 +1,10 @@
-"""The SAC guide's SBX backend (``guide.backend=sbx``): SB3's API on JAX, whose gradient steps
-of one training call run as one compiled XLA loop (docs/guide_profile.md "SBX": 2.55× LeanSAC
-per CPU-second for the guide's ``learn()`` at conf/guide/sac.yaml's 20 steps a call).
+"""The JAX side of ``guide=sac_sbx`` (gne/guides/sac_sbx.py): SBX's SAC, SB3's API on JAX, whose
+gradient steps of one training call run as one compiled XLA loop (docs/guide_profile.md "SBX":
+2.55× LeanSAC per CPU-second for the guide's ``learn()`` at conf/guide/sac.yaml's 20 steps a call).
 
-Needs the ``sbx`` extra (``pip install -e '.[sbx]'``); this module is imported only when a
-config asks for it. What differs from the SB3 backend, so its runs are their own (the knob is
-in the config hash):
+Needs the ``sbx`` extra (``pip install -e '.[sbx]'``); this module registers no brick and is
+imported only when the guide is built (gne/registry.py: ``LAZY_MODULES``). What differs from
+LeanSAC (``guide=sac``), so its runs are their own:
 
 * SBX's SAC: flax networks with flax's initialisation, optax's Adam, α's step after the
   actor's (SB3: before the critics'), the critics' target from the actor before this step's
