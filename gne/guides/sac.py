@@ -43,9 +43,9 @@ class SACGuide(SACBase):
     OPTION = "sac"
     cfg: SACConfig
     SB3 = LeanSAC  # the class sb3() builds: what a checkpoint of it is loaded with
-    SMOKE = ("env=cartpole", "explorer=heating", "value=bootstrap", "guide.steps_per_episode=400",
+    SMOKE = ("explorer=heating", "value=bootstrap", "guide.steps_per_episode=400",
              "guide.n_envs=4", "guide.horizon=10", "guide.learning_starts=100",
-             "guide.buffer_size=5000", "guide.net_arch=[32,32]")
+             "guide.buffer_size=5000", "guide.net_arch=[32,32]", "guide.gradient_steps=5")
 
     @staticmethod
     def sb3(cfg: SACConfig, env, seed: int, device: torch.device | str = "cpu") -> SAC:

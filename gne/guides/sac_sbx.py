@@ -57,9 +57,9 @@ class SBXSACGuide(SACBase):
 
     OPTION = "sac_sbx"
     cfg: SBXSACConfig
-    SMOKE = ("env=cartpole", "explorer=heating", "value=bootstrap", "guide.steps_per_episode=400",
+    SMOKE = ("explorer=heating", "value=bootstrap", "guide.steps_per_episode=400",
              "guide.n_envs=4", "guide.horizon=10", "guide.learning_starts=100",
-             "guide.buffer_size=5000", "guide.net_arch=[32,32]")
+             "guide.buffer_size=5000", "guide.net_arch=[32,32]", "guide.gradient_steps=5")
 
     @classmethod
     def model_free(cls, cfg: SBXSACConfig) -> Optional[str]:

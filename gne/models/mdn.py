@@ -48,6 +48,7 @@ class DMDN(nn.Module):
         self.net = _mlp(d_in, hidden, K * (1 + 2 * d_out), fast_tanh)
 
     def params(self, x: torch.Tensor) -> Mixture:
+        """The mixture's parameters for inputs x [B, d_in]: logits [B, K], μ and log σ [B, K, D]."""
         out = self.net(x)
         K, D = self.K, self.D
         logits = out[:, :K]
@@ -70,6 +71,7 @@ class DMDN(nn.Module):
         return mixture_nll(logits, mu, log_sigma, y) * w
 
     def sample(self, x: torch.Tensor, det: bool) -> torch.Tensor:
+        """y [B, D] for x [B, d_in]: the mixture's mean (``det``) or a draw from the torch RNG."""
         if det and self.K == 1:
             # the planner's hot path: the single component's μ, as _sample_mixture returns
             # it, without the σ clamp and the reshapes; the same numbers, bit for bit
@@ -101,6 +103,8 @@ class DARMDN(nn.Module):
         return total
 
     def sample(self, x: torch.Tensor, det: bool) -> torch.Tensor:
+        """y [B, D] for x [B, d_in], one output dimension after the other (each net reads the ones
+        before): means (``det``) or draws from the torch RNG."""
         ys: list[torch.Tensor] = []
         if det and self.K == 1:
             # the planner's hot path (D sequential nets per model step): y_j is net j's μ
@@ -116,6 +120,7 @@ class DARMDN(nn.Module):
 
 @dataclass
 class FitReport:
+    """What one fit did: its data, epochs, final losses and cost (logged as ``fit_*``)."""
     n_train: int
     n_valid: int
     epochs: int
@@ -181,6 +186,7 @@ class MDNConfig(ModelConfig):
     fast_tanh: bool = field(default=False, metadata=NEUTRAL)
 
     def check(self) -> None:
+        """Range checks of the network's and the fit's knobs."""
         require(self.kind in ("dmdn", "darmdn"), f"model.kind={self.kind!r} is not one of dmdn, darmdn")
         require(self.sampling in ("det", "stochastic"),
                 f"model.sampling={self.sampling!r} is not one of det, stochastic")
@@ -215,6 +221,7 @@ class MDNModel(Model):
     """
 
     LEARNS = True  # the loop runs LEARN before every episode
+    SMOKE = ("model.max_epochs=20",)  # a smoke run's few hundred transitions need no more
     # a draw from the mixture instead of its mean: the RNG stream a resumed run must restore
     CASES = (("model.sampling=stochastic",),)
 
@@ -394,6 +401,8 @@ class MDNModel(Model):
         return state
 
     def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict`'s weights, fitted flag and Adam state (a warm fit goes on from
+        it)."""
         self.net.load_state_dict(state["net"])
         self.fitted = state["fitted"]
         self._opt_state = state.get("opt")

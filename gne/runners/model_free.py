@@ -138,7 +138,7 @@ class ModelFreeConfig(RunnerConfig):
 
 @RUNNERS.register(ModelFreeConfig, name="model_free")
 class ModelFreeRunner(Runner):
-    SMOKE = ("guide=dqn_paper", "guide.learning_starts=50")
+    SMOKE = ("guide.learning_starts=50",)  # the system's guide (DQN or SAC), on the real system
 
     def __init__(self, cfg: Config, system: System):
         self.cfg, self.system = cfg, system
