@@ -82,9 +82,13 @@ class LearnedReward(Reward, Protocol):
         by ``seed`` alone. Returns: the fit's figures (e.g. ``reward_fit_rmse``)."""
         ...
 
-    def state_dict(self) -> dict: ...
+    def state_dict(self) -> dict:
+        """The fitted reward's checkpoint (its weights or coefficients)."""
+        ...
 
-    def load_state_dict(self, state: dict) -> None: ...
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict`'s checkpoint exactly."""
+        ...
 
 
 @runtime_checkable
@@ -122,24 +126,31 @@ class Model(Brick, Protocol):
         a model without members."""
         return None
 
-    def state_dict(self) -> dict: ...
+    def state_dict(self) -> dict:
+        """The model's checkpoint: weights, normalisation, what a warm fit continues from."""
+        ...
 
-    def load_state_dict(self, state: dict) -> None: ...
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict`'s checkpoint, so that the run goes on bit for bit."""
+        ...
 
 
 @runtime_checkable
 class Guide(Brick, Protocol):
     """ξ: a model-free policy trained on the model (Dyna-style).
 
-    Built as ``GUIDES.make(cfg.guide, system, seed=seed, device=device)``; raises
-    ConfigError when the system's action space is not the one it serves. ``sb3(cfg, env,
-    seed)`` (a staticmethod) returns the stable-baselines3 algorithm with this guide's knobs
-    on any env: the model-free runner trains it on the real system, and resumes it with
-    ``SB3.load`` (``SB3``: the class ``sb3`` returns).
+    Built as ``GUIDES.make(cfg.guide, system, seed=seed, device=device)`` (its torch reads on
+    ``device``); raises ConfigError when the system's action space is not the one it serves
+    (``ACTIONS``). What the runners and the served actor need of it is declared here, never
+    probed: a guide the model-free runner can train (:meth:`model_free` None) has ``sb3(cfg,
+    env, seed, device)`` (a staticmethod: the stable-baselines3 algorithm with this guide's
+    knobs on any env), which the runner trains on the real system and resumes with
+    ``SB3.load`` (``SB3``: the class ``sb3`` returns); :meth:`requirements` names what a
+    checkpoint of it needs beyond torch's stack (SBX's: sbx-rl, jax).
     """
 
     NAME: ClassVar[str]  # the guide's part of the agent name: "DQN", "SAC"
-    SB3: ClassVar[type]  # the stable-baselines3 class sb3() builds
+    SB3: ClassVar[type]  # the stable-baselines3 class sb3() builds (a guide the model-free runner trains)
     NULL: ClassVar[bool] = False  # True: no guide (``guide=none``); an actor that needs one refuses it
 
     @classmethod
@@ -183,9 +194,15 @@ class Guide(Brick, Protocol):
         """The greedy guide on obs [n, d_s]: argmax_a Q(s, a) [n], or μ(s) [n, d_a]."""
         ...
 
-    def state_dict(self) -> Optional[dict]: ...
+    def state_dict(self) -> Optional[dict]:
+        """The guide's checkpoint (weights, optimisers, replay buffer where it is kept); None
+        before it has learned."""
+        ...
 
-    def load_state_dict(self, state: Optional[dict]) -> None: ...
+    def load_state_dict(self, state: Optional[dict]) -> None:
+        """Restore :meth:`state_dict`'s checkpoint (None: nothing to restore), leaving the
+        global RNGs as they are."""
+        ...
 
 
 @runtime_checkable
@@ -327,9 +344,13 @@ class Actor(Brick, Protocol):
         """A new episode's real-system policy on ``model``, with the guide as it is now."""
         ...
 
-    def state_dict(self) -> dict: ...
+    def state_dict(self) -> dict:
+        """The actor's checkpoint (its guide's, if any)."""
+        ...
 
-    def load_state_dict(self, state: dict) -> None: ...
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict`'s checkpoint."""
+        ...
 
 
 @runtime_checkable
@@ -342,7 +363,9 @@ class Runner(Brick, Protocol):
     episodes: str = "learning"
 
     @staticmethod
-    def agent_name(cfg: Any) -> str: ...
+    def agent_name(cfg: Any) -> str:
+        """The paper-style name of the agent ``cfg`` runs (tag ``gne.agent``)."""
+        ...
 
     @staticmethod
     def uses(cfg: Any) -> dict[str, Any]:

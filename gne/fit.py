@@ -47,8 +47,8 @@ from gne.config import (
 from gne.errors import ConfigError
 from gne.guards import check_reward
 from gne.logs import Logs, read_logs
-from gne.loop import episode_seed, seed_everything
-from gne.models.errors import HELDOUT, horizon_predictions, model_errors
+from gne.models.prediction_errors import HELDOUT, horizon_predictions, model_errors
+from gne.seeds import episode_seed, seed_everything
 from gne.serve.actor_model import load_logged_actor, log_actor
 from gne.serve.decide import DeployConfig
 from gne.store import prepare_store, resolve_uri, safe_uri

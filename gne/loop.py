@@ -5,29 +5,15 @@ taken after episode τ − 1 continues exactly as the uninterrupted run would.
 """
 from __future__ import annotations
 
-import random
 from typing import Callable, Optional
 
-import numpy as np
-import torch
-
 from gne.explorers.random import Pi0
+from gne.seeds import episode_seed, seed_everything
 from gne.systems import System
 from gne.traces import Trace, rollout
 
 # (τ, trace, stats of the episode's LEARN and ACTOR updates)
 OnEpisode = Callable[[int, Trace, dict], None]
-
-
-def episode_seed(seed: int, tau: int) -> int:
-    """A 32-bit seed for episode τ of run ``seed`` (independent streams per episode)."""
-    return int(np.random.SeedSequence([seed, tau]).generate_state(1)[0])
-
-
-def seed_everything(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed)
-    torch.manual_seed(seed)
 
 
 def iterated_mbrl(system: System, model, actor, N: int, T: int, seed: int,

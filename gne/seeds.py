@@ -5,6 +5,8 @@ rewrites ``seed=A-B`` on a ``gne.run`` command line to the ``seed=range(A,B+1)``
 sweeper understands (Hydra itself reads ``seed=0,1,2`` and ``seed=range(5)``).
 ``global_rngs`` / ``set_global_rngs``: the state of the global RNGs (torch, numpy, python)
 as one value, for checkpoints and for calls (SB3's ``load``) that reseed them.
+``episode_seed`` / ``seed_everything``: the seed of each episode of a run, and the reseeding of
+all three global RNGs with it (the loop's, a fit's, a served decision's).
 """
 from __future__ import annotations
 
@@ -81,3 +83,16 @@ def set_global_rngs(rngs: tuple) -> None:
     torch.set_rng_state(rngs[0])
     np.random.set_state(rngs[1])
     random.setstate(rngs[2])
+
+
+def episode_seed(seed: int, tau: int) -> int:
+    """A 32-bit seed for episode τ of run ``seed`` (independent streams per episode)."""
+    return int(np.random.SeedSequence([seed, tau]).generate_state(1)[0])
+
+
+def seed_everything(seed: int) -> None:
+    """Seed python's ``random``, numpy's and torch's global RNGs with ``seed``: what every
+    episode starts with, so that a stochastic brick drawing from them is reproducible."""
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)

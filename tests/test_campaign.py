@@ -229,7 +229,7 @@ def test_fit_records_a_run_whose_actor_reproduces_the_fitted_policy(tmp_path):
 
     from gne.fit import fit
     from gne.logs import LogError
-    from gne.loop import seed_everything
+    from gne.seeds import seed_everything
 
     write_random_logs(tmp_path, 3, 40)
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
@@ -357,7 +357,8 @@ def test_a_loop_runs_actor_served_through_pyfunc_takes_the_loops_actions(tmp_pat
     from gne.actors import make_actor
     from gne.bricks import MODELS
     from gne.config import compose
-    from gne.loop import iterated_mbrl, seed_everything
+    from gne.loop import iterated_mbrl
+    from gne.seeds import seed_everything
     from gne.serve.actor_model import log_run_actor
     from gne.systems import make_system
 
@@ -392,7 +393,8 @@ def test_rounds_of_fits_continue_exactly_as_the_loop(tmp_path):
     from gne.errors import ConfigError
     from gne.fit import fit
     from gne.logs import write_log
-    from gne.loop import iterated_mbrl, seed_everything
+    from gne.loop import iterated_mbrl
+    from gne.seeds import seed_everything
     from gne.systems import make_system
 
     c = compose("env=acrobot", "budget=smoke", "explorer=heating", "value=bootstrap", *SMALL[2:])

@@ -144,7 +144,8 @@ def test_the_learned_reward_in_the_loop_scores_rollouts_the_traces_keep_the_envs
     traces' rewards are the suite's own."""
     from gne.actors import make_actor
     from gne.bricks import MODELS
-    from gne.loop import episode_seed, iterated_mbrl
+    from gne.loop import iterated_mbrl
+    from gne.seeds import episode_seed
 
     c = compose("env=dmc", "env.task=reacher/easy", *QUICK, "budget.N=1")
     system = make_system(c.env, c.budget.T)
@@ -221,8 +222,8 @@ def test_a_gymnasium_env_without_a_torch_reward_runs_and_serves_its_learned_rewa
     import mlflow
     import pandas as pd
 
-    from gne.loop import episode_seed
     from gne.run import run
+    from gne.seeds import episode_seed
     from gne.serve.actor_model import load_logged_actor
     from gne.serve.decide import Decider
     from gne.store import mean_rewards

@@ -105,7 +105,7 @@ def test_the_system_added_by_config_runs(mysys, tmp_path):
         "error: guide/mysys: Key 'steps_per_episode' not in 'GuideConfig': without a `defaults:` "
         "list the yaml gets only the keys every guide has (kind, gamma, bootstrap_gamma)",
         "start guide/mysys.yaml with `defaults: [base_dqn]` (guide bases with 'steps_per_episode': "
-        "base_dqn, base_sac; the guide bases: base_dqn, base_none, base_sac)"]),
+        "base_dqn, base_sac, base_sac_sbx; the guide bases: base_dqn, base_none, base_sac, base_sac_sbx)"]),
     # a typo in a proper yaml: the yaml, the key, the schema, the likely key
     ("model/mysys.yaml", "defaults: [base_mdn]\nkind: dmdn\nhiden: [32]\n", [
         "error: model/mysys: Key 'hiden' not in 'MDNConfig' (did you mean 'hidden'? valid keys: "

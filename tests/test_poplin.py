@@ -11,9 +11,9 @@ from gne.actors import agent_name, make_actor
 from gne.bricks import EXPLORERS, MODELS
 from gne.config import ConfigError, compose
 from gne.explorers.random import Pi0
-from gne.loop import seed_everything
 from gne.planning.poplin import POPLINConfig, POPLINPlanner, split
 from gne.planning.shooting import trajopt
+from gne.seeds import seed_everything
 from gne.systems import make_system
 from gne.traces import rollout
 from tests.test_cem import L_Q, TARGET, counter_step, quadratic_reward, total

@@ -24,8 +24,8 @@ from gne.report.execute import command, hydra_value
 from gne.report.group import group_runs
 from gne.report.make import make, selected_rows
 from gne.report.plan import Composer, RowPlan, SeedPlan, describe, plan
+from gne.report.read import search
 from gne.report.spec import Experiment, Ref, Row, available, load_experiment
-from gne.report.store import search
 from gne.report.table import TableRow, dataframe, markdown
 from gne.report.write import FIGURES, figure, outputs_prefix, store_label
 from gne.store import prepare_store, project_root

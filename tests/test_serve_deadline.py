@@ -38,7 +38,7 @@ def served_cem(tmp_path_factory):
 
 
 def test_a_served_cem_actor_honours_deadline_ms(served_cem):
-    from gne.loop import seed_everything
+    from gne.seeds import seed_everything
 
     c, model, actor, states, served = served_cem
     L, iterations = c.budget.L, c.planner.iterations

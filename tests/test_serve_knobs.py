@@ -41,7 +41,7 @@ def knob_run(tmp_path_factory):
 def loop_actions(actor, model, states, seed: int, policy=None) -> list[int]:
     """The in-loop policy's actions on ``states`` as one episode seeded with ``seed``
     (``policy``: an earlier episode's, continued; None: a fresh one, as the loop makes)."""
-    from gne.loop import seed_everything
+    from gne.seeds import seed_everything
 
     policy = policy or actor.policy(model)
     seed_everything(seed)
@@ -112,8 +112,8 @@ def test_fit_takes_an_ensemble_with_its_members_model_named(tmp_path):
 
     from gne.errors import ConfigError
     from gne.fit import compose, fit
-    from gne.loop import seed_everything
     from gne.models.ensemble import EnsembleModel
+    from gne.seeds import seed_everything
     from tests.test_campaign import OBS, ROOT, write_random_logs
 
     with pytest.raises(ConfigError,

@@ -50,6 +50,7 @@ class EnsembleConfig(ModelConfig):
     bootstrap: bool = True  # False: every member fits all transitions (inits still differ)
 
     def check(self) -> None:
+        """Range checks of the ensemble and of its members' model."""
         require(self.members >= 1, f"model.members must be >= 1, got {self.members}")
         require(self.propagation in PROPAGATIONS,
                 f"model.propagation={self.propagation!r} is not one of {', '.join(PROPAGATIONS)}")
@@ -81,6 +82,8 @@ class StackedMLP(nn.Module):
                 raise TypeError(f"StackedMLP stacks Linear and Tanh layers, got {type(mods[0]).__name__}")
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """x [E·B, in], member-major -> [E·B, out]: each member's MLP on its own rows, one batched
+        matmul a layer."""
         h = x.reshape(self.E, -1, x.shape[-1])
         for layer in self.layers:
             h = self.tanh(h) if layer is None else torch.baddbmm(layer[1], h, layer[0])
@@ -270,9 +273,11 @@ class EnsembleModel(Model):
 
     # -- checkpoints ------------------------------------------------------------------------
     def state_dict(self) -> dict:
+        """Every member's checkpoint, in member order."""
         return {"members": [m.state_dict() for m in self.members]}
 
     def load_state_dict(self, state: dict) -> None:
+        """Restore every member; a checkpoint of another ensemble size is refused (ValueError)."""
         states = state["members"]
         if len(states) != len(self.members):
             raise ValueError(f"checkpoint has {len(states)} ensemble members, model.members={len(self.members)}")

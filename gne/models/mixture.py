@@ -49,6 +49,7 @@ class FastTanh(nn.Module):
     """``nn.Tanh`` through :func:`fast_tanh` (``model.fast_tanh``)."""
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """fast_tanh(x), elementwise (any shape)."""
         return fast_tanh(x)
 
 

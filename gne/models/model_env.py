@@ -45,14 +45,18 @@ class ModelVecEnv(VecEnv):
         return self.starts[torch.as_tensor(self.rng.integers(len(self.starts), size=k), device=self.device)]
 
     def reset(self) -> np.ndarray:
+        """Every env at a real start state drawn from the env's RNG; returns obs [num_envs, d_s]."""
         self.obs = self._draw(self.num_envs)
         self.t[:] = 0
         return self.obs.cpu().numpy().copy()
 
     def step_async(self, actions: np.ndarray) -> None:
+        """Keep the actions [num_envs, ...] for :meth:`step_wait`."""
         self._actions = actions
 
     def step_wait(self) -> VecEnvStepReturn:
+        """One batched model step of every env: (obs, rewards, dones, infos); an env at the horizon
+        is truncated (``TimeLimit.truncated``) and restarts from a real state."""
         act = torch.as_tensor(self._actions, device=self.device)
         with torch.inference_mode():
             nxt = self.model_step(self.obs, act)
@@ -78,21 +82,26 @@ class ModelVecEnv(VecEnv):
         return out.cpu().numpy().copy(), rew.cpu().numpy().astype(np.float32), done, infos
 
     def close(self) -> None:
-        pass
+        """Nothing to release: the envs are rows of tensors."""
 
     # the rest of the VecEnv API: there are no sub-env objects to reach into
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """This VecEnv's attribute, once per index (there are no sub-envs)."""
         return [getattr(self, attr_name)] * len(list(self._get_indices(indices)))
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        """Set the attribute on this VecEnv (there are no sub-envs)."""
         setattr(self, attr_name, value)
 
     def env_method(self, method_name: str, *args, indices: VecEnvIndices = None, **kwargs) -> list[Any]:
+        """Refused: there are no sub-env objects to call (AttributeError)."""
         raise AttributeError(f"ModelVecEnv has no per-env method {method_name!r}")
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        """False for every index: nothing is wrapped."""
         return [False] * len(list(self._get_indices(indices)))
 
     def seed(self, seed: Optional[int] = None) -> Sequence[None]:
+        """Reseed the start-state draws; returns None per env (SB3's VecEnv API)."""
         self.rng = np.random.default_rng(seed)
         return [None] * self.num_envs

@@ -62,6 +62,8 @@ def check_device(device: torch.device, anywhere: bool, path: str) -> None:
 
 @dataclass
 class OracleConfig(ModelConfig):
+    """``model=oracle``: the system's own dynamics, no knobs."""
+
     kind: str = "oracle"
 
 
@@ -110,8 +112,10 @@ class OracleModel(Model):
         return self._dynamics(obs, act)
 
     def state_dict(self) -> dict:
+        """Nothing: the true dynamics have no state."""
         return {}
 
     def load_state_dict(self, state: Optional[dict]) -> None:
+        """Accept the empty checkpoint; one with keys is refused (ValueError)."""
         if state:
             raise ValueError(f"the oracle model has no state, got keys {sorted(state)}")

@@ -33,13 +33,13 @@ from torch.nn import functional as F
 
 from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread, Step
 from gne.config import ConfigError, require
-from gne.planning.mppi import IdeasConfig, mppi_action, shifted
+from gne.planning.mppi import ActionChoiceConfig, mppi_action, shifted
 from gne.planning.sequences import check_sampling, n_elites, sequence_space
 from gne.planning.shooting import past, rollout_sequences, spread_info
 
 
 @dataclass
-class CEMConfig(IdeasConfig):
+class CEMConfig(ActionChoiceConfig):
     """``planner=cem``'s knobs (module docstring)."""
     kind: str = "cem"
     iterations: int = 5  # the paper's 5 (Appendix C.2)
@@ -51,6 +51,7 @@ class CEMConfig(IdeasConfig):
     min_prob: float = 0.0  # probability floor of every action at every step (discrete)
 
     def check(self) -> None:
+        """Range checks of CEM's knobs (and the action-choice ones it inherits)."""
         super().check()
         require(self.iterations >= 1, f"planner.iterations must be >= 1, got {self.iterations}")
         check_sampling(self.elites, self.min_prob, self.min_std)
@@ -93,6 +94,8 @@ class CEMPlanner(Planner):
     @classmethod
     def agent_name(cls, cfg: CEMConfig, n: int, L: int, explorer_label: Optional[str],
                    guide_name: Optional[str]) -> str:
+        """``CEMActor(n=…,L=…,i=<iterations>)``, whatever the explorer (CEM samples its own
+        sequences)."""
         return f"CEMActor(n={n},L={L},i={cfg.iterations})"
 
     def to(self, device: torch.device | str) -> CEMPlanner:

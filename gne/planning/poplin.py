@@ -36,13 +36,13 @@ from torch.nn import functional as F
 
 from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread, Step
 from gne.config import positive, require
-from gne.planning.mppi import IdeasConfig, mppi_action, shifted
+from gne.planning.mppi import ActionChoiceConfig, mppi_action, shifted
 from gne.planning.sequences import check_sampling, n_elites, sequence_space
 from gne.planning.shooting import RandomShooting, past, rollout_sequences, spread_info, trajopt
 
 
 @dataclass
-class POPLINConfig(IdeasConfig):
+class POPLINConfig(ActionChoiceConfig):
     """``planner=poplin``'s knobs (module docstring)."""
     kind: str = "poplin"
     iterations: int = 2  # CEM iterations after the proposals
@@ -53,6 +53,7 @@ class POPLINConfig(IdeasConfig):
     min_std: float = 0.05  # std floor, in units of the action half-range (continuous)
 
     def check(self) -> None:
+        """Range checks, and a split of the budget the knobs can make."""
         super().check()
         positive(self, "planner", "iterations")
         require(0 < self.fraction <= 1, f"planner.fraction must be in (0, 1], got {self.fraction}")
@@ -112,6 +113,8 @@ class POPLINPlanner(Planner):
     @classmethod
     def agent_name(cls, cfg: POPLINConfig, n: int, L: int, explorer_label: Optional[str],
                    guide_name: Optional[str]) -> str:
+        """RS's name of the proposals plus ``+POPLIN(i=<iterations>)``; a budget the knobs cannot
+        split is refused here."""
         split(cfg, n)  # a budget the knobs cannot split is refused here, before any work
         base = RandomShooting.agent_name(cfg, n, L, explorer_label, guide_name)  # type: ignore[arg-type]
         return f"{base}+POPLIN(i={cfg.iterations})"

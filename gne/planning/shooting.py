@@ -18,7 +18,7 @@ import torch
 from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread, Step
 from gne.config import NEUTRAL, ConfigError, require
 from gne.planning.compiled import Rollout, ShootingPolicies, compiled_rollout, compiled_trajopt
-from gne.planning.mppi import IdeasConfig, mppi_action, shifted
+from gne.planning.mppi import ActionChoiceConfig, mppi_action, shifted
 
 
 class Shot(NamedTuple):
@@ -150,13 +150,14 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
 
 
 @dataclass
-class RSConfig(IdeasConfig):
+class RSConfig(ActionChoiceConfig):
     """``planner=rs``'s knobs: those of every planner, and ``compile``."""
     kind: str = "rs"
     # the rollout as one compiled graph (gne/planning/compiled.py): other draws, so in the hash when on
     compile: bool = field(default=False, metadata=NEUTRAL)
 
     def check(self) -> None:
+        """Range checks; the compiled rollout refuses ``keep_best``."""
         super().check()
         require(not (self.compile and self.keep_best),
                 "planner.compile=true compiles the plain rollout: it does not combine with "
@@ -180,6 +181,7 @@ class RandomShooting(Planner):
     @classmethod
     def agent_name(cls, cfg: RSConfig, n: int, L: int, explorer_label: Optional[str],
                    guide_name: Optional[str]) -> str:
+        """``RSActor(n,L)`` over π0, else ``<guide>(n,L)-<explorer label>``."""
         if explorer_label is None:  # π0 in every rollout
             return f"RSActor(n={n},L={L})"
         return f"{guide_name}(n={n},L={L})-{explorer_label}"

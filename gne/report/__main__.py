@@ -17,7 +17,7 @@ from mlflow.exceptions import MlflowException
 
 from gne.report.group import group_runs
 from gne.report.plots import learning_curves
-from gne.report.store import search
+from gne.report.read import search
 from gne.report.table import markdown, write
 from gne.store import resolve_uri
 

@@ -15,8 +15,8 @@ from gne.config import Config
 from gne.report.aggregate import seeds_label
 from gne.report.group import group_runs
 from gne.report.plan import RowPlan, reason
+from gne.report.read import BUDGET_KEYS, runs_by_id
 from gne.report.spec import PAPER_RBAR
-from gne.report.store import BUDGET_KEYS, runs_by_id
 from gne.report.table import TableRow
 from gne.store import previous_runs, store_client
 from gne.store.archive import epoch_episodes

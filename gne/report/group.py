@@ -11,7 +11,7 @@ from typing import Optional, Sequence
 import pandas as pd
 
 from gne.report.aggregate import pool
-from gne.report.store import budget_of, col, fingerprint, histories
+from gne.report.read import budget_of, col, fingerprint, histories
 from gne.report.table import TableRow
 from gne.store import run_cost, store_client
 

@@ -22,7 +22,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from gne.models.errors import HELDOUT  # noqa: E402
+from gne.models.prediction_errors import HELDOUT  # noqa: E402
 from gne.store import store_client  # noqa: E402
 
 DEFAULT_OUT = "reports"  # a folder of the working one, git-ignored: a report of a live test is no result

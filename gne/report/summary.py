@@ -34,7 +34,7 @@ from mlflow.tracking import MlflowClient
 
 from gne.report.aggregate import fmt_pooled
 from gne.report.group import group_runs
-from gne.report.store import HASH, search
+from gne.report.read import HASH, search
 from gne.report.table import TableRow
 from gne.store import prepare_store, store_client
 from gne.store.display import ARTIFACT_KIND, KIND_TAG, LABEL_TAG, NOTE_TAG, OVERRIDES_TAG
@@ -200,7 +200,7 @@ def publish(uri: str, experiment: str, record: dict[str, Any], files: Sequence[P
         record: its :func:`rows_record` (or the committed ``<stem>.rows.json``).
         files: the artifact's ``.md`` / ``.png`` to attach to each summary run.
         title: the artifact's title (for the descriptions).
-        found: the store's FINISHED runs as :func:`gne.report.store.search` returns them
+        found: the store's FINISHED runs as :func:`gne.report.read.search` returns them
             (read once for many artifacts); None: read here.
 
     Returns:

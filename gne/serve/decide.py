@@ -23,7 +23,7 @@ from omegaconf import MISSING
 from gne.actors import make_actor
 from gne.bricks import MODELS
 from gne.config import Bricks, EnvConfig
-from gne.loop import seed_everything
+from gne.seeds import seed_everything
 from gne.systems import System
 from gne.systems.spec import ActionsConfig, ObservableConfig, SystemConfig, spec_system
 

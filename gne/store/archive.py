@@ -77,6 +77,7 @@ NOT_KEPT = CLAIM_TAGS
 
 
 def default_dir() -> Path:
+    """The committed run archive, ``experiments/runs`` under the project root."""
     return project_root() / "experiments" / "runs"
 
 
@@ -365,6 +366,7 @@ def make_portable(root: Optional[Path] = None) -> tuple[int, int]:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
+    """``python -m gne.store.archive save|restore|portable``; returns the exit status."""
     p = argparse.ArgumentParser(prog="python -m gne.store.archive", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("action", choices=("save", "restore", "portable"))

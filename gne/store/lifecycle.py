@@ -229,6 +229,7 @@ class RunLifecycle:
         return self.run_id
 
     def end(self, status: str = "FINISHED") -> None:
+        """Mark the run ``status`` (FINISHED, KILLED, FAILED) and release its claim."""
         raise NotImplementedError
 
     def _release(self) -> None:

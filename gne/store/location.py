@@ -53,6 +53,7 @@ def project_root() -> Path:
 
 
 def resolve_uri(uri: Optional[str]) -> str:
+    """``uri``, or the default store: sqlite ``mlflow.db`` at the project root."""
     if uri:
         return uri
     return f"sqlite:///{project_root() / 'mlflow.db'}"

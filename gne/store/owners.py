@@ -78,6 +78,7 @@ class Owner:
 
     @classmethod
     def of(cls, run: Run) -> Optional["Owner"]:
+        """The owner a run's tags name, or None where it has none (or a malformed one)."""
         tags = run.data.tags
         try:
             host, _, pid = tags[OWNER_TAG].rpartition(":")
@@ -99,6 +100,7 @@ class Owner:
             return False
 
     def age(self) -> float:
+        """Seconds since the owner's last heartbeat (>= 0)."""
         return max(0.0, time.time() - self.heartbeat)
 
     def __str__(self) -> str:

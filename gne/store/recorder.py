@@ -222,10 +222,12 @@ class Recorder(Resumable, RunLifecycle):
             tags=[mlflow.entities.RunTag(HEARTBEAT_TAG, f"{time.time():.3f}")])
 
     def summary(self, metrics: dict[str, float]) -> None:
+        """Log the run's summary metrics (``mar``, ``mrcp``) once, at its end."""
         for k, v in metrics.items():
             self.client.log_metric(self.rid, k, float(v))
 
     def end(self, status: str = "FINISHED") -> None:
+        """Release the run's claim and mark it ``status`` (once)."""
         self._release()
         if self.run_id is not None and not self._ended:
             self.client.set_terminated(self.run_id, status=status)

@@ -24,6 +24,7 @@ def find_runs(uri: str, experiment: str, chash: str) -> list[Run]:
 
 
 def has_checkpoint(client: MlflowClient, run_id: str) -> bool:
+    """Whether the run holds a resumable checkpoint artifact."""
     return any(f.path == CHECKPOINT for f in client.list_artifacts(run_id, "checkpoint"))
 
 
