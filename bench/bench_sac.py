@@ -40,7 +40,7 @@ from gne.bricks import MODELS
 from gne.config import compose
 from gne.guides.sac import SACConfig, SACGuide
 from gne.guides.sb3_fast import LeanDQN
-from gne.loop import seed_everything
+from gne.seeds import seed_everything
 from gne.systems import make_system
 from gne.traces import rollout
 

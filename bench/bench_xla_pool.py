@@ -32,7 +32,7 @@ def child(threads: int, steps: int) -> dict:
 
     from gne.bricks import GUIDES, MODELS
     from gne.config import compose
-    from gne.loop import seed_everything
+    from gne.seeds import seed_everything
     from gne.systems import make_system
 
     torch.set_num_threads(1)

@@ -32,7 +32,7 @@ from omegaconf import OmegaConf
 from gne.actors import _to_system, make_actor
 from gne.bricks import EXPLORERS, MODELS, PLANNERS
 from gne.config import compose
-from gne.loop import episode_seed, seed_everything
+from gne.seeds import episode_seed, seed_everything
 from gne.store import Recorder
 from gne.systems import make_system
 from gne.traces import rollout
