@@ -148,6 +148,28 @@ def test_old_records_are_rewritten_without_absolute_paths(new_store, tmp_path, o
     assert {p: p.read_bytes() for p in folder.rglob("*")} == files
 
 
+@pytest.mark.parametrize("guide, recorded, fresh", [
+    ("sac", {"backend": "sb3", "xla_threads": 0}, True),  # as the one SAC schema recorded LeanSAC
+    ("sac_sbx", {"fused_adam": False}, True),  # ... and SBX
+    ("sac", {"backend": "sbx", "xla_threads": 0}, False),  # SBX's run under LeanSAC's command
+    ("sac_sbx", {"fused_adam": True}, False),
+])
+def test_a_retired_key_is_dropped_at_its_value_only(tmp_path, guide, recorded, fresh):
+    """A record of the SAC guide's single schema (gne.config.BrickConfig.RETIRED): a key that
+    schema had at the value its runs meant is left out when the record is rehashed; at another
+    value it stays, and the record cannot be vouched for."""
+    folder = synthetic_record(tmp_path / "runs", ("env=cartpole", "budget=smoke", f"guide={guide}",
+                                                  "explorer=heating", "value=bootstrap"), 0, MR)
+    cfg = OmegaConf.load(folder / "config.yaml")
+    for k, v in recorded.items():
+        cfg.guide[k] = v
+    (folder / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
+    rec = {**json.loads((folder / run_archive.RUN_FILE).read_text()), "folder": folder}
+    with Rehasher() as rehash:
+        why = stale(rehash, rec)
+    assert (why is None) == fresh, why
+
+
 # an absolute path under /tmp or /root, alone or inside a value (a URI, a command line)
 FOREIGN = re.compile(r"(?<![\w.-])/(tmp|root)/")
 

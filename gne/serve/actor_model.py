@@ -192,9 +192,10 @@ def signature(cfg: DeployConfig) -> ModelSignature:
 
 
 def _requirements(cfg: DeployConfig) -> list[str]:
-    """The pinned distributions the served actor loads with (its guide's backend included)."""
+    """The pinned distributions the served actor loads with, its guide's own
+    (``Guide.requirements``: SBX's checkpoint needs sbx-rl and jax) included."""
     out = []
-    for dist in (*_REQUIREMENTS, *GUIDES.get(cfg.guide).requirements(cfg.guide)):  # SBX's checkpoint: sbx-rl, jax
+    for dist in (*_REQUIREMENTS, *GUIDES.get(cfg.guide).requirements(cfg.guide)):
         try:
             out.append(f"{dist}=={metadata.version(dist)}")
         except metadata.PackageNotFoundError:
