@@ -71,6 +71,7 @@ class SACBaseConfig(GuideConfig):
     real_transitions: bool = field(default=True, metadata=DYNA)  # real transitions in the buffer
 
     def check(self) -> None:
+        """Range checks of the SAC knobs (Table 5's and the Dyna schedule's)."""
         super().check()
         positive(self, "guide", "steps_per_episode", "n_envs", "horizon", "buffer_size",
                  "train_freq", "batch_size", "target_update_interval", "gradient_steps")

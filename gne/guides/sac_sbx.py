@@ -42,6 +42,7 @@ class SBXSACConfig(SACBaseConfig):
     xla_threads: int = field(default=0, metadata=NEUTRAL)
 
     def check(self) -> None:
+        """Range checks; the hash's kind and backend held; the sbx extra installed."""
         super().check()
         require((self.kind, self.backend) == ("sac", "sbx"),
                 f"guide.kind and guide.backend of guide=sac_sbx are its hash's (sac, sbx), got "
@@ -63,10 +64,12 @@ class SBXSACGuide(SACBase):
 
     @classmethod
     def model_free(cls, cfg: SBXSACConfig) -> Optional[str]:
+        """Always a refusal: the model-free runner checkpoints SB3's own agent, not SBX's."""
         return "guide=sac_sbx is a Dyna guide only: use guide=sac_paper (LeanSAC)"
 
     @classmethod
     def requirements(cls, cfg: SBXSACConfig) -> tuple[str, ...]:
+        """SBX's checkpoint needs sbx-rl and jax beside torch's stack."""
         return ("sbx-rl", "jax")  # its checkpoint is SBX's
 
     def __init__(self, cfg: SBXSACConfig, system, seed: int, device: torch.device | str = "cpu"):
