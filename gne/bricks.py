@@ -11,10 +11,13 @@ for that schema::
     class DQNGuide: ...
 
 and ``GUIDES.make(cfg.guide, ...)`` builds whatever the composed config names. An
-implementation may declare ``SMOKE``: the overrides under which a smoke run
-(``budget=smoke``) uses it, quickly — the contract tests (tests/test_contracts.py) run every
-registered implementation that way: records N+1 points, the paper-style name, same seed ->
-same numbers, a killed run resumes to the numbers of an uninterrupted one. Nothing in
+implementation may declare (:class:`Brick`) ``SMOKE``: the overrides under which a smoke run
+(``budget=smoke``) uses it, quickly; ``ACTIONS``: the action types it serves; ``CASES``: its
+further contract cases. The contract tests (tests/test_contracts.py) run every registered
+implementation that way, on a system of each action type it serves, as it is and in each
+case: records N+1 points, the paper-style name, same seed -> same numbers, a killed run
+resumes to the numbers of an uninterrupted one; on a system of another action type it is
+refused before any work. Nothing in
 ``run.py`` or ``actors.py`` tests a brick's ``kind``. Every module of the brick packages is
 imported by :func:`load_bricks`, so a new brick is one new file plus one yaml.
 
@@ -40,6 +43,21 @@ if TYPE_CHECKING:
 # An implementation subclasses its protocol, so it inherits the defaults of the optional
 # capabilities declared here: nothing outside a brick probes it with getattr.
 
+DISCRETE, CONTINUOUS = "discrete", "continuous"  # the action types a brick may serve
+
+
+class Brick(Protocol):
+    """What every brick declares for the contract tests (tests/test_contracts.py), which run
+    each registered implementation at ``budget=smoke`` on one system of each action type it
+    serves (Acrobot: discrete, Cartpole: continuous), once as it is and once per declared case."""
+
+    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
+    # the action types it serves; on another, building it raises ConfigError before any work
+    ACTIONS: ClassVar[tuple[str, ...]] = (DISCRETE, CONTINUOUS)
+    # its further contract cases, each the overrides of one (e.g. ``("model.sampling=stochastic",)``)
+    CASES: ClassVar[tuple[tuple[str, ...], ...]] = ()
+
+
 Step = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]  # (obs [n, d_s], act [n, ...]) -> next obs [n, d_s]
 Spread = Callable[[], Optional[torch.Tensor]]  # () -> the last step's disagreement [n] or None
 Info = dict[str, float]  # per decision, kept in the trace (e.g. ``winner``, ``winner_param``)
@@ -64,19 +82,21 @@ class LearnedReward(Reward, Protocol):
         by ``seed`` alone. Returns: the fit's figures (e.g. ``reward_fit_rmse``)."""
         ...
 
-    def state_dict(self) -> dict: ...
+    def state_dict(self) -> dict:
+        """The fitted reward's checkpoint (its weights or coefficients)."""
+        ...
 
-    def load_state_dict(self, state: dict) -> None: ...
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict`'s checkpoint exactly."""
+        ...
 
 
 @runtime_checkable
-class Model(Protocol):
+class Model(Brick, Protocol):
     """p̂, the system model: LEARN and a batched one-step prediction.
 
     Built as ``MODELS.make(cfg.model, system, device=device)``.
     """
-
-    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
 
     LEARNS: ClassVar[bool] = True  # False: nothing is learned (the true dynamics); the loop skips LEARN
 
@@ -106,27 +126,31 @@ class Model(Protocol):
         a model without members."""
         return None
 
-    def state_dict(self) -> dict: ...
+    def state_dict(self) -> dict:
+        """The model's checkpoint: weights, normalisation, what a warm fit continues from."""
+        ...
 
-    def load_state_dict(self, state: dict) -> None: ...
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict`'s checkpoint, so that the run goes on bit for bit."""
+        ...
 
 
 @runtime_checkable
-class Guide(Protocol):
+class Guide(Brick, Protocol):
     """ξ: a model-free policy trained on the model (Dyna-style).
 
-    Built as ``GUIDES.make(cfg.guide, system, seed=seed, device=device)``; raises
-    ConfigError when the system's action space is not the one it serves. ``sb3(cfg, env,
-    seed)`` (a staticmethod) returns the stable-baselines3 algorithm with this guide's knobs
-    on any env: the model-free runner trains it on the real system, and resumes it with
-    ``SB3.load`` (``SB3``: the class ``sb3`` returns).
+    Built as ``GUIDES.make(cfg.guide, system, seed=seed, device=device)`` (its torch reads on
+    ``device``); raises ConfigError when the system's action space is not the one it serves
+    (``ACTIONS``). What the runners and the served actor need of it is declared here, never
+    probed: a guide the model-free runner can train (:meth:`model_free` None) has ``sb3(cfg,
+    env, seed, device)`` (a staticmethod: the stable-baselines3 algorithm with this guide's
+    knobs on any env), which the runner trains on the real system and resumes with
+    ``SB3.load`` (``SB3``: the class ``sb3`` returns); :meth:`requirements` names what a
+    checkpoint of it needs beyond torch's stack (SBX's: sbx-rl, jax).
     """
 
-    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
-
     NAME: ClassVar[str]  # the guide's part of the agent name: "DQN", "SAC"
-    SB3: ClassVar[type]  # the stable-baselines3 class sb3() builds
-    DISCRETE: ClassVar[bool]  # True: discrete actions; False: a Box
+    SB3: ClassVar[type]  # the stable-baselines3 class sb3() builds (a guide the model-free runner trains)
     NULL: ClassVar[bool] = False  # True: no guide (``guide=none``); an actor that needs one refuses it
 
     @classmethod
@@ -179,19 +203,23 @@ class Guide(Protocol):
         """The greedy guide on obs [n, d_s]: argmax_a Q(s, a) [n], or μ(s) [n, d_a]."""
         ...
 
-    def state_dict(self) -> Optional[dict]: ...
+    def state_dict(self) -> Optional[dict]:
+        """The guide's checkpoint (weights, optimisers, replay buffer where it is kept); None
+        before it has learned."""
+        ...
 
-    def load_state_dict(self, state: Optional[dict]) -> None: ...
+    def load_state_dict(self, state: Optional[dict]) -> None:
+        """Restore :meth:`state_dict`'s checkpoint (None: nothing to restore), leaving the
+        global RNGs as they are."""
+        ...
 
 
 @runtime_checkable
-class Explorer(Protocol):
+class Explorer(Brick, Protocol):
     """n shooting policies ρ_1..ρ_n as one batched call (row i is ρ_i).
 
     Built as ``EXPLORERS.make(cfg.explorer, action_space, n, guide)``.
     """
-
-    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
 
     NEEDS_GUIDE: ClassVar[bool] = False  # True: it decorates a guide (the actor builds one)
     NULL: ClassVar[bool] = False  # True: no shooting policies (``explorer=none``: nothing to plan over)
@@ -221,10 +249,8 @@ class Plan:
 
 
 @runtime_checkable
-class Score(Protocol):
+class Score(Brick, Protocol):
     """The value of each rollout (TOTALREWARD, BOOTSTRAP)."""
-
-    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
 
     NEEDS_GUIDE: ClassVar[bool] = False  # True: it reads the guide's value
     wants_spread: bool = False  # True: it reads the model's disagreement (planners pass it)
@@ -238,14 +264,12 @@ class Score(Protocol):
 
 
 @runtime_checkable
-class Planner(Protocol):
+class Planner(Brick, Protocol):
     """TRAJOPT: choose the next action from state s by imagined rollouts.
 
     Built once per episode as ``PLANNERS.make(cfg.planner, n, L, explorer, action_space)``
     (a planner may carry state from one decision to the next, e.g. CEM's warm start).
     """
-
-    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
 
     @classmethod
     def agent_name(cls, cfg: Any, n: int, L: int, explorer_label: Optional[str],
@@ -298,13 +322,11 @@ class EpisodePolicy(Protocol):
 
 
 @runtime_checkable
-class Actor(Protocol):
+class Actor(Brick, Protocol):
     """ACTOR: builds the policy deployed on the real system for the next episode.
 
     Built as ``ACTORS.get(cfg.actor)(bricks, system, device)`` (:class:`gne.config.Bricks`).
     """
-
-    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
 
     name: str  # the paper-style agent name (tag ``gne.agent``)
 
@@ -331,16 +353,18 @@ class Actor(Protocol):
         """A new episode's real-system policy on ``model``, with the guide as it is now."""
         ...
 
-    def state_dict(self) -> dict: ...
+    def state_dict(self) -> dict:
+        """The actor's checkpoint (its guide's, if any)."""
+        ...
 
-    def load_state_dict(self, state: dict) -> None: ...
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict`'s checkpoint."""
+        ...
 
 
 @runtime_checkable
-class Runner(Protocol):
+class Runner(Brick, Protocol):
     """What one (config, seed) run executes, built as ``Runner(cfg, system)``."""
-
-    SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
 
     name: str  # the paper-style agent name
     # "learning": every episode learns from the ones before (a learning curve, MRCP);
@@ -348,7 +372,9 @@ class Runner(Protocol):
     episodes: str = "learning"
 
     @staticmethod
-    def agent_name(cfg: Any) -> str: ...
+    def agent_name(cfg: Any) -> str:
+        """The paper-style name of the agent ``cfg`` runs (tag ``gne.agent``)."""
+        ...
 
     @staticmethod
     def uses(cfg: Any) -> dict[str, Any]:
