@@ -79,6 +79,8 @@ def small(schema: type = SACConfig, **over) -> Any:
                 buffer_size=20_000, train_freq=1, gradient_steps=2, batch_size=64,
                 net_arch=[32, 32], learning_rate=3e-3, gamma=0.9, tau=0.05,
                 target_update_interval=1, from_scratch=False)
+    if schema is not SACConfig:  # conf/guide/sac_sbx.yaml's pool: one XLA pool size a process
+        base["xla_threads"] = 1
     return schema(**{**base, **over})
 
 

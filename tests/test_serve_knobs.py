@@ -127,7 +127,8 @@ def test_fit_takes_an_ensemble_with_its_members_model_named(tmp_path):
     c = compose(f"logs={tmp_path}/*.parquet", f"tracking.uri=sqlite:///{tmp_path / 'mlflow.db'}", "model=ensemble",
                 "model@model.member=acrobot", "model.members=2", "model.member.patience=5",
                 "model.member.lr_drops=0", *SMALL[:6])
-    assert asdict(c.model.member) == asdict(compose("logs=x", "model.patience=5", "model.lr_drops=0").model)
+    assert asdict(c.model.member) == asdict(compose("logs=x", "model=acrobot", "model.patience=5",
+                                                    "model.lr_drops=0").model)
     res = fit(c)
     assert isinstance(res.model, EnsembleModel) and len(res.model.members) == 2
     states = res.logs.traces[2].obs[:5]

@@ -85,7 +85,11 @@ SHORTER = ((r"Guide&Explore", "G&E"), (r"EpsGreedyExplore\(ε=([^)]*)\)", r"εGr
            (r"(optimistic|pessimistic) κ", "κ"), (r"keep best \(iCEM\)", "iCEM"), (r"MPPI λ=[0-9.]+", "MPPI"),
            (r"POPLIN-A \(i=2\)", "POPLIN"), (r" \+ real transitions", "+real"),
            (r"fast fit \+ compiled rollout", "fast+compile"), (r"SBX guide \+ fast tanh", "SBX+tanh"),
-           (r"SBX guide", "SBX"), (r"model=acrobot_fast", "fast"))
+           (r"SBX guide", "SBX"), (r"model=acrobot_fast", "fast"),
+           # the paper's future work (experiments/ablation.py FUTURE)
+           (r"front-loaded guide \([^)]*\)", "frontload"), (r"dual policy iteration \([^)]*\)", "dual PI"),
+           (r"value uncertainty \(K=\d+ heads κ_V=([0-9.]+)\)", r"σQ κ=\1"),
+           (r"K=\d+ Q heads no optimism \(κ_V=0\)", "Q heads"))
 
 
 def short_name(label: str) -> str:
