@@ -10,16 +10,10 @@ for that schema::
     @GUIDES.register(DQNConfig)
     class DQNGuide: ...
 
-and ``GUIDES.make(cfg.guide, ...)`` builds whatever the composed config names. An
-implementation may declare (:class:`Brick`) ``SMOKE``: the overrides under which a smoke run
-(``budget=smoke``) uses it, quickly; ``ACTIONS``: the action types it serves; ``CASES``: its
-further contract cases. The contract tests (tests/test_contracts.py) run every registered
-implementation that way, on a system of each action type it serves, as it is and in each
-case: records N+1 points, the paper-style name, same seed -> same numbers, a killed run
-resumes to the numbers of an uninterrupted one; on a system of another action type it is
-refused before any work. Nothing in
-``run.py`` or ``actors.py`` tests a brick's ``kind``. Every module of the brick packages is
-imported by :func:`load_bricks`, so a new brick is one new file plus one yaml.
+and ``GUIDES.make(cfg.guide, ...)`` builds whatever the composed config names; what the
+contract tests run it with is declared on :class:`Brick`. Nothing in ``run.py`` or
+``actors.py`` tests a brick's ``kind``. Every module of the brick packages is imported by
+:func:`load_bricks`, so a new brick is one new file plus one yaml.
 
 Where an option is "none of it" (``guide=none``, ``explorer=none``), it is a null brick:
 registered like the others, with ``NULL = True``; an actor that needs the brick says so
@@ -49,7 +43,9 @@ DISCRETE, CONTINUOUS = "discrete", "continuous"  # the action types a brick may 
 class Brick(Protocol):
     """What every brick declares for the contract tests (tests/test_contracts.py), which run
     each registered implementation at ``budget=smoke`` on one system of each action type it
-    serves (Acrobot: discrete, Cartpole: continuous), once as it is and once per declared case."""
+    serves (Acrobot: discrete, Cartpole: continuous), once as it is and once per declared case:
+    N+1 points recorded, the paper-style name, same seed -> same numbers, a killed run resumed
+    to an uninterrupted one's numbers; on another action type it is refused before any work."""
 
     SMOKE: ClassVar[tuple[str, ...]] = ()  # overrides under which a smoke run uses it quickly
     # the action types it serves; on another, building it raises ConfigError before any work
@@ -345,8 +341,7 @@ class Actor(Brick, Protocol):
         """Refuse, in one line (ConfigError), bricks of ``cfg`` it would ignore or cannot use."""
 
     def update(self, model: Model, traces: list[Trace]) -> tuple[EpisodePolicy, dict[str, float]]:
-        """Train (or continue) the guide on the newest model; returns the real-system
-        policy and stats to log."""
+        """Train (or continue) the guide on the newest model; returns the real-system policy and stats."""
         ...
 
     def policy(self, model: Model) -> EpisodePolicy:
@@ -367,8 +362,7 @@ class Runner(Brick, Protocol):
     """What one (config, seed) run executes, built as ``Runner(cfg, system)``."""
 
     name: str  # the paper-style agent name
-    # "learning": every episode learns from the ones before (a learning curve, MRCP);
-    # "test": nothing is learned (the true dynamics), every episode after τ = 0 is a test
+    # "learning": each episode learns from the ones before; "test": nothing learned, τ ≥ 1 are tests
     episodes: str = "learning"
 
     @staticmethod
@@ -386,13 +380,11 @@ class Runner(Brick, Protocol):
         ...
 
     def deployable(self) -> Optional[tuple[Model, "Actor"]]:
-        """(model, actor) as the run leaves them, for the actor logged as an MLflow model
-        (``tracking.log_actor``); None where the run deploys no planner on a model."""
+        """(model, actor) as the run leaves them, for ``tracking.log_actor``; None: no planner on a model."""
         return None
 
     def run(self, log: Any, traces: Optional[list[Trace]] = None) -> list[float]:
-        """Every episode through ``log(τ, trace, stats, state)``, the traces of the restored
-        episodes given; returns the per-episode mean rewards of the whole run."""
+        """Every episode through ``log(τ, trace, stats, state)`` (restored ones' traces given): MR(τ) of all."""
         ...
 
 
