@@ -15,7 +15,7 @@ from typing import Any, Optional
 
 from omegaconf import DictConfig, OmegaConf
 
-from gne.config import BRICKS, config_hash, register, validate
+from gne.config import BRICKS, BrickConfig, config_hash, register, validate
 from gne.errors import describe
 from gne.pins import paper_choices
 from gne.store.display import command_overrides
@@ -29,9 +29,9 @@ class Rehasher:
     with (tag ``mlflow.source.name``; a record without one: ``env=<system>``) composed as
     ``gne.run`` composes it now, so that each config group has the code's schema and a knob
     the record lacks its default; the recorded ``config.yaml`` (less the keys its schemas
-    retired: :func:`drop_retired`) merged over it, validated and
-    hashed (:func:`gne.config.config_hash`). A context manager (Hydra's config search path);
-    each command is composed once (a composition takes about half a second)."""
+    retired: :func:`drop_retired`) merged over it, validated and hashed
+    (:func:`gne.config.config_hash`). A context manager (Hydra's config search path); each
+    command is composed once (a composition takes about half a second)."""
 
     def __enter__(self) -> "Rehasher":
         from hydra import initialize_config_dir
@@ -98,9 +98,9 @@ def drop_retired(base: DictConfig, recorded: DictConfig) -> None:
     """
     for group in BRICKS:
         node, schema = recorded.get(group), OmegaConf.get_type(base, group) if group in base else None
-        if not isinstance(node, DictConfig) or schema is None:
+        if not (isinstance(node, DictConfig) and isinstance(schema, type) and issubclass(schema, BrickConfig)):
             continue
-        for k, v in getattr(schema, "RETIRED", {}).items():
+        for k, v in schema.RETIRED.items():
             if k in node and node[k] == v:
                 del node[k]
 
