@@ -106,3 +106,7 @@ def test_labels_read_as_the_tables_name_the_rows():
     assert dqn["gne.label"] == "DQN(n=100,L=10)-Guide&Explore"
     total = display_tags("DQN(n=100,L=10)-Guide&Explore", {}, ["explorer=heating"], "acrobot", 0)
     assert total["gne.label"] == "DQN(n=100,L=10)-Guide&Explore [value=total]"
+    # a preset that composes value=bootstrap: the params say so, not the group's default
+    preset = display_tags("DQN(n=100,L=10)-Guide&Explore", {"value.kind": "bootstrap"}, ["preset=agent"],
+                          "acrobot", 0)
+    assert preset["gne.label"] == "DQN(n=100,L=10)-Guide&Explore [preset=agent]"

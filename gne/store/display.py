@@ -210,8 +210,11 @@ def label(agent: str, params: dict[str, str], overrides: Optional[Sequence[str]]
     given = {o.partition("=")[0] for o in overrides or ()}
     rest = [o for o in overrides or () if o.partition("=")[0] not in IN_NAME and o not in implied]
     if overrides is not None:  # a name without what it implies says so (G&E on value=total)
-        rest += [f"{k}={default_choices().get(k, '?')}" for k, _, _ in (i.partition("=") for i in implied)
-                 if k not in given]
+        for k, _, v in (i.partition("=") for i in implied):
+            # the composed choice (a preset may set it), else the group's default
+            chosen = params.get(f"{k}.kind") or default_choices().get(k, "?")
+            if k not in given and chosen != v:
+                rest.append(f"{k}={chosen}")
     name = table_name(agent, params)
     return f"{name} [{' '.join(rest)}]" if rest else name
 
