@@ -11,10 +11,10 @@ from __future__ import annotations
 import importlib.util
 import sys
 import sysconfig
-from dataclasses import fields, is_dataclass
+from dataclasses import is_dataclass
 from pathlib import Path
-from typing import Any
 
+from gne.serve.decide import DeployConfig
 from gne.systems.spec import LOGGED
 
 # where installed distributions and the standard library live: their modules are not copied
@@ -22,16 +22,13 @@ _INSTALLED = {Path(p).resolve() for key in ("purelib", "platlib", "stdlib", "pla
               if (p := sysconfig.get_paths().get(key))}
 
 
-def _modules(cfg: Any) -> set[str]:
+def _modules(cfg: DeployConfig) -> set[str]:
     """The modules a deployed config refers to: its reward's and its bricks' config classes'."""
     names = set()
-    reward = getattr(cfg.system, "reward", None)
-    if isinstance(reward, str) and reward != LOGGED and ":" in reward:
+    reward = cfg.system.reward
+    if reward != LOGGED and ":" in reward:
         names.add(reward.split(":", 1)[0])
-    for f in fields(cfg) if is_dataclass(cfg) else ():
-        value = getattr(cfg, f.name)
-        if is_dataclass(value):
-            names.add(type(value).__module__)
+    names.update(type(value).__module__ for value in vars(cfg).values() if is_dataclass(value))
     return names
 
 
@@ -39,7 +36,7 @@ def _installed(path: Path) -> bool:
     return any(path.is_relative_to(root) for root in _INSTALLED)
 
 
-def user_code_paths(cfg: Any) -> list[str]:
+def user_code_paths(cfg: DeployConfig) -> list[str]:
     """The files and packages of the user's modules a deployed config needs.
 
     Args:
