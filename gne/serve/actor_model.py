@@ -39,7 +39,7 @@ from mlflow.pyfunc import PythonModel
 from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
 from omegaconf import OmegaConf
 
-from gne.bricks import GUIDES
+from gne.bricks import GUIDES, LearnedReward
 from gne.config import bricks_of
 from gne.errors import ConfigError
 from gne.logs import DECISION_COLUMNS, PREDICTED
@@ -47,7 +47,6 @@ from gne.serve.code import user_code_paths
 from gne.serve.decide import Decider, DeployConfig, system_of_env
 from gne.serve.requests import RequestError, check_observations, check_params, decide_rows
 from gne.systems import make_system
-from gne.systems.reward import LearnedReward
 
 ARTIFACT = "actor"  # the model's name in the run
 _REQUIREMENTS = ("mlflow", "torch", "numpy", "pandas", "gymnasium", "stable-baselines3", "hydra-core")

@@ -8,10 +8,10 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from gne.bricks import Reward
+from gne.bricks import LearnedReward, Reward
 from gne.config import EnvConfig
 from gne.errors import ConfigError
-from gne.systems.reward import LearnedReward, make_reward
+from gne.systems.reward import make_reward
 
 
 @dataclass

@@ -48,7 +48,7 @@ def load_callable(path: str) -> Callable:
     return obj
 
 
-class LearnedReward(bricks.LearnedReward):
+class RewardModel(bricks.LearnedReward):
     """A reward learned from transitions and their logged rewards; called as any reward.
 
     Its input is z = (s, a, s') with a discrete action one-hot, normalised by the mean and
@@ -110,7 +110,7 @@ class LearnedReward(bricks.LearnedReward):
         raise NotImplementedError
 
 
-class QuadraticReward(LearnedReward):
+class QuadraticReward(RewardModel):
     """Least squares on the quadratic features of z (see the module docstring); one solve,
     deterministic (``seed`` is unused)."""
 
@@ -144,7 +144,7 @@ class QuadraticReward(LearnedReward):
         self.mean, self.std, self.coef = state["mean"], state["std"], state["coef"]
 
 
-class MLPReward(LearnedReward):
+class MLPReward(RewardModel):
     """An MLP r̂(z) (float32, SiLU hidden layers, a linear output on the standardised reward), trained
     afresh by Adam on minibatches at each fit; one forward for a whole batch of rollouts.
 
@@ -219,7 +219,7 @@ def make_reward(reward: str, model: Optional[RewardModelConfig], obs_space: gym.
         obs_space, action_space: the system's spaces (the reward model's input widths).
         prefix: the config key's prefix, for the errors (``env``, ``system``).
     Returns:
-        the imported function, or a :class:`LearnedReward` still to be fitted.
+        the imported function, or a :class:`RewardModel` still to be fitted.
     """
     if reward != LOGGED:
         try:
@@ -235,4 +235,4 @@ def make_reward(reward: str, model: Optional[RewardModelConfig], obs_space: gym.
     return MLPReward(n_actions, 2 * d_s + d_a, cfg)
 
 
-__all__ = ["LOGGED", "LearnedReward", "MLPReward", "QuadraticReward", "load_callable", "make_reward"]
+__all__ = ["LOGGED", "MLPReward", "QuadraticReward", "RewardModel", "load_callable", "make_reward"]

@@ -158,7 +158,7 @@ def spec_system(cfg: SystemConfig) -> System:
         cfg: the system file (any form :func:`system_config` takes).
     Returns:
         the system; with ``reward: logged`` its reward is a
-        :class:`~gne.systems.reward.LearnedReward` still to be fitted to the logs (``gne.fit`` does).
+        :class:`~gne.systems.reward.RewardModel` still to be fitted to the logs (``gne.fit`` does).
     """
     cfg = system_config(cfg)
     obs_space, act_space = spaces(cfg)
