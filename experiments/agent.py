@@ -7,7 +7,9 @@ gne.run's default models (Acrobot ``model=acrobot_fast``: the fit capped after t
 fits; Cartpole ``model=cartpole_fast``: the fast tanh), plus Acrobot's compiled rollout
 (``planner.compile=true``, conf/preset_env/agent_acrobot.yaml). It composes to the config
 of the levers rows (experiments/levers.py), so their archived seeds are this row's first
-seeds. The rows are not pinned (experiments/common.py ``made_with``): the preset is what a
+seeds. Acrobot's third row is the agent with the guide's K = 5 bootstrapped Q heads averaged
+(no optimism), the future-work idea that won the 20-episode ablation, at the paper's budget
+on 5 seeds. The rows are not pinned (experiments/common.py ``made_with``): the preset is what a
 user gets.
 """
 import dataclasses
@@ -28,6 +30,9 @@ def table1(label: str) -> Row:
 ROWS = (
     Row("gne's agent, DQN(n=100,L=10)-G&E", list(AGENT), seeds=tuple(range(10))),
     table1("DQN(n=100,L=10)-Guide&Explore"),
+    # the one future-work idea that won the 20-episode ablation (experiments/future.py)
+    Row("gne's agent + K=5 Q heads (κ_V=0), DQN(n=100,L=10)-G&E", [*AGENT, "guide.q_heads=5"],
+        seeds=tuple(range(5))),
     Row("gne's agent, SAC(n=500,L=20)-G&E", list(AGENT), env="cartpole", seeds=tuple(range(5))),
     table1("SAC(n=500,L=20)-Guide&Explore"),
 )
