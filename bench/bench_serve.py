@@ -62,7 +62,7 @@ def post(url: str, obs, params=None) -> tuple[dict, float]:
 def fit_actor(folder: Path, n: int, L: int):
     """``gne.fit`` on three random Acrobot live tests written to ``folder``: (its result,
     the store URI)."""
-    from gne.fit import fit
+    from gne.fitting import fit
 
     bench = compose("env=acrobot")
     for e, tr in enumerate(random_traces(make_system(bench.env, 200), 200, 3)):  # three random live tests

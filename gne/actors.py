@@ -4,7 +4,7 @@ The actor is chosen by the config group ``actor``: ``planning`` runs the planner
 explorer's shooting policies (RSACTOR when the explorer is π0, GUIDE&EXPLOREACTOR when a
 guide is trained and decorated by an explorer); ``greedy`` deploys the guide alone
 (MBPO(guide)). Whether a guide is built follows from the bricks' own declarations
-(``NEEDS_GUIDE``), never from their kind.
+(their schemas' ``NEEDS_GUIDE``: gne/schemas/actor.py), never from their kind.
 
 An actor's policy (:class:`ActorPolicy`) is the one decision path of the loop and of the
 served actor: the loop calls it, the server asks it to :meth:`~ActorPolicy.decide` (with a
@@ -12,7 +12,6 @@ deadline, and what the decision predicts); a new episode is a new policy.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
 from typing import Any, Callable, Optional
 
 import numpy as np
@@ -32,20 +31,10 @@ from gne.bricks import (
     Model,
     Plan,
 )
-from gne.config import ActorConfig, Bricks, trained_guide
-from gne.errors import ConfigError
+from gne.config import Bricks, trained_guide
+from gne.schemas.actor import GreedyConfig, PlanningConfig
 from gne.systems import System
 from gne.traces import Trace
-
-
-@dataclass
-class PlanningConfig(ActorConfig):
-    kind: str = "planning"
-
-
-@dataclass
-class GreedyConfig(ActorConfig):
-    kind: str = "greedy"
 
 
 def _to_system(a: torch.Tensor, system: System):
@@ -80,44 +69,16 @@ class ActorPolicy(EpisodePolicy):
             return self.model.step(obs.reshape(1, -1), action.reshape(1, *action.shape))[0]
 
 
-def _ignored(b: Bricks, groups: tuple[str, ...]) -> list[str]:
-    """``group=option`` of each of ``groups`` that is not its group's default at its defaults
-    (explorer=none counting as the explorer's default too): the bricks a user chose."""
-    defaults = {"explorer": ("random", "none"), "planner": ("rs",), "value": ("total",)}
-    # whether the rollout is compiled says how it runs, not a choice the greedy actor ignores
-    not_choices = {"kind", "compile"}
-    out = []
-    for group in groups:
-        cfg = getattr(b, group)
-        at_defaults = all(getattr(cfg, f.name) == f.default for f in fields(cfg) if f.name not in not_choices)
-        if cfg.kind not in defaults[group] or not at_defaults:
-            out.append(f"{group}={cfg.kind}" + ("" if at_defaults else " (with its knobs set)"))
-    return out
-
-
 class GuideActor(Actor):
     """What both actors share: the guide (if any), trained on the newest model each episode,
     then :meth:`policy` for the next live test."""
-
-    @classmethod
-    def needs_guide(cls, cfg: Bricks) -> bool:
-        """Whether this actor, with ``cfg``'s bricks, trains a guide."""
-        raise NotImplementedError
-
-    @classmethod
-    def check_bricks(cls, cfg: Bricks) -> None:
-        """Refuse, in one line, bricks this actor cannot use: a guide it needs that is none."""
-        if cls.needs_guide(cfg) and GUIDES.get(cfg.guide).NULL:
-            raise ConfigError(f"actor={cfg.actor.kind} with explorer={cfg.explorer.kind} and "
-                              f"value={cfg.value.kind} needs a guide, and guide={cfg.guide.kind}: "
-                              "set guide=dqn (discrete actions) or guide=sac (continuous)")
 
     def __init__(self, cfg: Bricks, system: System, device: torch.device | str = "cpu"):
         self.cfg, self.system, self.device = cfg, system, torch.device(device)
         self.name = self.agent_name(cfg)
         self.guide: Optional[Guide] = None
-        self.check_bricks(cfg)  # as validation did: a direct caller is refused as a command line is
-        if self.needs_guide(cfg):
+        cfg.actor.check_bricks(cfg)  # as validation did: a direct caller is refused as a command line is
+        if cfg.actor.needs_guide(cfg):
             self.guide = GUIDES.make(trained_guide(cfg), system, seed=cfg.seed, device=device)
 
     def update(self, model: Model, traces: list[Trace]) -> tuple[EpisodePolicy, dict[str, float]]:
@@ -137,22 +98,9 @@ class GuideActor(Actor):
             self.guide.load_state_dict(state["guide"])
 
 
-@ACTORS.register(GreedyConfig, name="greedy")
+@ACTORS.register(GreedyConfig)
 class GreedyGuideActor(GuideActor):
     """MBPO(guide): the greedy guide on the real system, no planning."""
-
-    @classmethod
-    def needs_guide(cls, cfg: Bricks) -> bool:
-        return True
-
-    @classmethod
-    def check_bricks(cls, cfg: Bricks) -> None:
-        ignored = _ignored(cfg, ("explorer", "planner", "value"))
-        if ignored:
-            raise ConfigError(f"actor={cfg.actor.kind} plays the guide alone (MBPO(guide)) and would ignore "
-                              f"{', '.join(ignored)}: drop {'them' if len(ignored) > 1 else 'it'}, or plan "
-                              "with them by actor=planning")
-        super().check_bricks(cfg)
 
     @classmethod
     def agent_name(cls, cfg: Bricks) -> str:
@@ -175,26 +123,14 @@ class GreedyGuideActor(GuideActor):
         return ActorPolicy(plan, model, self.system, self.device)
 
 
-@ACTORS.register(PlanningConfig, name="planning")
+@ACTORS.register(PlanningConfig)
 class PlanningActor(GuideActor):
     """TRAJOPT over n shooting policies from the explorer; optional guide and bootstrap."""
 
     @classmethod
-    def needs_guide(cls, cfg: Bricks) -> bool:
-        return EXPLORERS.get(cfg.explorer).NEEDS_GUIDE or VALUES.get(cfg.value).NEEDS_GUIDE
-
-    @classmethod
-    def check_bricks(cls, cfg: Bricks) -> None:
-        if EXPLORERS.get(cfg.explorer).NULL:
-            raise ConfigError(f"actor={cfg.actor.kind} plans over the explorer's shooting policies and "
-                              f"explorer={cfg.explorer.kind} has none: set explorer=random, heating or "
-                              "epsgreedy, or drop actor=planning (explorer=none is the greedy guide alone)")
-        super().check_bricks(cfg)
-
-    @classmethod
     def agent_name(cls, cfg: Bricks) -> str:
-        guide = GUIDES.get(cfg.guide) if cls.needs_guide(cfg) else None
-        name = None if guide is None or guide.NULL else guide.NAME
+        guided = cfg.actor.needs_guide(cfg) and not cfg.guide.NULL
+        name = GUIDES.get(cfg.guide).NAME if guided else None
         label = EXPLORERS.get(cfg.explorer).label(cfg.explorer)
         return PLANNERS.get(cfg.planner).agent_name(cfg.planner, cfg.budget.n, cfg.budget.L, label, name)
 
@@ -202,7 +138,7 @@ class PlanningActor(GuideActor):
     def uses(cls, cfg: Bricks) -> dict[str, Any]:
         used: dict[str, Any] = {"explorer": cfg.explorer, "planner": cfg.planner, "value": cfg.value,
                                 "budget": cfg.budget}
-        if cls.needs_guide(cfg):
+        if cfg.actor.needs_guide(cfg):
             used["guide"] = trained_guide(cfg)
         return used
 

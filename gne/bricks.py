@@ -1,23 +1,28 @@
-"""The seams: one small protocol per brick, and the registry that finds an implementation
+"""The seams: one small protocol per brick, and the registries that find an implementation
 from its config schema.
 
 Every brick (model, guide, explorer, planner, value, actor, runner) has a base config schema
 (a dataclass, in ``gne/config.py``) and implementations that each bring their own schema,
-a subclass of the base registered under ``base_<name>`` in Hydra's ConfigStore, so the
-group's yaml starts with ``defaults: [base_<name>]``. The implementation registers itself
-for that schema::
+a subclass of the base in :mod:`gne.schemas`, stored under ``base_<name>`` in Hydra's
+ConfigStore, so the group's yaml starts with ``defaults: [base_<name>]``. The schema says
+what validation needs to know of the brick (its knobs and ranges, and ``NULL`` /
+``NEEDS_GUIDE`` below); the implementation registers itself for it::
 
-    @GUIDES.register(DQNConfig)
+    @GUIDES.schema("dqn")          # gne/schemas/guide.py
+    class DQNConfig(GuideConfig): ...
+
+    @GUIDES.register(DQNConfig)    # gne/guides/dqn.py
     class DQNGuide: ...
 
 and ``GUIDES.make(cfg.guide, ...)`` builds whatever the composed config names; what the
 contract tests run it with is declared on :class:`Brick`. Nothing in ``run.py`` or
 ``actors.py`` tests a brick's ``kind``. Every module of the brick packages is imported by
-:func:`load_bricks`, so a new brick is one new file plus one yaml.
+:func:`load_bricks` (when a registry is first asked for an implementation), so a new brick is
+its schema, one new file and one yaml.
 
 Where an option is "none of it" (``guide=none``, ``explorer=none``), it is a null brick:
-registered like the others, with ``NULL = True``; an actor that needs the brick says so
-before any work.
+registered like the others, its schema with ``NULL = True``; an actor that needs the brick
+says so before any work.
 """
 from __future__ import annotations
 
@@ -28,7 +33,18 @@ from typing import TYPE_CHECKING, Any, Callable, ClassVar, Optional, Protocol, S
 import numpy as np
 import torch
 
-from gne.registry import Registry, load_bricks  # noqa: F401  (load_bricks: re-exported)
+# re-exported: a brick finds its registry here, beside its protocol
+from gne.registry import (  # noqa: F401
+    ACTORS,
+    EXPLORERS,
+    GUIDES,
+    MODELS,
+    PLANNERS,
+    RUNNERS,
+    VALUES,
+    Registry,
+    load_bricks,
+)
 
 if TYPE_CHECKING:
     from gne.traces import Trace
@@ -147,7 +163,6 @@ class Guide(Brick, Protocol):
 
     NAME: ClassVar[str]  # the guide's part of the agent name: "DQN", "SAC"
     SB3: ClassVar[type]  # the stable-baselines3 class sb3() builds (a guide the model-free runner trains)
-    NULL: ClassVar[bool] = False  # True: no guide (``guide=none``); an actor that needs one refuses it
 
     @classmethod
     def model_free(cls, cfg: Any) -> Optional[str]:
@@ -217,8 +232,6 @@ class Explorer(Brick, Protocol):
     Built as ``EXPLORERS.make(cfg.explorer, action_space, n, guide)``.
     """
 
-    NEEDS_GUIDE: ClassVar[bool] = False  # True: it decorates a guide (the actor builds one)
-    NULL: ClassVar[bool] = False  # True: no shooting policies (``explorer=none``: nothing to plan over)
     # the per-row parameter recorded for the winning rollout (temperature T_i or ε_i), [n];
     # None when the rows do not differ
     params: Optional[np.ndarray] = None
@@ -248,7 +261,6 @@ class Plan:
 class Score(Brick, Protocol):
     """The value of each rollout (TOTALREWARD, BOOTSTRAP)."""
 
-    NEEDS_GUIDE: ClassVar[bool] = False  # True: it reads the guide's value
     wants_spread: bool = False  # True: it reads the model's disagreement (planners pass it)
 
     def __call__(self, rewards: torch.Tensor, last_obs: torch.Tensor,
@@ -336,10 +348,6 @@ class Actor(Brick, Protocol):
         """The config groups (or sub-dicts) whose knobs can change what it does (the hash)."""
         ...
 
-    @classmethod
-    def check_bricks(cls, cfg: Any) -> None:
-        """Refuse, in one line (ConfigError), bricks of ``cfg`` it would ignore or cannot use."""
-
     def update(self, model: Model, traces: list[Trace]) -> tuple[EpisodePolicy, dict[str, float]]:
         """Train (or continue) the guide on the newest model; returns the real-system policy and stats."""
         ...
@@ -386,14 +394,3 @@ class Runner(Brick, Protocol):
     def run(self, log: Any, traces: Optional[list[Trace]] = None) -> list[float]:
         """Every episode through ``log(τ, trace, stats, state)`` (restored ones' traces given): MR(τ) of all."""
         ...
-
-
-# -- the registries (gne/registry.py) ------------------------------------------------------
-
-MODELS: Registry = Registry("model")
-GUIDES: Registry = Registry("guide")
-EXPLORERS: Registry = Registry("explorer")
-PLANNERS: Registry = Registry("planner")
-VALUES: Registry = Registry("value")
-ACTORS: Registry = Registry("actor")
-RUNNERS: Registry = Registry("runner")

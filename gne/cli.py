@@ -11,20 +11,18 @@ traceback (``HYDRA_FULL_ERROR=1`` still shows the whole traceback)::
 """
 from __future__ import annotations
 
-import difflib
 import functools
 import os
 import re
 import sys
 import traceback
 import typing
-from dataclasses import fields, is_dataclass
 from typing import Any, Callable, Optional
 
 from gne.config import BRICKS, Config
 from gne.errors import ConfigError, GneError, first_line
-from gne.store import current_run_id, safe_uri
-from gne.store.location import lost_connection
+from gne.keys import field_names, keys_hint
+from gne.process import current_run_id
 
 EXIT_CONFIG = 2  # bad input on the command line (like argparse)
 EXIT_ERROR = 1  # anything else that failed with a known cause
@@ -33,22 +31,6 @@ EXIT_ERROR = 1  # anything else that failed with a known cause
 def _options(options) -> str:
     # brick schemas live in the groups as base_<name>: they are not choices
     return ", ".join(o for o in (options or []) if not str(o).startswith("base_"))
-
-
-def _field_names(object_type: Any) -> list[str]:
-    if object_type is not None and is_dataclass(object_type):
-        return [f.name for f in fields(object_type) if not f.name.startswith("_")]
-    return []
-
-
-def _keys_hint(key: Optional[str], object_type: Any) -> str:
-    """`` (did you mean 'x'? valid keys: ...)`` for an unknown ``key`` of a schema."""
-    names = _field_names(object_type)
-    if not names:
-        return ""
-    close = difflib.get_close_matches(str(key), names, n=1) if key else []
-    mean = f"did you mean {close[0]!r}? " if close else ""
-    return f" ({mean}valid keys: {', '.join(names)})"
 
 
 def _group_base(group: str) -> Optional[type]:
@@ -120,10 +102,10 @@ def _key_error(where: str, cause: BaseException) -> str:
     group = str(getattr(cause, "full_key", "") or "").split(".")[0]
     base = _group_base(group)
     if base is not None and obj is base:
-        keys = ", ".join(_field_names(base))
+        keys = ", ".join(field_names(base))
         return (f"{where}: {why}: without a `defaults:` list the yaml gets only the keys every "
                 f"{group} has ({keys})\n  {missing_defaults(group, where, key)}")
-    return f"{where}: {why}{_keys_hint(key, obj)}"
+    return f"{where}: {why}{keys_hint(key, obj)}"
 
 
 def _where(head: str) -> str:
@@ -147,7 +129,12 @@ def store_lost(exc: BaseException) -> Optional[str]:
     Returns:
         The line (without ``error:``), or None.
     """
+    # an error of the store is MLflow's or requests': any other is told without importing them
+    if not any(k.__module__.split(".")[0] in ("mlflow", "requests") for k in type(exc).__mro__):
+        return None
     import requests
+
+    from gne.store.location import lost_connection, safe_uri
 
     gone = lost_connection(exc)
     if gone is None:
@@ -196,12 +183,9 @@ def permission_denied(exc: BaseException) -> Optional[str]:
     return None
 
 
-def one_line(exc: BaseException) -> Optional[str]:
-    """A message of one or two lines for an error whose cause is known, or None.
-
-    Known are bad input (Hydra's composition errors, OmegaConf's type and key errors, a
-    :class:`ConfigError`: :func:`exit_code` 2) and a tracking server lost mid-run
-    (:func:`store_lost`: exit code 1).
+def bad_input(exc: BaseException) -> Optional[str]:
+    """The message of bad input (Hydra's composition errors, OmegaConf's type and key
+    errors, a :class:`ConfigError`: :func:`exit_code` 2), or None for any other error.
 
     Args:
         exc: the exception to report.
@@ -212,12 +196,6 @@ def one_line(exc: BaseException) -> Optional[str]:
     from hydra.errors import ConfigCompositionException, MissingConfigException, OverrideParseException
     from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
 
-    lost = store_lost(exc)
-    if lost is not None:
-        return lost
-    denied = permission_denied(exc)
-    if denied is not None:
-        return denied
     if isinstance(exc, MissingConfigException):
         missing = exc.missing_cfg_file or ""
         group, _, name = missing.rpartition("/")
@@ -234,7 +212,7 @@ def one_line(exc: BaseException) -> Optional[str]:
         cause = exc.__cause__ or exc.__context__
         head = first_line(exc).rstrip(".:")
         if isinstance(cause, MissingConfigException):
-            return one_line(cause)
+            return bad_input(cause)
         where = _where(head)
         if isinstance(cause, (ConfigKeyError, ConfigAttributeError)):
             return _key_error(where, cause)
@@ -247,7 +225,7 @@ def one_line(exc: BaseException) -> Optional[str]:
     if isinstance(exc, (ConfigKeyError, ConfigAttributeError)):
         key = getattr(exc, "full_key", None)
         why = first_line(getattr(exc, "msg", exc))
-        return (f"{key}: " if key else "") + why + _keys_hint(getattr(exc, "key", None),
+        return (f"{key}: " if key else "") + why + keys_hint(getattr(exc, "key", None),
                                                              getattr(exc, "object_type", None))
     if isinstance(exc, OmegaConfBaseException):
         key = getattr(exc, "full_key", None)
@@ -256,6 +234,25 @@ def one_line(exc: BaseException) -> Optional[str]:
     if isinstance(exc, ConfigError):
         return first_line(exc)
     return None
+
+
+def one_line(exc: BaseException) -> Optional[str]:
+    """A message of one or two lines for an error whose cause is known, or None.
+
+    Known are bad input (:func:`bad_input`: exit code 2), a tracking server lost mid-run
+    (:func:`store_lost`) and one that refused this user (:func:`permission_denied`): exit code 1.
+
+    Args:
+        exc: the exception to report.
+
+    Returns:
+        The message (without ``error:``), or None.
+    """
+    bad = bad_input(exc)  # first: neither of the others can be bad input
+    if bad is not None:
+        return bad
+    lost = store_lost(exc)
+    return lost if lost is not None else permission_denied(exc)
 
 
 def exit_code(exc: BaseException) -> int:
@@ -267,9 +264,7 @@ def exit_code(exc: BaseException) -> int:
     Returns:
         :data:`EXIT_CONFIG` or :data:`EXIT_ERROR`.
     """
-    if store_lost(exc) is not None or permission_denied(exc) is not None or one_line(exc) is None:
-        return EXIT_ERROR
-    return EXIT_CONFIG
+    return EXIT_CONFIG if bad_input(exc) is not None else EXIT_ERROR
 
 
 
@@ -292,31 +287,6 @@ def captured(task: Callable[[Any], Any]) -> Callable[[Any], Any]:
             return None
 
     return inner
-
-
-def unknown_keys(cfg: Any) -> None:
-    """Refuse keys a schema does not have, also those added with ``+key=value`` (Hydra adds
-    them to a structured config without a word).
-
-    Args:
-        cfg: the composed config (a DictConfig with structured nodes).
-    Raises:
-        ConfigError: ``<key>: no such key`` with the close match and the valid keys.
-    """
-    from omegaconf import DictConfig, OmegaConf
-
-    def walk(node: Any, prefix: str) -> None:
-        if not isinstance(node, DictConfig):
-            return
-        kind = OmegaConf.get_type(node)
-        names = _field_names(kind)
-        for key in node.keys():
-            full = f"{prefix}{key!s}"
-            if names and key not in names:
-                raise ConfigError(f"{full}: no such key{_keys_hint(str(key), kind)}")
-            walk(node._get_node(key), f"{full}.")  # unresolved: an interpolation is not read
-
-    walk(cfg, "")
 
 
 def full_error_wanted() -> bool:

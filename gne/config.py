@@ -3,7 +3,7 @@
 Hydra composes the groups ``env``, ``budget`` and the bricks ``model``, ``guide``,
 ``explorer``, ``planner``, ``value``, ``actor``, ``runner`` into a :class:`Config`. Each brick option is
 a schema of its own (a subclass of the brick's base below, stored as ``<group>/base_<name>``
-by the implementation's module), so types are checked by OmegaConf on composition, an
+by its module in gne/schemas/), so types are checked by OmegaConf on composition, an
 unknown key of a brick is refused, and ranges are checked by the schema's ``check()`` in
 :func:`validate`: a bad value fails with a message that names its key.
 """
@@ -12,12 +12,16 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import Field, dataclass, field, fields, is_dataclass, replace
+from pathlib import Path
 from typing import Any, ClassVar, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
+from gne.device import check_device
 from gne.errors import ConfigError
+from gne.keys import unknown_keys
+from gne.registry import load_schemas
 
 # field metadata of a guide knob that only the Dyna schedule on the model uses
 DYNA = {"dyna": True}
@@ -28,7 +32,6 @@ NEUTRAL = {"neutral": True}
 # field metadata of a knob whose whole effect is written into another field by validate()
 # (a brick's ``adjust``): that field is hashed, so this one never is (:func:`relevant`)
 APPLIED = {"applied": True}
-
 
 LOGGED = "logged"  # a system's reward: the one it logs, learned by a reward model from the traces
 
@@ -111,13 +114,10 @@ class BudgetConfig:
     L: int = MISSING  # rollout horizon
 
 
-# -- brick base schemas: each implementation subclasses one with its own knobs, registers
-# it (gne.bricks.Registry.register) and is composed by `defaults: [base_<name>]` in its yaml.
-
-
 @dataclass
 class BrickConfig:
-    """What every brick's schema has: its ``kind`` (the option's name) and range checks."""
+    """What every brick's schema has: its ``kind`` (the option's name) and range checks. Each
+    schema (gne/schemas/) subclasses a base below with its knobs and what validation must know."""
 
     # keys that archived configs of this brick record and this schema no longer has, each with
     # the value at which leaving it out is the same run (a NEUTRAL knob at its default, or a
@@ -143,6 +143,8 @@ class GuideConfig(BrickConfig):
     the guide's V (``value=bootstrap``) scores rollouts (each guide's default says why):
     :func:`trained_guide` gives the config the guide is built and hashed with."""
 
+    NULL: ClassVar[bool] = False  # True: no guide (``guide=none``); an actor that needs one refuses it
+
     gamma: float = 0.99
     bootstrap_gamma: Optional[float] = field(default=None, metadata=APPLIED)
 
@@ -155,22 +157,37 @@ class GuideConfig(BrickConfig):
 class ExplorerConfig(BrickConfig):
     """How the guide becomes n shooting policies (implementations: gne/explorers/)."""
 
+    NEEDS_GUIDE: ClassVar[bool] = False  # True: it decorates a guide (the actor builds one)
+    NULL: ClassVar[bool] = False  # True: no shooting policies (``explorer=none``: nothing to plan over)
+
 
 @dataclass
 class PlannerConfig(BrickConfig):
     """TRAJOPT: how imagined rollouts choose an action (implementations: gne/planning/)."""
+
+    # False: it samples its own action sequences and plans over no explorer's shooting policies
+    SHOOTS: ClassVar[bool] = True
 
 
 @dataclass
 class ValueConfig(BrickConfig):
     """The score of a rollout (implementations: gne/planning/values.py)."""
 
+    NEEDS_GUIDE: ClassVar[bool] = False  # True: it reads the guide's value
+
 
 @dataclass
 class ActorConfig(BrickConfig):
     """ACTOR: what is deployed on the real system (implementations: gne/actors.py):
     ``planning`` (TRAJOPT over the explorer's shooting policies) or ``greedy`` (the guide
-    alone: MBPO(guide))."""
+    alone: MBPO(guide)). What bricks it takes is the schema's to say, before any work."""
+
+    def needs_guide(self, b: "Bricks") -> bool:
+        """Whether this actor, with ``b``'s bricks, trains a guide."""
+        raise NotImplementedError
+
+    def check_bricks(self, b: "Bricks") -> None:
+        """Refuse, in one line (ConfigError), bricks of ``b`` it would ignore or cannot use."""
 
 
 @dataclass
@@ -198,7 +215,7 @@ class TrackingConfig:
 class Bricks:
     """What an actor is made of: the bricks' configs, the budget it plans with, its seed and
     device. One schema, the base of the run's (:class:`Config`), the fit's
-    (``gne.fit.FitConfig``) and the deployed actor's (``gne.serve.decide.DeployConfig``)
+    (``gne.schemas.fit.FitConfig``) and the deployed actor's (``gne.serve.decide.DeployConfig``)
     configs, so the same keys mean the same on every command line; :func:`check_bricks`
     validates it."""
 
@@ -227,12 +244,9 @@ BRICKS = (*ACTOR_BRICKS, "runner")
 
 
 def register() -> None:
-    """Store the root schema and every brick's schema (``<group>/base_<name>``) in Hydra's
-    ConfigStore; importing the brick modules registers them."""
-    from gne.bricks import load_bricks
-
+    """Store the root schema and every brick's (:mod:`gne.schemas`) in Hydra's ConfigStore."""
     ConfigStore.instance().store(name="base_config", node=Config)
-    load_bricks()
+    load_schemas()
 
 
 def require(ok: bool, message: str) -> None:
@@ -255,6 +269,7 @@ def validate(cfg: DictConfig) -> Config:
     own rules; whether the bricks fit the system is checked when they are built, still
     before any work.
     """
+    unknown_keys(cfg)  # also a key added with +key=value
     missing = sorted(OmegaConf.missing_keys(cfg))
     if missing:
         raise ConfigError(f"missing config value(s): {', '.join(missing)}")
@@ -290,21 +305,13 @@ def check_bricks(b: Bricks) -> None:
     Raises:
         ConfigError: naming the key, in one line.
     """
-    from gne.bricks import ACTORS
-    from gne.device import resolve_device
-
     positive(b.budget, "budget", "n", "L")
     require(b.seed >= 0, f"seed must be >= 0, got {b.seed}")
-    resolve_device(b.device)  # cuda where there is none fails here, before any work
+    check_device(b.device)  # cuda where there is none fails here, before any work
     for group in ACTOR_BRICKS:
         brick: BrickConfig = getattr(b, group)
         brick.check()
-    # the compiled rollout has no disagreement to read (gne/planning/compiled.py): say so
-    # before any work, not at the first decision
-    require(not (getattr(b.planner, "compile", False) and getattr(b.value, "kappa", 0.0)),
-            "planner.compile=true compiles the plain rollout: it does not combine with value.kappa "
-            "(planner=rs_compiled compiles it: use planner=rs)")
-    ACTORS.get(b.actor).check_bricks(b)
+    b.actor.check_bricks(b)
 
 
 def trained_guide(b: Bricks) -> GuideConfig:
@@ -316,10 +323,8 @@ def trained_guide(b: Bricks) -> GuideConfig:
     Returns:
         ``b.guide``, or a copy with the bootstrap discount.
     """
-    from gne.bricks import VALUES
-
     g = b.guide
-    if VALUES.get(b.value).NEEDS_GUIDE and g.bootstrap_gamma is not None:
+    if b.value.NEEDS_GUIDE and g.bootstrap_gamma is not None:
         return replace(g, gamma=g.bootstrap_gamma)
     return g
 
@@ -327,8 +332,6 @@ def trained_guide(b: Bricks) -> GuideConfig:
 def compose(*overrides: str) -> Config:
     """The validated config that ``python -m gne.run <overrides>`` would run (for
     benchmarks, scripts and notebooks)."""
-    from pathlib import Path
-
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
 

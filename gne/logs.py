@@ -12,29 +12,19 @@ the file, the row (1-based, as a spreadsheet counts data rows) and the column.
 """
 from __future__ import annotations
 
-import glob
-import hashlib
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
 import pandas as pd
-import torch
 
-from gne.errors import GneError
-from gne.systems.spec import LOGGED, SystemConfig
+from gne.config import LOGGED
+from gne.logfiles import DECISION_COLUMNS, PREDICTED, LogError, check_columns, content_hash, log_files
+from gne.schemas.system import SystemConfig
 from gne.traces import Trace
 
-# what a served actor returns for each decision (gne.serve), logged by the plant beside it
-DECISION_COLUMNS = ("winner_param", "predicted_return", "deadline_hit", "planned_steps", "decision_ms")
-PREDICTED = "predicted_"  # + observable name: the model's predicted next observation
 REWARD_RTOL, REWARD_ATOL = 1e-4, 1e-4
-
-
-class LogError(GneError, ValueError):
-    """A log file that cannot be used, named with its row and column."""
 
 
 @dataclass
@@ -52,39 +42,6 @@ class Logs:
         return sum(tr.T for tr in self.traces)
 
 
-def log_files(pattern: str) -> list[str]:
-    """The files of ``logs=``.
-
-    Args:
-        pattern: a file or a glob (``**`` recursive).
-    Returns:
-        the files, sorted; LogError when none matches or one is not .parquet / .csv.
-    """
-    files = sorted(glob.glob(os.path.expanduser(pattern), recursive=True)) or (
-        [pattern] if Path(pattern).is_file() else [])
-    if not files:
-        raise LogError(f"logs={pattern!r}: no file matches")
-    for f in files:
-        if Path(f).suffix.lower() not in (".parquet", ".csv"):
-            raise LogError(f"{f}: not a .parquet or .csv file")
-    return files
-
-
-def content_hash(files: list[str]) -> str:
-    """The logs' identity in the run (tag ``gne.logs_sha256``).
-
-    Args:
-        files: the log files.
-    Returns:
-        the hex SHA-256 of their names and bytes, in sorted order.
-    """
-    h = hashlib.sha256()
-    for f in sorted(files):
-        h.update(Path(f).name.encode() + b"\0")
-        h.update(Path(f).read_bytes())
-    return h.hexdigest()
-
-
 def _read(path: str) -> pd.DataFrame:
     try:
         if path.lower().endswith(".parquet"):
@@ -92,21 +49,6 @@ def _read(path: str) -> pd.DataFrame:
         return pd.read_csv(path)
     except Exception as err:  # noqa: BLE001 - any reader failure is the file's
         raise LogError(f"{path}: cannot be read: {type(err).__name__}: {str(err).splitlines()[0]}") from err
-
-
-def _columns(path: str, df: pd.DataFrame, cfg: SystemConfig) -> None:
-    needed = [cfg.episode_column, cfg.t_column, *cfg.obs_names, *cfg.actions.names]
-    if cfg.reward == LOGGED:
-        needed.append(cfg.reward_column)
-    cols = [str(c) for c in df.columns]
-    for c in needed:
-        if c not in cols:
-            raise LogError(f"{path}: missing column {c!r} (the columns are {cols})")
-    known = {*needed, cfg.reward_column, *DECISION_COLUMNS, *(PREDICTED + n for n in cfg.obs_names)}
-    for c in cols:
-        if c not in known:
-            raise LogError(f"{path}: unknown column {c!r} (system {cfg.name!r} logs {needed}, "
-                           f"optionally {cfg.reward_column!r} and the decision columns)")
 
 
 def _numeric(path: str, df: pd.DataFrame, col: str, rows: np.ndarray, allow_nan: bool = False) -> np.ndarray:
@@ -172,6 +114,8 @@ def _episode(path: str, df: pd.DataFrame, rows: np.ndarray, ep: str, cfg: System
                            f"outside the declared box [{a.low[j]}, {a.high[j]}]")
     logged = (_numeric(path, df, cfg.reward_column, acts) if cfg.reward_column in df.columns else None)
     if reward_fn is not None:
+        import torch  # the reward's own library: a log's other checks need none of it
+
         with torch.no_grad():
             r = reward_fn(torch.as_tensor(obs[:-1]), torch.as_tensor(actions), torch.as_tensor(obs[1:]))
         rewards = r.numpy().astype(np.float32)
@@ -211,7 +155,7 @@ def read_logs(pattern: str, cfg: SystemConfig, reward_fn: Optional[Callable] = N
     rows = 0
     for path in files:
         df = _read(path)
-        _columns(path, df, cfg)
+        check_columns(path, [str(c) for c in df.columns], cfg)
         if df.empty:
             raise LogError(f"{path}: no rows")
         rows += len(df)

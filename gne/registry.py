@@ -1,14 +1,23 @@
-"""The registry that finds a brick's implementation from its config schema (the registries
-themselves, one per brick, are in :mod:`gne.bricks`), and the import of every brick module."""
+"""The registries that find a brick's implementation from its config schema, one per brick
+(re-exported by :mod:`gne.bricks`), and the imports that fill them.
+
+A brick's schema lives in :mod:`gne.schemas` (``@MODELS.schema("mdn")``: stored in Hydra's
+ConfigStore as ``model/base_mdn``), its implementation in the brick's package
+(``@MODELS.register(MDNConfig)``). Composing and validating a config needs the schemas alone,
+which import no torch, MLflow or gymnasium: a refused command line is told so at once. The
+implementations are imported when a registry is first asked for one (:func:`load_bricks`).
+This module imports nothing heavy either.
+"""
 from __future__ import annotations
 
 import importlib
 import pkgutil
-from typing import Any, Callable, Generic, Optional, TypeVar
+from typing import Any, Callable, Generic, TypeVar
 
 from gne.errors import BrickError
 
 T = TypeVar("T")
+S = TypeVar("S", bound=type)
 
 
 class Registry(Generic[T]):
@@ -19,19 +28,27 @@ class Registry(Generic[T]):
         self._impl: dict[type, type] = {}
         self.names: dict[type, str] = {}  # schema -> its option name in conf/<brick>/
 
-    def register(self, schema: type, name: Optional[str] = None) -> Callable[[type[T]], type[T]]:
-        """Class decorator: ``cls`` implements ``schema``; with ``name``, the schema is also
-        stored in Hydra's ConfigStore as ``<brick>/base_<name>`` for the yaml's defaults."""
+    def schema(self, name: str) -> Callable[[S], S]:
+        """Class decorator of a schema (in :mod:`gne.schemas`): the option ``name`` of the
+        brick, stored in Hydra's ConfigStore as ``<brick>/base_<name>`` for the yaml's
+        defaults."""
+
+        def deco(schema: S) -> S:
+            from hydra.core.config_store import ConfigStore
+
+            self.names[schema] = name
+            ConfigStore.instance().store(group=self.brick, name=f"base_{name}", node=schema)
+            return schema
+
+        return deco
+
+    def register(self, schema: type) -> Callable[[type[T]], type[T]]:
+        """Class decorator: ``cls`` implements ``schema``."""
 
         def deco(cls: type[T]) -> type[T]:
             if schema in self._impl and self._impl[schema] is not cls:
                 raise BrickError(f"{self.brick} schema {schema.__name__} registered twice")
             self._impl[schema] = cls
-            if name is not None:
-                self.names[schema] = name
-                from hydra.core.config_store import ConfigStore
-
-                ConfigStore.instance().store(group=self.brick, name=f"base_{name}", node=schema)
             return cls
 
         return deco
@@ -39,6 +56,7 @@ class Registry(Generic[T]):
     def get(self, cfg: Any) -> type[T]:
         """The implementation of ``cfg``'s schema (a subclass of a registered schema inherits
         its brick); a BrickError naming the known schemas otherwise."""
+        load_bricks()
         for klass in type(cfg).__mro__:  # a schema subclass inherits its parent's brick
             if klass in self._impl:
                 return self._impl[klass]
@@ -56,36 +74,60 @@ class Registry(Generic[T]):
 
     def options(self) -> list[tuple[str, type]]:
         """(option name, implementation) of every schema registered with a name."""
+        load_bricks()
         return [(self.names[s], c) for s, c in self._impl.items() if s in self.names]
 
     def schemas(self) -> list[type]:
         """Every registered schema."""
+        load_bricks()
         return list(self._impl)
 
     def __iter__(self):
+        load_bricks()
         return iter(self._impl.items())
 
 
 
+MODELS: Registry = Registry("model")
+GUIDES: Registry = Registry("guide")
+EXPLORERS: Registry = Registry("explorer")
+PLANNERS: Registry = Registry("planner")
+VALUES: Registry = Registry("value")
+ACTORS: Registry = Registry("actor")
+RUNNERS: Registry = Registry("runner")
+
+SCHEMA_PACKAGE = "gne.schemas"
 BRICK_PACKAGES = ("gne.models", "gne.guides", "gne.explorers", "gne.planning", "gne.runners")
 BRICK_MODULES = ("gne.actors",)
 # modules of the brick packages that register nothing and import an optional extra: the brick
 # that needs one imports it when it is built (JAX takes seconds to import, and may be absent)
 LAZY_MODULES = frozenset({"gne.guides.sbx_jax"})
-_loaded = False
+_loaded = {"schemas": False, "bricks": False}
+
+
+def _import_all(package: str) -> None:
+    pkg = importlib.import_module(package)
+    for info in pkgutil.iter_modules(pkg.__path__):
+        if f"{package}.{info.name}" not in LAZY_MODULES:
+            importlib.import_module(f"{package}.{info.name}")
+
+
+def load_schemas() -> None:
+    """Import every module of :mod:`gne.schemas`, so that each schema is stored in Hydra's
+    ConfigStore (what composing a config needs)."""
+    if not _loaded["schemas"]:
+        _import_all(SCHEMA_PACKAGE)
+        _loaded["schemas"] = True
 
 
 def load_bricks() -> None:
     """Import every module of the brick packages (but :data:`LAZY_MODULES`), so that each
-    registers itself."""
-    global _loaded
-    if _loaded:
+    implementation registers itself (torch and the rest come with them)."""
+    if _loaded["bricks"]:
         return
-    for pkg_name in BRICK_PACKAGES:
-        pkg = importlib.import_module(pkg_name)
-        for info in pkgutil.iter_modules(pkg.__path__):
-            if f"{pkg_name}.{info.name}" not in LAZY_MODULES:
-                importlib.import_module(f"{pkg_name}.{info.name}")
+    load_schemas()
+    for package in BRICK_PACKAGES:
+        _import_all(package)
     for name in BRICK_MODULES:
         importlib.import_module(name)
-    _loaded = True
+    _loaded["bricks"] = True

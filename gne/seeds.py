@@ -13,9 +13,6 @@ from __future__ import annotations
 import random
 import re
 
-import numpy as np
-import torch
-
 _RANGE_CALL = re.compile(r"^range\(\s*(\d+)\s*(?:,\s*(\d+)\s*)?(?:,\s*(\d+)\s*)?\)$")
 _SEED_RANGE_ARG = re.compile(r"^(?P<key>[+~]{0,2}seed)=(?P<a>\d+)-(?P<b>\d+)$")
 
@@ -75,11 +72,17 @@ def expand_seed_ranges(argv: list[str]) -> list[str]:
 
 def global_rngs() -> tuple:
     """The state of torch's, numpy's and python's global RNGs."""
+    import numpy as np  # here: a command line's seeds are read without numpy and torch
+    import torch
+
     return torch.get_rng_state(), np.random.get_state(), random.getstate()
 
 
 def set_global_rngs(rngs: tuple) -> None:
     """Put back a :func:`global_rngs` state."""
+    import numpy as np  # as in global_rngs
+    import torch
+
     torch.set_rng_state(rngs[0])
     np.random.set_state(rngs[1])
     random.setstate(rngs[2])
@@ -87,12 +90,17 @@ def set_global_rngs(rngs: tuple) -> None:
 
 def episode_seed(seed: int, tau: int) -> int:
     """A 32-bit seed for episode τ of run ``seed`` (independent streams per episode)."""
+    import numpy as np  # as in global_rngs
+
     return int(np.random.SeedSequence([seed, tau]).generate_state(1)[0])
 
 
 def seed_everything(seed: int) -> None:
     """Seed python's ``random``, numpy's and torch's global RNGs with ``seed``: what every
     episode starts with, so that a stochastic brick drawing from them is reproducible."""
+    import numpy as np  # as in global_rngs
+    import torch
+
     random.seed(seed)
     np.random.seed(seed)
     torch.manual_seed(seed)

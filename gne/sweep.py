@@ -11,10 +11,13 @@ runs are reused, killed and failed ones resume), writes the same to
 ``<sweep dir>/failed.txt``, and exits with status 1.
 
 The callback is :class:`PrepareStore` (``hydra.callbacks`` in ``conf/config.yaml``), which
-also prepares the store; single runs are left to Hydra.
+also validates a run's config (a sweep's, where it sweeps the seed alone) before Hydra makes
+its folder and before it prepares the store: bad input is one line and leaves nothing
+behind (:func:`refuse_bad_config`); single runs are otherwise left to Hydra.
 """
 from __future__ import annotations
 
+import copy
 import json
 import logging
 import os
@@ -30,8 +33,7 @@ from omegaconf import DictConfig
 
 from gne.cli import exit_with, full_error_wanted, one_line
 from gne.errors import GneError, JobKilled, StoreError, describe
-from gne.store import current_run_id, forget_current_run, prepare_store
-from gne.store.lifecycle import clear_sweep_stop, install_sweep_stop, sweep_stopped
+from gne.process import clear_sweep_stop, current_run_id, forget_current_run, install_sweep_stop, sweep_stopped
 
 log = logging.getLogger("gne")
 RECORDS = Path(".gne") / "jobs"
@@ -238,6 +240,47 @@ def end(config: DictConfig) -> None:
     raise SystemExit(1)
 
 
+def refuse_bad_config(config: DictConfig) -> None:
+    """Validate a run's composed config (:func:`gne.config.validate`) before Hydra makes the
+    run's folder (``outputs/...``) and before the store is touched: bad input is one line,
+    exit 2, and leaves nothing behind.
+
+    Args:
+        config: the config Hydra composed, its ``hydra`` node included.
+    """
+    from omegaconf import open_dict, read_write
+
+    from gne.config import validate
+
+    job = copy.deepcopy(config)
+    with read_write(job), open_dict(job):
+        del job["hydra"]  # as Hydra hands the config to the job
+    try:
+        validate(job)
+    except Exception as exc:  # noqa: BLE001 - bad input exits here; anything else is the job's to raise
+        if full_error_wanted() or one_line(exc) is None:
+            return
+        exit_with(exc)  # SystemExit: Hydra turns a callback's exceptions into warnings
+
+
+def seeds_alone(config: DictConfig) -> bool:
+    """Whether a multirun sweeps the seed alone (``-m seed=0-4``, or nothing): then the config
+    composed for the sweep is every job's but for its seed, and is validated before any job
+    starts. Other sweeps' jobs are validated each in its own job (a bad one is a failed job of
+    the sweep's summary).
+
+    Args:
+        config: the multirun's config.
+    Returns:
+        True where every sweep override is ``seed=``.
+    """
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parsed = OverridesParser.create().parse_overrides([str(o) for o in config.hydra.overrides.task])
+    swept = [o for o in parsed if o.is_sweep_override()]
+    return all(o.key_or_group == "seed" for o in swept)
+
+
 class PrepareStore(Callback):
     """Hydra callback (``hydra.callbacks`` in ``conf/config.yaml``): make the store and
     experiment before the (parallel) jobs start (a store that cannot be written stops the
@@ -246,18 +289,23 @@ class PrepareStore(Callback):
     just those, and exit non-zero."""
 
     def _prepare(self, config: DictConfig) -> None:
+        from gne.store import prepare_store  # MLflow: once the config is valid
+
         try:
             prepare_store(config.tracking.uri, config.tracking.experiment)
         except StoreError as err:  # Hydra would turn it into a warning and start the jobs
             exit_with(err)
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        refuse_bad_config(config)
         self._prepare(config)
 
     def on_run_end(self, config: DictConfig, job_return: Any = None, **kwargs: Any) -> None:
         run_end(config, job_return)
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        if seeds_alone(config):  # every job is this config at another seed
+            refuse_bad_config(config)
         self._prepare(config)
         start(config)
 

@@ -59,7 +59,7 @@ def split(rows, columns=OBS, **params):
 def actor(tmp_path_factory):
     """A fitted actor whose reward lives in the user's project folder: (store URI, actor URI,
     the project folder)."""
-    from gne.fit import fit
+    from gne.fitting import fit
 
     project = tmp_path_factory.mktemp("project")
     (project / "plant_reward.py").write_text(REWARD)

@@ -227,7 +227,7 @@ def test_fit_records_a_run_whose_actor_reproduces_the_fitted_policy(tmp_path):
     import mlflow
     from mlflow.exceptions import MlflowException
 
-    from gne.fit import fit
+    from gne.fitting import fit
     from gne.logs import LogError
     from gne.seeds import seed_everything
 
@@ -391,7 +391,7 @@ def test_rounds_of_fits_continue_exactly_as_the_loop(tmp_path):
     from gne.bricks import MODELS
     from gne.config import compose
     from gne.errors import ConfigError
-    from gne.fit import fit
+    from gne.fitting import fit
     from gne.logs import write_log
     from gne.loop import iterated_mbrl
     from gne.seeds import seed_everything
@@ -434,7 +434,7 @@ def test_a_box_system_fits_and_serves(tmp_path):
 
     from gne.config import compose
     from gne.explorers.random import Pi0
-    from gne.fit import fit
+    from gne.fitting import fit
     from gne.logs import write_log
     from gne.systems import make_system
     from gne.traces import rollout

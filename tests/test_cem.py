@@ -316,15 +316,23 @@ def test_bad_config_names_the_key(key, value, message):
 def test_construction_errors():
     with pytest.raises(ConfigError, match="planner.elites=20 asks for 20 elites out of n=10"):
         CEMPlanner(CEMConfig(elites=20), 10, 5, None, BOX1)
-    guided = SimpleNamespace(NEEDS_GUIDE=True)
-    with pytest.raises(ConfigError, match="explorer=random"):
-        CEMPlanner(CEMConfig(), 10, 5, guided, BOX1)
     with pytest.raises(ConfigError, match="bounded"):
         CEMPlanner(CEMConfig(), 10, 5, None, gym.spaces.Box(-np.inf, np.inf, shape=(1,)))
     with pytest.raises(ConfigError, match="min_prob"):
         CEMPlanner(CEMConfig(min_prob=0.4), 10, 5, None, gym.spaces.Discrete(3))
     # π0 (the random explorer the lead passes) is accepted and ignored
-    CEMPlanner(CEMConfig(), 10, 5, SimpleNamespace(NEEDS_GUIDE=False), BOX1)
+    CEMPlanner(CEMConfig(), 10, 5, SimpleNamespace(), BOX1)
+
+
+def test_an_explorer_of_the_guide_is_refused_before_any_work():
+    """CEM samples its own sequences: a guide's shooting policies would be ignored, so the
+    config is refused when it is validated, not when the first planner is built."""
+    from gne.config import compose
+
+    with pytest.raises(ConfigError, match="planner=cem samples its own action sequences .* it takes "
+                                          "explorer=random, got explorer=heating"):
+        compose("planner=cem", "explorer=heating")
+    assert compose("planner=cem", "explorer=random").planner.kind == "cem"
 
 
 def test_elite_fraction_and_count():

@@ -252,7 +252,7 @@ def test_a_server_lost_mid_run_ends_in_one_line_and_the_same_command_resumes(mys
 def test_a_store_that_does_not_answer_is_told_apart_from_other_errors(monkeypatch, uri, shown):
     from gne.cli import exit_code, one_line, store_lost
     from gne.errors import ConfigError
-    from gne.store import forget_current_run
+    from gne.process import forget_current_run
 
     monkeypatch.setenv("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "0")
     port = free_port()

@@ -116,7 +116,7 @@ def bad_logs(draw, n_rows: int):
 
 
 def test_generated_bad_logs_are_each_one_line_and_nothing_is_recorded(good_log, tmp_path):
-    from gne.fit import fit
+    from gne.fitting import fit
     from gne.logs import LogError
 
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"

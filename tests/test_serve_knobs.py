@@ -111,7 +111,8 @@ def test_fit_takes_an_ensemble_with_its_members_model_named(tmp_path):
     import mlflow
 
     from gne.errors import ConfigError
-    from gne.fit import compose, fit
+    from gne.fit import compose
+    from gne.fitting import fit
     from gne.models.ensemble import EnsembleModel
     from gne.seeds import seed_everything
     from tests.test_campaign import OBS, ROOT, write_random_logs

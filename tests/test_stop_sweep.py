@@ -16,7 +16,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
 
-from gne.store import lifecycle
+from gne import process
 from tests.helpers import PROCESSES, PY, ROOT, store_runs
 
 LONG = ("budget=smoke", "budget.N=40")  # a run far longer than the wait for its first episode
@@ -85,18 +85,18 @@ def test_a_job_is_a_workers_by_process_identity_not_launcher_name(multirun, monk
     """joblib is a worker launcher by name, yet with one worker it runs the jobs in the
     process that launched the sweep: that process's mark decides. Without a mark (a sweep
     not launched by ``gne.run``'s main) the launcher's name does, as before."""
-    monkeypatch.delenv(lifecycle.SWEEP_PROCESS_ENV, raising=False)
+    monkeypatch.delenv(process.SWEEP_PROCESS_ENV, raising=False)
     multirun(*JOBLIB_1)
-    assert lifecycle._job_of_a_worker_sweep()  # no mark: the launcher's name
-    lifecycle.mark_sweep_process()
-    assert os.environ[lifecycle.SWEEP_PROCESS_ENV].endswith(f":{os.getpid()}")
-    assert not lifecycle._job_of_a_worker_sweep()  # this process launched it: the sweep's
-    host = os.environ[lifecycle.SWEEP_PROCESS_ENV].rpartition(":")[0]
-    monkeypatch.setenv(lifecycle.SWEEP_PROCESS_ENV, f"{host}:{os.getppid()}")
-    assert lifecycle._job_of_a_worker_sweep()  # another process launched it: a worker's
+    assert process.job_of_a_worker_sweep()  # no mark: the launcher's name
+    process.mark_sweep_process()
+    assert os.environ[process.SWEEP_PROCESS_ENV].endswith(f":{os.getpid()}")
+    assert not process.job_of_a_worker_sweep()  # this process launched it: the sweep's
+    host = os.environ[process.SWEEP_PROCESS_ENV].rpartition(":")[0]
+    monkeypatch.setenv(process.SWEEP_PROCESS_ENV, f"{host}:{os.getppid()}")
+    assert process.job_of_a_worker_sweep()  # another process launched it: a worker's
     multirun()  # the basic launcher, without a mark: in-process
-    monkeypatch.delenv(lifecycle.SWEEP_PROCESS_ENV)
-    assert not lifecycle._job_of_a_worker_sweep()
+    monkeypatch.delenv(process.SWEEP_PROCESS_ENV)
+    assert not process.job_of_a_worker_sweep()
 
 
 @PROCESSES
@@ -209,7 +209,7 @@ def test_sigterm_to_a_sweep_of_two_workers_stops_every_job(store, tmp_path):
             "the same command resumes the sweep") in err, err[-3000:]
     assert sorted(seeds_and_status(store)) == [("0", "KILLED"), ("1", "KILLED")]
     assert took < 120, took  # the jobs stop at their next half-second poll, not at the run's end
-    assert not (tmp_path / "sweep" / lifecycle.STOP_MARKER).exists()
+    assert not (tmp_path / "sweep" / process.STOP_MARKER).exists()
 
 
 IMPORTING = """
@@ -243,3 +243,4 @@ def test_a_sigterm_during_an_import_stops_the_run_once_the_import_is_done(store,
         stop_all(proc)
     assert out.strip() == "stopped: stopped by signal 15 | slowmod complete: True", (out, err[-2000:])
     assert seeds_and_status(store) == [("0", "KILLED")]
+

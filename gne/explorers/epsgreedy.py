@@ -4,7 +4,6 @@ Discrete or continuous: the greedy action is argmax_a Q or μ(s), the random one
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Optional
 
 import gymnasium as gym
@@ -12,8 +11,8 @@ import numpy as np
 import torch
 
 from gne.bricks import EXPLORERS, Explorer
-from gne.config import ExplorerConfig, require
 from gne.explorers.random import Pi0
+from gne.schemas.explorer import EpsGreedyConfig
 
 # the paper's n = 100 list: {0.001, 0.01, 0.02, ..., 0.99}
 PAPER_EPS = np.r_[0.001, np.round(np.arange(1, 100) / 100, 2)]
@@ -30,23 +29,8 @@ def eps_for(n: int, eps=None, epsilon=None) -> np.ndarray:
     return np.interp(np.linspace(0, 1, n), np.linspace(0, 1, len(base)), np.sort(base))
 
 
-@dataclass
-class EpsGreedyConfig(ExplorerConfig):
-    kind: str = "epsgreedy"
-    # one ε per rollout (`eps` list, None = the paper's list) or a fixed `epsilon`
-    eps: Optional[list[float]] = None
-    epsilon: Optional[float] = None
-
-    def check(self) -> None:
-        require(self.epsilon is None or 0.0 <= self.epsilon <= 1.0,
-                f"explorer.epsilon must be in [0, 1], got {self.epsilon}")
-        require(self.eps is None or all(0.0 <= e <= 1.0 for e in self.eps),
-                "explorer.eps values must be in [0, 1]")
-
-
-@EXPLORERS.register(EpsGreedyConfig, name="epsgreedy")
+@EXPLORERS.register(EpsGreedyConfig)
 class EpsGreedyExplorer(Explorer):
-    NEEDS_GUIDE = True
     SMOKE = ("explorer.epsilon=0.4",)  # the multi-ε row runs in the test of defaults
 
     def __init__(self, cfg: EpsGreedyConfig, action_space: gym.Space, n: int, guide):

@@ -7,7 +7,6 @@ all n rows.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Optional, cast
 
 import gymnasium as gym
@@ -15,9 +14,7 @@ import numpy as np
 import torch
 
 from gne.bricks import EXPLORERS, Explorer
-from gne.config import ExplorerConfig, require
-
-_SCHEDULES = ("linear", "log", "exp", "logistic")
+from gne.schemas.explorer import SCHEDULES, HeatingConfig
 
 
 def temperatures(n: int, schedule: str, t_min: float, t_max: float,
@@ -31,8 +28,8 @@ def temperatures(n: int, schedule: str, t_min: float, t_max: float,
       rollouts after the knee ramp linearly from t_knee to t_max (the "linear end"; with the
       default t_max they are nearly uniform, i.e. random shooting).
     """
-    if schedule not in _SCHEDULES:
-        raise ValueError(f"temperature schedule {schedule!r} is not one of {', '.join(_SCHEDULES)}")
+    if schedule not in SCHEDULES:
+        raise ValueError(f"temperature schedule {schedule!r} is not one of {', '.join(SCHEDULES)}")
     if n == 1:
         return np.array([t_min])
     u = np.linspace(0.0, 1.0, n)
@@ -69,43 +66,9 @@ def sample_categorical(probs: torch.Tensor) -> torch.Tensor:
     return torch.argmax(probs / q, dim=-1)
 
 
-@dataclass
-class HeatingConfig(ExplorerConfig):
-    kind: str = "heating"
-    schedule: str = "logistic"  # linear | log | exp | logistic
-    # discrete guides: temperatures of the Q̃-softmax (max-normalised Q gaps are ~0.005 on
-    # Acrobot, so T >= 0.1 is about uniform)
-    t_min: float = 1e-3
-    t_max: float = 10.0
-    t_knee: float = 0.05  # logistic: temperature where the linear end starts
-    knee: float = 0.9  # logistic: fraction of rollouts on the logistic part
-    # continuous guides: standard deviations in units of the action half-range; at 1 the
-    # clipped Gaussian spreads over the whole box (≈ 1/3 of the draws at the bounds)
-    gauss_t_min: float = 0.01
-    gauss_t_knee: float = 0.3
-    gauss_t_max: float = 1.0
-
-    def check(self) -> None:
-        require(self.schedule in _SCHEDULES,
-                f"explorer.schedule={self.schedule!r} is not one of {', '.join(_SCHEDULES)}")
-        require(0 < self.t_min < self.t_max,
-                f"explorer needs 0 < t_min < t_max, got {self.t_min}, {self.t_max}")
-        require(0 < self.gauss_t_min < self.gauss_t_max,
-                f"explorer needs 0 < gauss_t_min < gauss_t_max, got {self.gauss_t_min}, {self.gauss_t_max}")
-        require(0.0 < self.knee <= 1.0, f"explorer.knee must be in (0, 1], got {self.knee}")
-        if self.schedule == "logistic":
-            require(self.t_min < self.t_knee < self.t_max,
-                    f"explorer needs t_min < t_knee < t_max, got {self.t_min}, {self.t_knee}, {self.t_max}")
-            require(self.gauss_t_min < self.gauss_t_knee < self.gauss_t_max,
-                    "explorer needs gauss_t_min < gauss_t_knee < gauss_t_max, got "
-                    f"{self.gauss_t_min}, {self.gauss_t_knee}, {self.gauss_t_max}")
-
-
-@EXPLORERS.register(HeatingConfig, name="heating")
+@EXPLORERS.register(HeatingConfig)
 class HeatingExplorer(Explorer):
     """Row i of the n rollouts samples from the guide's distribution at temperature T_i."""
-
-    NEEDS_GUIDE = True
 
     def __init__(self, cfg: HeatingConfig, action_space: gym.Space, n: int, guide):
         self.guide = guide

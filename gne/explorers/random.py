@@ -3,14 +3,14 @@ use it alone: ``random`` (π0 in every rollout: with it TRAJOPT is RSACTOR); ``n
 shooting policies) is the option that selects ``actor=greedy``."""
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Optional, cast
 
 import gymnasium as gym
 import torch
 
 from gne.bricks import EXPLORERS, Explorer, Policy
-from gne.config import ConfigError, ExplorerConfig
+from gne.config import ConfigError
+from gne.schemas.explorer import NoExplorerConfig, RandomConfig
 
 
 class Pi0:
@@ -45,12 +45,7 @@ class Pi0:
         return lambda s: (self.space.sample(), {})
 
 
-@dataclass
-class RandomConfig(ExplorerConfig):
-    kind: str = "random"
-
-
-@EXPLORERS.register(RandomConfig, name="random")
+@EXPLORERS.register(RandomConfig)
 class RandomExplorer(Pi0, Explorer):
     """π0 for every rollout (no per-row parameter to record, no name part)."""
 
@@ -58,18 +53,10 @@ class RandomExplorer(Pi0, Explorer):
         super().__init__(action_space)
 
 
-@dataclass
-class NoExplorerConfig(ExplorerConfig):
-    """``explorer=none``: no shooting policies; its yaml selects ``actor=greedy``."""
-
-    kind: str = "none"
-
-
-@EXPLORERS.register(NoExplorerConfig, name="none")
+@EXPLORERS.register(NoExplorerConfig)
 class NoExplorer(Explorer):
-    """A null brick (``NULL``): the planning actor refuses it before any work, so it is never built."""
-
-    NULL = True
+    """A null brick (its schema's ``NULL``): the planning actor refuses it before any work, so it
+    is never built."""
 
     def __init__(self, cfg: NoExplorerConfig, *args, **kwargs):
         raise ConfigError("explorer=none has no shooting policies: set explorer=random, heating or epsgreedy")

@@ -11,95 +11,20 @@ from __future__ import annotations
 import copy
 import io
 import time
-from dataclasses import dataclass, field
 from typing import Optional, cast
 
 import numpy as np
 import torch
 
 from gne.bricks import DISCRETE, GUIDES, Guide
-from gne.config import APPLIED, DYNA, NEUTRAL, GuideConfig, positive, require
+from gne.config import require
 from gne.guides.dual import imitate, planner_choices
 from gne.guides.heads import HeadsDQN, HeadsQNetwork, heads_fn, q_spread
 from gne.guides.replay import add_real_transitions
 from gne.guides.sb3_fast import LeanDQN
 from gne.models.model_env import ModelVecEnv
+from gne.schemas.guide import DQNConfig
 from gne.systems import System
-
-
-@dataclass
-class DQNConfig(GuideConfig):
-    """SB3 DQN knobs (Table 3 names) and the Dyna schedule on the model."""
-
-    kind: str = "dqn"
-    # Dyna knobs (DYNA: the model-free runner, which trains on the real system, has none)
-    steps_per_episode: int = field(default=40_000, metadata=DYNA)  # model steps per episode
-    n_envs: int = field(default=16, metadata=DYNA)  # model envs stepped in one forward
-    horizon: int = field(default=200, metadata=DYNA)  # model rollout length before truncation
-    # every real transition of the traces in the replay buffer before each episode's training
-    # (paper Sec. 4.3; gne.guides.replay), beside the model rollouts. The presets dqn.yaml and
-    # dqn_paper.yaml turn it on; the schema keeps False, the behaviour of the runs stored
-    # before the knob, so that it stays hash-neutral (NEUTRAL) and those runs are not orphaned
-    real_transitions: bool = field(default=False, metadata={**DYNA, **NEUTRAL})
-    learning_rate: float = 1e-3
-    buffer_size: int = 100_000
-    learning_starts: int = 1000
-    batch_size: int = 256
-    tau: float = 0.5
-    gamma: float = 0.99
-    # paper App. A.2: "when bootstrapping with the value function we used a discount factor
-    # of 0.95 as it lead to the best performance" (V then spans ~20 steps, the scale of Σ r
-    # over L=10..20); applied over gamma under value=bootstrap only
-    bootstrap_gamma: Optional[float] = field(default=0.95, metadata=APPLIED)
-    train_freq: int = 1  # in VecEnv steps (n_envs transitions each)
-    gradient_steps: int = 1
-    target_update_interval: int = 1000
-    exploration_fraction: float = 0.1
-    exploration_final_eps: float = 0.01
-    net_arch: list[int] = field(default_factory=lambda: [128, 128])
-    # torch's fused Adam in the guide (LeanDQN, docs/guide_profile.md): ≈ 1.1x more gradient
-    # steps per CPU-second again, but not SB3's Adam bit for bit (trajectories drift apart)
-    fused_adam: bool = field(default=False, metadata=NEUTRAL)
-    # a front-loaded schedule (the paper's future work; the compute frontier's guide steps buy
-    # early MRCP): the first ``front_episodes`` trainings take ``front_steps`` model steps
-    # each, the later ones ``steps_per_episode``. 0: off, every episode alike (hash-neutral)
-    front_steps: int = field(default=0, metadata={**DYNA, **NEUTRAL})
-    front_episodes: int = field(default=0, metadata={**DYNA, **NEUTRAL})
-    # dual policy iteration (gne/guides/dual.py): after each episode's training, this many
-    # gradient steps of a large-margin loss towards the planner's chosen actions on the real
-    # states (0: off, hash-neutral); the margin m in Q's units
-    imitate_steps: int = field(default=0, metadata={**DYNA, **NEUTRAL})
-    imitate_margin: float = field(default=0.8, metadata={**DYNA, **NEUTRAL})
-    # the guide's value uncertainty (gne/guides/heads.py): K bootstrapped Q heads on a shared
-    # torso, each trained on its own Bernoulli(head_p) sample of the buffer; Q is their mean,
-    # σ_Q their spread (value.kappa_v reads it). 1: one head, today's guide (hash-neutral)
-    q_heads: int = field(default=1, metadata=NEUTRAL)
-    head_p: float = field(default=0.5, metadata=NEUTRAL)
-
-    def steps_at(self, episodes: int) -> int:
-        """Model steps of the training that follows ``episodes`` real episodes (the random
-        one included: the first training is ``steps_at(1)``)."""
-        front = self.front_steps > 0 and episodes <= self.front_episodes
-        return self.front_steps if front else self.steps_per_episode
-
-    def check(self) -> None:
-        super().check()
-        positive(self, "guide", "n_envs", "horizon", "batch_size", "train_freq",
-                 "target_update_interval", "buffer_size")
-        require(self.steps_per_episode >= 0, f"guide.steps_per_episode must be >= 0, got {self.steps_per_episode}")
-        require(self.front_steps >= 0 and self.front_episodes >= 0,
-                f"guide.front_steps and guide.front_episodes must be >= 0, "
-                f"got {self.front_steps}, {self.front_episodes}")
-        require(self.front_steps == 0 or self.front_episodes >= 1,
-                "guide.front_steps needs guide.front_episodes >= 1 (the episodes it applies to)")
-        require(self.imitate_steps >= 0, f"guide.imitate_steps must be >= 0, got {self.imitate_steps}")
-        require(self.imitate_margin >= 0, f"guide.imitate_margin must be >= 0, got {self.imitate_margin}")
-        require(self.q_heads >= 1, f"guide.q_heads must be >= 1, got {self.q_heads}")
-        require(0.0 < self.head_p <= 1.0, f"guide.head_p must be in (0, 1], got {self.head_p}")
-        require(self.q_heads >= 2 or self.head_p == 0.5,
-                f"guide.head_p={self.head_p} samples the buffer per Q head: it needs guide.q_heads >= 2")
-        require(0.0 <= self.gamma <= 1.0, f"guide.gamma must be in [0, 1], got {self.gamma}")
-        require(all(h >= 1 for h in self.net_arch), f"guide.net_arch must be positive layer sizes, got {self.net_arch}")
 
 
 def q_tilde(q: torch.Tensor) -> torch.Tensor:
@@ -120,7 +45,7 @@ def dqn_knobs(cfg: DQNConfig, seed: int) -> dict:
                 policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=seed, verbose=0)
 
 
-@GUIDES.register(DQNConfig, name="dqn")
+@GUIDES.register(DQNConfig)
 class DQNGuide(Guide):
     NAME = "DQN"
     ACTIONS = (DISCRETE,)

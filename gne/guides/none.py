@@ -1,22 +1,15 @@
-"""``guide=none``: no guide, a null brick (``NULL``). An actor or runner that needs a guide
-refuses it before any work (``check_bricks``), so it is never built."""
+"""``guide=none``: no guide, a null brick (its schema's ``NULL``). An actor or runner that
+needs a guide refuses it before any work (``check_bricks``), so it is never built."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from gne.bricks import GUIDES, Guide
-from gne.config import ConfigError, GuideConfig
+from gne.config import ConfigError
+from gne.schemas.guide import NoGuideConfig
 
 
-@dataclass
-class NoGuideConfig(GuideConfig):
-    kind: str = "none"
-
-
-@GUIDES.register(NoGuideConfig, name="none")
+@GUIDES.register(NoGuideConfig)
 class NoGuide(Guide):
     NAME = "none"
-    NULL = True
 
     @classmethod
     def model_free(cls, cfg: NoGuideConfig) -> str:

@@ -7,36 +7,22 @@ guide trained by SBX on JAX.
 from __future__ import annotations
 
 import io
-from dataclasses import dataclass, field
-from typing import Any, ClassVar
 
 import torch
 from stable_baselines3 import SAC
 from stable_baselines3.sac.policies import SACPolicy
 
 from gne.bricks import GUIDES
-from gne.config import NEUTRAL, ConfigError
-from gne.guides.sac_base import SACBase, SACBaseConfig, ent_coef_value, sac_knobs
+from gne.config import ConfigError
+from gne.guides.sac_base import SACBase, sac_knobs
 from gne.guides.sb3_lean_sac import LeanSAC
+from gne.schemas.guide import SACConfig, ent_coef_value
 from gne.seeds import global_rngs, set_global_rngs
 
 __all__ = ["SACConfig", "SACGuide", "ent_coef_value", "sac_knobs"]
 
 
-@dataclass
-class SACConfig(SACBaseConfig):
-    """SAC on the model, trained by LeanSAC (the shared knobs: :class:`SACBaseConfig`)."""
-
-    # the SAC guide had one schema for both trainers: its archived runs record these two, at
-    # the values that meant LeanSAC, which the archive's rehash drops (gne/store/rehash.py)
-    RETIRED: ClassVar[dict[str, Any]] = {"backend": "sb3", "xla_threads": 0}
-
-    # torch's fused Adam for the actor and critics (LeanSAC, docs/guide_profile.md): ≈ 1.05x
-    # more gradient steps per CPU-second, but not SB3's Adam bit for bit (runs drift apart)
-    fused_adam: bool = field(default=False, metadata=NEUTRAL)
-
-
-@GUIDES.register(SACConfig, name="sac")
+@GUIDES.register(SACConfig)
 class SACGuide(SACBase):
     """ξ = SB3 SAC (LeanSAC) trained on the model (gne/guides/sac_base.py)."""
 

@@ -1,6 +1,7 @@
 """What the SAC guides share (``guide=sac``: LeanSAC, gne/guides/sac.py; ``guide=sac_sbx``: SBX
-on JAX, gne/guides/sac_sbx.py): Table 5's knobs, the Dyna schedule on the model, and the
-reads the explorers and the value make (torch, whoever trained the weights).
+on JAX, gne/guides/sac_sbx.py): Table 5's knobs (their schema, ``SACBaseConfig``, is in
+gne/schemas/guide.py), the Dyna schedule on the model, and the reads the explorers and the
+value make (torch, whoever trained the weights).
 
 Every episode, MFRL(ξ_prev, p̂, 𝒯) is MBPO-style (Janner et al. 2019): short rollouts of
 ``horizon`` model steps from real observations, ``n_envs`` of them stepped by one batched
@@ -19,8 +20,7 @@ from __future__ import annotations
 
 import copy
 import time
-from dataclasses import dataclass, field
-from typing import Any, ClassVar, Optional
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
@@ -30,63 +30,10 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.sac.policies import SACPolicy
 
 from gne.bricks import Guide
-from gne.config import APPLIED, DYNA, ConfigError, GuideConfig, positive, require
+from gne.config import ConfigError
 from gne.guides.replay import add_real_transitions
 from gne.models.model_env import ModelVecEnv
-
-
-@dataclass
-class SACBaseConfig(GuideConfig):
-    """SAC on the model. Defaults are the paper's (Table 5, App. A.2); SB3 argument names.
-
-    SB3 semantics worth knowing: ``train_freq`` counts VecEnv steps (``n_envs`` model
-    transitions each), after which SAC takes ``gradient_steps`` gradient steps, so the
-    update-to-data ratio is gradient_steps / (train_freq · n_envs); ``target_update_interval``
-    is tested against the gradient step's index *within* one such call, so any value above
-    ``gradient_steps`` means one Polyak update (``tau``) per call.
-    """
-
-    kind: str = "sac"
-    gamma: float = 1.0  # Table 5 "discount factor"
-    # the paper gives DQN's bootstrap discount (0.95) only; for SAC the value keeps gamma:
-    # 0.95 (a ~20-step horizon, 0.2 s of a 10 s swing-up) trained a guide whose greedy policy
-    # reached 0.45 where gamma 0.99 reached 0.85 on the same model (bench/diag_planner.py)
-    bootstrap_gamma: Optional[float] = field(default=None, metadata=APPLIED)
-    tau: float = 0.1  # Polyak update parameter
-    learning_rate: float = 5e-4
-    buffer_size: int = 1_000_000  # >= steps_per_episode + N·T keeps this episode's real data
-    train_freq: int = 10  # VecEnv steps between training calls
-    batch_size: int = 128
-    target_update_interval: int = 1000
-    net_arch: list[int] = field(default_factory=lambda: [256, 256])  # actor and both critics
-    gradient_steps: int = 20  # per training call
-    ent_coef: str = "auto"  # "auto", "auto_<init α>", or a fixed α such as "0.1"
-    # Dyna (MBPO) knobs
-    # (DYNA: knobs of the schedule on the model, which the model-free runner does not have)
-    steps_per_episode: int = field(default=250_000, metadata=DYNA)  # model transitions per episode
-    n_envs: int = field(default=1, metadata=DYNA)  # model envs stepped in one batched forward
-    horizon: int = field(default=100, metadata=DYNA)  # MBPO short-rollout length (bootstrapped cut)
-    learning_starts: int = 100  # uniform random actions first (counted over the SAC's life)
-    from_scratch: bool = field(default=True, metadata=DYNA)  # paper: a fresh SAC every episode
-    real_transitions: bool = field(default=True, metadata=DYNA)  # real transitions in the buffer
-
-    def check(self) -> None:
-        """Range checks of the SAC knobs (Table 5's and the Dyna schedule's)."""
-        super().check()
-        positive(self, "guide", "steps_per_episode", "n_envs", "horizon", "buffer_size",
-                 "train_freq", "batch_size", "target_update_interval", "gradient_steps")
-        require(self.learning_starts >= 0,
-                f"guide.learning_starts must be >= 0, got {self.learning_starts}")
-        require(0.0 <= self.gamma <= 1.0, f"guide.gamma must be in [0, 1], got {self.gamma}")
-        require(0.0 < self.tau <= 1.0, f"guide.tau must be in (0, 1], got {self.tau}")
-        require(self.learning_rate > 0,
-                f"guide.learning_rate must be > 0, got {self.learning_rate}")
-        require(len(self.net_arch) > 0 and all(h >= 1 for h in self.net_arch),
-                f"guide.net_arch must be a non-empty list of widths >= 1, got {list(self.net_arch)}")
-        try:
-            ent_coef_value(self.ent_coef)
-        except ValueError as err:
-            raise ConfigError(f"guide.ent_coef {err}") from None
+from gne.schemas.guide import SACBaseConfig, ent_coef_value
 
 
 def sac_knobs(cfg: SACBaseConfig, seed: int) -> dict:
@@ -97,23 +44,6 @@ def sac_knobs(cfg: SACBaseConfig, seed: int) -> dict:
                 target_update_interval=cfg.target_update_interval,
                 ent_coef=ent_coef_value(cfg.ent_coef), policy_kwargs={"net_arch": list(cfg.net_arch)},
                 seed=seed, verbose=0)
-
-
-def ent_coef_value(ent_coef: str | float) -> str | float:
-    """SB3's ``ent_coef`` from the config string: "auto" / "auto_<init>" (learned α) or a
-    fixed α >= 0 (as a float: SB3 reads any other string as a learned α's spec)."""
-    text = str(ent_coef)
-    try:
-        if text == "auto":
-            return text
-        if text.startswith("auto_"):
-            if float(text[5:]) > 0:
-                return text
-        elif float(text) >= 0:
-            return float(text)
-    except ValueError:
-        pass
-    raise ValueError(f"must be 'auto', 'auto_<initial α > 0>' or a number >= 0, got {ent_coef!r}")
 
 
 class _ModelRewards(BaseCallback):

@@ -8,51 +8,19 @@ reads are torch, on a copy of SBX's weights made after every episode's training.
 """
 from __future__ import annotations
 
-import importlib.util
-from dataclasses import dataclass, field
-from typing import Any, ClassVar, Optional
+from typing import Any, Optional
 
 import torch
 from stable_baselines3.sac.policies import SACPolicy
 
 from gne.bricks import GUIDES
-from gne.config import NEUTRAL, ConfigError, require
-from gne.guides.sac_base import SACBase, SACBaseConfig, sac_knobs
+from gne.config import ConfigError
+from gne.guides.sac_base import SACBase, sac_knobs
+from gne.schemas.guide import SBXSACConfig
 from gne.seeds import global_rngs, set_global_rngs
 
 
-@dataclass
-class SBXSACConfig(SACBaseConfig):
-    """SAC on the model, trained by SBX (the shared knobs: :class:`SACBaseConfig`).
-
-    ``kind`` and ``backend`` are what the SAC guide's single schema recorded for SBX before
-    this schema was its own (``kind: sac``, ``backend: sbx``): both are in the config hash, so
-    its archived runs keep their hashes. Neither is a choice: :meth:`check` holds them.
-    """
-
-    # the single schema's LeanSAC knob, at the value its SBX runs recorded (gne/store/rehash.py)
-    RETIRED: ClassVar[dict[str, Any]] = {"fused_adam": False}
-
-    kind: str = "sac"
-    backend: str = "sbx"
-    # XLA's CPU thread pool (0: XLA's own, one thread per CPU). Its matrix products split over
-    # the pool, so the size is in the bits; 1 also saves its spinning threads (1.16x less CPU a
-    # learn(): bench/bench_xla_pool.py). Once a process (gne/guides/sbx_jax.py:start_xla).
-    # NEUTRAL at 0: the runs made before the knob had XLA's own pool
-    xla_threads: int = field(default=0, metadata=NEUTRAL)
-
-    def check(self) -> None:
-        """Range checks; the hash's kind and backend held; the sbx extra installed."""
-        super().check()
-        require((self.kind, self.backend) == ("sac", "sbx"),
-                f"guide.kind and guide.backend of guide=sac_sbx are its hash's (sac, sbx), got "
-                f"({self.kind}, {self.backend}): guide=sac is LeanSAC's SAC")
-        require(importlib.util.find_spec("sbx") is not None,
-                "guide=sac_sbx needs the sbx extra: pip install -e '.[sbx]'")
-        require(self.xla_threads >= 0, f"guide.xla_threads must be >= 0, got {self.xla_threads}")
-
-
-@GUIDES.register(SBXSACConfig, name="sac_sbx")
+@GUIDES.register(SBXSACConfig)
 class SBXSACGuide(SACBase):
     """ξ = SBX's SAC trained on the model, read through a torch copy (gne/guides/sac_base.py)."""
 

@@ -21,7 +21,6 @@ differ by a typical one-step change. Planners (``value.kappa``) and the guide's 
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
 from typing import Callable, Optional, TypeVar
 
 import numpy as np
@@ -29,32 +28,13 @@ import torch
 from torch import nn
 
 from gne.bricks import MODELS, Model
-from gne.config import ModelConfig, require
-from gne.models.mdn import DARMDN, DMDN, MDNConfig, MDNModel
+from gne.models.mdn import DARMDN, DMDN, MDNModel
 from gne.models.mixture import FastTanh, fast_tanh
+from gne.schemas.model import EnsembleConfig
 
-PROPAGATIONS = ("TS1", "TSinf", "mean")
 Net = TypeVar("Net", bound=nn.Module)
 # rows sorted by member, their members, their ranks within a member, the largest group
 Route = tuple[torch.Tensor, torch.Tensor, torch.Tensor, int]
-
-
-@dataclass
-class EnsembleConfig(ModelConfig):
-    """E members of one MDN config and how their predictions are propagated."""
-
-    kind: str = "ensemble"
-    members: int = 5  # E
-    member: MDNConfig = field(default_factory=MDNConfig)  # every member's model and fit
-    propagation: str = "TS1"  # TS1 | TSinf | mean
-    bootstrap: bool = True  # False: every member fits all transitions (inits still differ)
-
-    def check(self) -> None:
-        """Range checks of the ensemble and of its members' model."""
-        require(self.members >= 1, f"model.members must be >= 1, got {self.members}")
-        require(self.propagation in PROPAGATIONS,
-                f"model.propagation={self.propagation!r} is not one of {', '.join(PROPAGATIONS)}")
-        self.member.check()
 
 
 class StackedMLP(nn.Module):
@@ -111,7 +91,7 @@ def stack_members(nets: list[Net]) -> Net:
     return twin
 
 
-@MODELS.register(EnsembleConfig, name="ensemble")
+@MODELS.register(EnsembleConfig)
 class EnsembleModel(Model):
     """p̂ as E bootstrapped MDN members; ``step`` propagates by ``propagation`` (module docstring)."""
 

@@ -13,14 +13,14 @@ torch and run wherever their inputs are, MuJoCo steps on the CPU, so ``device=cu
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, Callable, Optional
 
 import numpy as np
 import torch
 
 from gne.bricks import MODELS, Model
-from gne.config import ConfigError, ModelConfig
+from gne.config import ConfigError
+from gne.schemas.model import OracleConfig
 from gne.systems.reward import load_callable
 
 
@@ -60,14 +60,7 @@ def check_device(device: torch.device, anywhere: bool, path: str) -> None:
                           f"{device.type}: set device=cpu (device=auto picks CUDA where there is one)")
 
 
-@dataclass
-class OracleConfig(ModelConfig):
-    """``model=oracle``: the system's own dynamics, no knobs."""
-
-    kind: str = "oracle"
-
-
-@MODELS.register(OracleConfig, name="oracle")
+@MODELS.register(OracleConfig)
 class OracleModel(Model):
     """p̂ = p_real: ``step`` is the system's true batched dynamics."""
 

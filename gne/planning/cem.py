@@ -24,7 +24,6 @@ spread restarts at ``init_std`` every decision so it never collapses across deci
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Optional
 
 import gymnasium as gym
@@ -32,34 +31,14 @@ import torch
 from torch.nn import functional as F
 
 from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread, Step
-from gne.config import ConfigError, require
-from gne.planning.mppi import ActionChoiceConfig, mppi_action, shifted
-from gne.planning.sequences import check_sampling, n_elites, sequence_space
+from gne.config import require
+from gne.planning.mppi import mppi_action, shifted
+from gne.planning.sequences import n_elites, sequence_space
 from gne.planning.shooting import past, rollout_sequences, spread_info
+from gne.schemas.planner import CEMConfig
 
 
-@dataclass
-class CEMConfig(ActionChoiceConfig):
-    """``planner=cem``'s knobs (module docstring)."""
-    kind: str = "cem"
-    iterations: int = 5  # the paper's 5 (Appendix C.2)
-    elites: float = 0.1  # a fraction of n in (0, 1), or a count >= 1
-    init_std: float = 0.5  # initial std, in units of the action half-range (PETS: range/4)
-    momentum: float = 0.1  # α: new = α·old + (1 − α)·elite fit (PETS' 0.1); 0 = none
-    warm_start: bool = True  # start from the previous decision's mean shifted one step
-    min_std: float = 0.0  # std floor, in units of the half-range (continuous)
-    min_prob: float = 0.0  # probability floor of every action at every step (discrete)
-
-    def check(self) -> None:
-        """Range checks of CEM's knobs (and the action-choice ones it inherits)."""
-        super().check()
-        require(self.iterations >= 1, f"planner.iterations must be >= 1, got {self.iterations}")
-        check_sampling(self.elites, self.min_prob, self.min_std)
-        require(self.init_std > 0, f"planner.init_std must be > 0, got {self.init_std}")
-        require(0 <= self.momentum < 1, f"planner.momentum must be in [0, 1), got {self.momentum}")
-
-
-@PLANNERS.register(CEMConfig, name="cem")
+@PLANNERS.register(CEMConfig)
 class CEMPlanner(Planner):
     """CEM-MPC from state s: ``plan`` returns a_1 of the best sequence (module docstring).
 
@@ -72,10 +51,6 @@ class CEMPlanner(Planner):
                  device: torch.device | str = "cpu"):
         cfg.check()
         self.device = torch.device(device)
-        if explorer is not None and explorer.NEEDS_GUIDE:
-            raise ConfigError(f"planner=cem samples its own action sequences and uses no "
-                              f"shooting policies: it takes explorer=random, got "
-                              f"{type(explorer).__name__}")
         require(n >= 1 and L >= 1, f"planner=cem needs n >= 1 and L >= 1, got n={n}, L={L}")
         self.cfg, self.n, self.L = cfg, n, L
         self.k = n_elites(cfg.elites, n)

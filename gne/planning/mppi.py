@@ -10,34 +10,10 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Optional
 
 import torch
 from torch.nn import functional as F
-
-from gne.config import NEUTRAL, PlannerConfig, require
-
-AGGREGATES = ("best", "mppi")
-
-
-@dataclass
-class ActionChoiceConfig(PlannerConfig):
-    """How a planner chooses its action from its scored rollouts (``aggregate``: the best
-    rollout's first action, or MPPI's weighted one at ``temperature``) and whether it keeps the
-    last decision's best sequence as a row (``keep_best``): the base of every planner schema
-    that takes them (RS, CEM, POPLIN). NEUTRAL: at their defaults the planner is the one before
-    them, bit for bit, and they stay out of the hash."""
-
-    aggregate: str = field(default="best", metadata=NEUTRAL)  # best | mppi
-    temperature: float = field(default=1.0, metadata=NEUTRAL)  # MPPI's λ, in score units
-    keep_best: bool = field(default=False, metadata=NEUTRAL)  # iCEM: last best, shifted, as a row
-
-    def check(self) -> None:
-        """Range checks: a known ``aggregate`` and a temperature > 0."""
-        require(self.aggregate in AGGREGATES,
-                f"planner.aggregate={self.aggregate!r} is not one of {', '.join(AGGREGATES)}")
-        require(self.temperature > 0, f"planner.temperature must be > 0, got {self.temperature}")
 
 
 def mppi_weights(values: torch.Tensor, lam: float) -> torch.Tensor:

@@ -26,7 +26,6 @@ sequence, shifted, as the last proposal (gne/planning/mppi.py).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Optional
 
 import gymnasium as gym
@@ -35,33 +34,11 @@ import torch
 from torch.nn import functional as F
 
 from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread, Step
-from gne.config import positive, require
-from gne.planning.mppi import ActionChoiceConfig, mppi_action, shifted
-from gne.planning.sequences import check_sampling, n_elites, sequence_space
+from gne.config import require
+from gne.planning.mppi import mppi_action, shifted
+from gne.planning.sequences import n_elites, sequence_space
 from gne.planning.shooting import RandomShooting, past, rollout_sequences, spread_info, trajopt
-
-
-@dataclass
-class POPLINConfig(ActionChoiceConfig):
-    """``planner=poplin``'s knobs (module docstring)."""
-    kind: str = "poplin"
-    iterations: int = 2  # CEM iterations after the proposals
-    fraction: float = 0.5  # share of n that the proposals (iteration 0) get
-    samples: int = 0  # sequences per CEM iteration; 0: the n − n0 left, split evenly
-    elites: float = 0.1  # a fraction in (0, 1) of each iteration's rollouts, or a count >= 1
-    min_prob: float = 0.05  # probability floor of every action at every step (discrete)
-    min_std: float = 0.05  # std floor, in units of the action half-range (continuous)
-
-    def check(self) -> None:
-        """Range checks, and a split of the budget the knobs can make."""
-        super().check()
-        positive(self, "planner", "iterations")
-        require(0 < self.fraction <= 1, f"planner.fraction must be in (0, 1], got {self.fraction}")
-        require(self.samples >= 0, f"planner.samples must be >= 0, got {self.samples}")
-        require(self.fraction < 1 or self.samples >= 1,
-                "planner.fraction=1 leaves no rollouts for the CEM iterations: set planner.samples >= 1 "
-                "(sequences per iteration, beyond the budget) or planner.fraction < 1")
-        check_sampling(self.elites, self.min_prob, self.min_std)
+from gne.schemas.planner import POPLINConfig
 
 
 def split(cfg: POPLINConfig, n: int) -> tuple[int, list[int]]:
@@ -83,7 +60,7 @@ def split(cfg: POPLINConfig, n: int) -> tuple[int, list[int]]:
     return n0, [q + (j < r) for j in range(cfg.iterations)]
 
 
-@PLANNERS.register(POPLINConfig, name="poplin")
+@PLANNERS.register(POPLINConfig)
 class POPLINPlanner(Planner):
     """G&E's TRAJOPT, then CEM from its elites; ``plan`` returns a_1 of the best sequence
     (module docstring)."""

@@ -12,14 +12,6 @@ import torch
 from gne.config import ConfigError, require
 
 
-def check_sampling(elites: float, min_prob: float, min_std: float) -> None:
-    """The shared knobs: ``elites`` a fraction in (0, 1) or a whole count, the floors >= 0."""
-    require(0 < elites < 1 or (elites >= 1 and float(elites).is_integer()),
-            f"planner.elites must be a fraction in (0, 1) or a whole count >= 1, got {elites}")
-    require(0 <= min_prob < 1, f"planner.min_prob must be in [0, 1), got {min_prob}")
-    require(min_std >= 0, f"planner.min_std must be >= 0, got {min_std}")
-
-
 def n_elites(elites: float, m: int, clip: bool = False) -> int:
     """k elites among m rollouts: a fraction of m (at least 1), or a count.
 

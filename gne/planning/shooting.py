@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
 from typing import NamedTuple, Optional
 
 import gymnasium as gym
@@ -16,9 +15,10 @@ import numpy as np
 import torch
 
 from gne.bricks import PLANNERS, Explorer, Plan, Planner, Reward, Score, Spread, Step
-from gne.config import NEUTRAL, ConfigError, require
+from gne.config import ConfigError
 from gne.planning.compiled import Rollout, ShootingPolicies, compiled_rollout, compiled_trajopt
-from gne.planning.mppi import ActionChoiceConfig, mppi_action, shifted
+from gne.planning.mppi import mppi_action, shifted
+from gne.schemas.planner import RSConfig
 
 
 class Shot(NamedTuple):
@@ -149,22 +149,7 @@ def trajopt(s: torch.Tensor, step: Step, reward: Reward, policies: ShootingPolic
     return Shot(first[best], best, values, first, seq, summed, second, done)
 
 
-@dataclass
-class RSConfig(ActionChoiceConfig):
-    """``planner=rs``'s knobs: those of every planner, and ``compile``."""
-    kind: str = "rs"
-    # the rollout as one compiled graph (gne/planning/compiled.py): other draws, so in the hash when on
-    compile: bool = field(default=False, metadata=NEUTRAL)
-
-    def check(self) -> None:
-        """Range checks; the compiled rollout refuses ``keep_best``."""
-        super().check()
-        require(not (self.compile and self.keep_best),
-                "planner.compile=true compiles the plain rollout: it does not combine with "
-                "planner.keep_best=true (planner=rs_compiled compiles it: use planner=rs)")
-
-
-@PLANNERS.register(RSConfig, name="rs")
+@PLANNERS.register(RSConfig)
 class RandomShooting(Planner):
     """TRAJOPT over the explorer's n shooting policies; records which row won. With
     ``aggregate=mppi`` it plays the MPPI action, with ``keep_best`` the last row replays the

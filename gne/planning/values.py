@@ -10,14 +10,14 @@ gne/guides/heads.py): κ_V > 0 steers towards the end states whose value the gui
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from functools import partial
 from typing import Callable, Optional
 
 import torch
 
 from gne.bricks import VALUES, Score
-from gne.config import NEUTRAL, ValueConfig, require
+from gne.config import require
+from gne.schemas.value import BootstrapConfig, TotalConfig
 
 
 def total_reward(rewards: torch.Tensor) -> torch.Tensor:
@@ -47,17 +47,9 @@ class ScoreFunction(Score):
         return self.fn(rewards, last_obs)
 
 
-@dataclass
-class TotalConfig(ValueConfig):
-    """``value=total``: TOTALREWARD, plus κ·Σ disagreement."""
-    kind: str = "total"
-    kappa: float = field(default=0.0, metadata=NEUTRAL)  # κ: weight of the summed disagreement
-
-
-@VALUES.register(TotalConfig, name="total")
+@VALUES.register(TotalConfig)
 class TotalReward(Score):
     """TOTALREWARD: Σ_t r_t (+ κ·Σ_t u_t)."""
-    NEEDS_GUIDE = False
 
     def __init__(self, cfg: TotalConfig, guide=None):
         self.kappa = cfg.kappa
@@ -68,22 +60,9 @@ class TotalReward(Score):
         return with_spread(total_reward(rewards), spread, self.kappa)
 
 
-@dataclass
-class BootstrapConfig(ValueConfig):
-    """``value=bootstrap``: BOOTSTRAP(V, α), plus κ·Σ disagreement."""
-    kind: str = "bootstrap"
-    alpha: float = 1.0  # weight of V(s_L)
-    kappa: float = field(default=0.0, metadata=NEUTRAL)  # κ: weight of the summed disagreement
-    # κ_V: weight of the guide's value uncertainty σ_Q in V(s_L) (0: the paper's V)
-    kappa_v: float = field(default=0.0, metadata=NEUTRAL)
-    # V is the guide's own value, so the guide trains with its bootstrap discount
-    # (gne.config.trained_guide reads it when the guide is built, as NEEDS_GUIDE says)
-
-
-@VALUES.register(BootstrapConfig, name="bootstrap")
+@VALUES.register(BootstrapConfig)
 class Bootstrap(Score):
     """BOOTSTRAP: Σ_t r_t + α·V(s_L) with the guide's V (+ κ·Σ_t u_t)."""
-    NEEDS_GUIDE = True
 
     def __init__(self, cfg: BootstrapConfig, guide):
         self.value, self.alpha, self.kappa = guide.value, cfg.alpha, cfg.kappa

@@ -7,7 +7,7 @@ slower than one); on an idle many-core machine ``--threads`` with workers × thr
 uses the spare cores.
 
 A stop reaches the sweep: a SIGTERM to this process is passed on to the running multirun
-(its running seed ends KILLED, it starts no further job: :mod:`gne.store.lifecycle`), a
+(its running seed ends KILLED, it starts no further job: :mod:`gne.process`), a
 Ctrl-C reaches it with the terminal's process group; a multirun stopped so (by either
 route) stops this process too, after it exited: no later row starts, and the same command
 goes on from there.

@@ -2,24 +2,19 @@
 after every episode, so a killed run resumes from its last finished episode."""
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, Optional
 
 from gne.actors import agent_name, make_actor
 from gne.bricks import ACTORS, MODELS, RUNNERS, Runner
-from gne.config import Config, RunnerConfig
+from gne.config import Config
 from gne.device import resolve_device
 from gne.loop import iterated_mbrl
 from gne.runners.common import EpisodeLog
+from gne.schemas.runner import IteratedConfig
 from gne.traces import Trace
 
 
-@dataclass
-class IteratedConfig(RunnerConfig):
-    kind: str = "iterated"
-
-
-@RUNNERS.register(IteratedConfig, name="iterated")
+@RUNNERS.register(IteratedConfig)
 class IteratedRunner(Runner):
     def __init__(self, cfg: Config, system):
         self.cfg, self.system = cfg, system

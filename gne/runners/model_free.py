@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import io
 import pickle
-from dataclasses import dataclass, fields
+from dataclasses import fields
 from typing import Any, Callable, Optional
 
 import gymnasium as gym
@@ -28,11 +28,12 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from gne.bricks import GUIDES, RUNNERS, Runner
-from gne.config import Config, RunnerConfig, hashed, trained_guide
+from gne.config import Config, hashed, trained_guide
 from gne.device import resolve_device
 from gne.errors import ConfigError
 from gne.guides.replay import buffer_state, load_buffer_state
 from gne.runners.common import EpisodeLog
+from gne.schemas.runner import ModelFreeConfig
 from gne.seeds import global_rngs, set_global_rngs
 from gne.systems import System
 from gne.traces import Trace, TraceRecorder
@@ -131,12 +132,7 @@ def restore(cls: type[OffPolicyAlgorithm], state: dict[str, Any], env: FixedLeng
     return agent
 
 
-@dataclass
-class ModelFreeConfig(RunnerConfig):
-    kind: str = "model_free"
-
-
-@RUNNERS.register(ModelFreeConfig, name="model_free")
+@RUNNERS.register(ModelFreeConfig)
 class ModelFreeRunner(Runner):
     SMOKE = ("guide.learning_starts=50",)  # the system's guide (DQN or SAC), on the real system
 

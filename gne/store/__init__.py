@@ -11,10 +11,10 @@
 The store imports nothing of the report or the sweep; they import it.
 """
 from gne.store.location import check_store, prepare_store, project_root, resolve_uri, safe_uri, store_client
-from gne.store.owners import Owner, current_run_id, forget_current_run, live_owner
+from gne.store.owners import Owner, live_owner
 from gne.store.recorder import Recorder
 from gne.store.runs import CHECKPOINT, Cost, find_runs, last_per_step, mean_rewards, previous_runs, run_cost
 
-__all__ = ["CHECKPOINT", "Cost", "Owner", "Recorder", "check_store", "current_run_id", "find_runs",
-           "forget_current_run", "last_per_step", "live_owner", "mean_rewards", "prepare_store",
-           "previous_runs", "project_root", "resolve_uri", "run_cost", "safe_uri", "store_client"]
+__all__ = ["CHECKPOINT", "Cost", "Owner", "Recorder", "check_store", "find_runs", "last_per_step", "live_owner",
+           "mean_rewards", "prepare_store", "previous_runs", "project_root", "resolve_uri", "run_cost", "safe_uri",
+           "store_client"]

@@ -17,6 +17,8 @@ from typing import Optional
 
 from mlflow.entities import Run
 
+from gne.process import set_current_run
+
 OWNER_TAG, TOKEN_TAG, HEARTBEAT_TAG = "gne.owner", "gne.owner.token", "gne.owner.heartbeat"
 JOB_TAG = "gne.owner.job"  # "<SLURM_JOB_ID>.<SLURM_RESTART_COUNT>" under Slurm
 # "<SLURM_ARRAY_JOB_ID>_<SLURM_ARRAY_TASK_ID>" in an array job (every job of a submitit
@@ -40,29 +42,17 @@ def heartbeat_interval() -> float:
 
 
 _HELD: set[str] = set()  # owner tokens of the runs this process is writing now
-_CURRENT: dict[str, Optional[str]] = {"run_id": None}  # the run of the current job
 
 
 def hold(token: str, run_id: str) -> None:
     """This process now writes ``run_id`` under ``token`` (the run of the current job)."""
     _HELD.add(token)
-    _CURRENT["run_id"] = run_id
+    set_current_run(run_id)
 
 
 def release(token: str) -> None:
     """This process no longer writes the run it claimed with ``token``."""
     _HELD.discard(token)
-
-
-def current_run_id() -> Optional[str]:
-    """The run started by the latest :meth:`~gne.store.Recorder.start` in this process (the
-    sweep callback names it beside a failed job)."""
-    return _CURRENT["run_id"]
-
-
-def forget_current_run() -> None:
-    """A new job starts in this (reused) worker: no run is its own yet."""
-    _CURRENT["run_id"] = None
 
 
 @dataclass(frozen=True)
