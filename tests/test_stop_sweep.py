@@ -2,10 +2,12 @@
 its jobs run in that process (the basic launcher, joblib with ``n_jobs=1``: what ``make
 table1 --jobs 1`` starts) and where they run in workers (joblib with ``n_jobs`` >= 2: every
 running job ends KILLED, no further one starts); one to a worker of the sweep (a loky worker of joblib with
-``n_jobs`` >= 2) stops that job only; one to the report runner goes on to its multirun.
-Real processes, real sqlite stores."""
+``n_jobs`` >= 2) stops that job only; one to the report runner goes on to its multirun, and
+stops the report (``make table1``: one SIGTERM, or a Ctrl-C). Real processes, real sqlite
+stores."""
 import contextlib
 import os
+import shutil
 import signal
 import subprocess
 import textwrap
@@ -23,12 +25,13 @@ LONG = ("budget=smoke", "budget.N=40")  # a run far longer than the wait for its
 JOBLIB_1 = ("hydra/launcher=joblib", "hydra.launcher.n_jobs=1")  # gne.report.execute's, --jobs 1
 
 
-def first_running(uri: str, proc: subprocess.Popen, timeout: float = 480, N: Optional[int] = None):
+def first_running(uri: str, proc: subprocess.Popen, timeout: float = 480, N: Optional[int] = None,
+                  experiment: str = "gne"):
     """The first run (of ``budget.N=N`` if given) that is RUNNING with an episode logged (so
     inside ``running()``); the bound is for a busy machine, where workers start slowly."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and proc.poll() is None:
-        client, rs = store_runs(uri)
+        client, rs = store_runs(uri, experiment)
         for r in rs:
             if (r.info.status == "RUNNING" and (N is None or r.data.params.get("budget.N") == str(N))
                     and client.get_metric_history(r.info.run_id, "mean_reward")):
@@ -52,8 +55,8 @@ def stop_all(proc: subprocess.Popen) -> None:
     proc.wait(60)
 
 
-def seeds_and_status(uri: str) -> list[tuple[str, str]]:
-    return sorted((r.data.tags["gne.seed"], r.info.status) for r in store_runs(uri)[1])
+def seeds_and_status(uri: str, experiment: str = "gne") -> list[tuple[str, str]]:
+    return sorted((r.data.tags["gne.seed"], r.info.status) for r in store_runs(uri, experiment)[1])
 
 
 def alive(pid: int) -> bool:
@@ -244,3 +247,97 @@ def test_a_sigterm_during_an_import_stops_the_run_once_the_import_is_done(store,
     assert out.strip() == "stopped: stopped by signal 15 | slowmod complete: True", (out, err[-2000:])
     assert seeds_and_status(store) == [("0", "KILLED")]
 
+
+IN_GC = """
+import gc, sys, time
+from tests.test_failures import AGENT, Recorder, make_config
+state = {"armed": False, "done": False}
+def slow(phase, info):  # a gc callback as JAX's, long enough to be interrupted in
+    if phase == "start" and state["armed"]:
+        state["armed"] = False
+        print("collecting", flush=True)
+        time.sleep(3)
+        state["done"] = True
+gc.callbacks.append(slow)
+rec = Recorder(make_config(sys.argv[1]), AGENT, "seed: 0\\n")
+try:
+    with rec.running():
+        rec.start()
+        state["armed"] = True
+        gc.collect()
+        time.sleep(60)
+except KeyboardInterrupt as exc:
+    print("stopped:", type(exc).__name__, "| callback complete:", state["done"])
+"""
+
+
+@PROCESSES
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_stop_during_a_gc_callback_is_not_lost(store, signum):
+    """Python drops an exception raised in a garbage collector's callback ("Exception
+    ignored"): a SIGTERM or Ctrl-C that comes while one runs stops the run once it is done."""
+    proc = start(store, code=IN_GC)
+    try:
+        assert proc.stdout.readline().strip() == "collecting", proc.communicate(timeout=60)
+        proc.send_signal(signum)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        stop_all(proc)
+    kind = "_Stopped" if signum == signal.SIGTERM else "KeyboardInterrupt"
+    assert out.strip() == f"stopped: {kind} | callback complete: True", (out, err[-2000:])
+    assert "Exception ignored" not in err, err[-2000:]
+    assert seeds_and_status(store) == [("0", "KILLED")]
+
+SPEC = '''
+from gne.report.spec import Experiment, Row
+EXPERIMENT = Experiment("{name}", "a sweep to stop", rows=[Row("RS", ["budget=smoke", "budget.N=40"])],
+                        seeds=(0, 1, 2))
+'''
+
+
+@PROCESSES
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["sigterm", "ctrl-c"])
+def test_one_signal_to_a_report_stops_its_sweep(store, tmp_path, monkeypatch, how):
+    """``make table1``'s process (``python -m gne.report.make``, whose multirun of ``gne.run``
+    runs the seeds one after another) given one SIGTERM, or a terminal's Ctrl-C (SIGINT to its
+    whole process group): the running seed ends KILLED and resumable, no next seed starts,
+    the multirun is reaped, and the report exits 128 + the signal without a traceback."""
+    from gne.report.plan import plan
+    from gne.report.spec import SPECS_ENV, load_experiment
+
+    name = f"stop_{how.replace('-', '_')}"  # a sweep folder of its own, removed after
+    specs = tmp_path / "specs"
+    specs.mkdir()
+    (specs / f"{name}.py").write_text(SPEC.format(name=name))
+    monkeypatch.setenv(SPECS_ENV, str(specs))
+    cmd = [PY, "-m", "gne.report.make", name, "--uri", store, "--no-archive", "--out", str(tmp_path / "out")]
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=dict(os.environ, MUJOCO_GL="disable"), text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    signum = signal.SIGTERM if how == "sigterm" else signal.SIGINT
+    sweep = None
+    try:
+        run = first_running(store, proc, experiment="gne/acrobot")
+        sweep = ROOT / run.data.tags["gne.sweep"]  # multirun/report/<second>/<name>-00
+        sweep_pid = int(run.data.tags["gne.owner"].rpartition(":")[2])
+        assert sweep_pid != proc.pid  # the multirun, a child of the report
+        t0 = time.monotonic()
+        if how == "sigterm":
+            proc.send_signal(signal.SIGTERM)  # one signal, to the report alone
+        else:
+            os.killpg(proc.pid, signal.SIGINT)  # what a terminal sends its foreground group
+        out, err = proc.communicate(timeout=300)
+        took = time.monotonic() - t0
+    finally:
+        stop_all(proc)
+        if sweep is not None:
+            shutil.rmtree(sweep, ignore_errors=True)
+    assert proc.returncode == 128 + signum, (out + err)[-3000:]
+    assert "Traceback" not in out + err, (out + err)[-3000:]
+    assert not alive(sweep_pid)  # reaped before the report exited
+    assert f"!!! RS stopped by signal {signum}" in out, out[-3000:]
+    assert seeds_and_status(store, "gne/acrobot") == [("0", "KILLED")]  # no next seed started
+    (row,) = plan(load_experiment(name), store, "gne")
+    assert [(s.seed, s.action) for s in row.seeds] == [(0, "resume"), (1, "new"), (2, "new")]
+    assert took < 120, took  # the run stops at once, not at its end (40 episodes)

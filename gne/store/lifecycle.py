@@ -17,6 +17,7 @@ next incarnation (that one resumes the run); a cancelled job is reported by the 
 from __future__ import annotations
 
 import contextlib
+import gc
 import logging
 import os
 import signal
@@ -39,19 +40,25 @@ _POLL_S = 0.5  # how often a running job looks for its sweep's stop
 _DEFER_S, _MAX_DEFERRALS = 0.1, 300  # a stop waits at most 30 s for an import to finish
 
 
-def _importing(frame: Optional[FrameType]) -> bool:
-    """A module is being imported in ``frame``'s stack: an interrupt now would leave it half
-    made in ``sys.modules``, and a reused worker's later jobs would fail on it (torch imports
-    sympy lazily, seconds long, in the first model fit).
+def _unsafe_to_interrupt(frame: Optional[FrameType]) -> bool:
+    """An interrupt raised in ``frame``'s stack now would do harm or be lost: inside an import
+    it would leave the module half made in ``sys.modules`` (a reused worker's later jobs fail
+    on it: torch imports sympy lazily, seconds long, in the first model fit); inside a
+    garbage collector's callback or a finalizer Python drops it with "Exception ignored"
+    (JAX's callback runs at every collection), and the run would go on.
 
     Args:
         frame: the frame a signal interrupted (the handler's second argument).
 
     Returns:
-        True while any frame of the stack is the import machinery's.
+        True while any frame of the stack is the import machinery's, a ``gc.callbacks``
+        entry's or a ``__del__``.
     """
+    callbacks = {getattr(getattr(cb, "__func__", cb), "__code__", None) for cb in gc.callbacks}
     while frame is not None:
-        if frame.f_code.co_filename.startswith("<frozen importlib._bootstrap"):
+        code = frame.f_code
+        importing = code.co_filename.startswith("<frozen importlib._bootstrap")
+        if importing or code in callbacks or code.co_name == "__del__":
             return True
         frame = frame.f_back
     return False
@@ -151,9 +158,10 @@ class RunLifecycle:
 
     @contextlib.contextmanager
     def running(self) -> Iterator["RunLifecycle"]:
-        """The run's work: a heartbeat thread while it runs; the first SIGTERM raises
-        KeyboardInterrupt (later ones, and any while the run is ending, are ignored; one that
-        comes during an import is raised once the import is done: :func:`_importing`); on
+        """The run's work: a heartbeat thread while it runs; the first SIGTERM or Ctrl-C (SIGINT)
+        raises KeyboardInterrupt (later ones, and any while the run is ending, are ignored; one
+        that comes during an import, a gc callback or a finalizer is raised once that is done:
+        :func:`_unsafe_to_interrupt`); on
         KeyboardInterrupt / SystemExit the run ends KILLED (resumable), on any other
         exception FAILED with the error recorded (:meth:`fail`); the exception is re-raised.
         In a multirun job run by a worker (a loky worker of joblib, ``n_jobs`` >= 2) a
@@ -165,7 +173,7 @@ class RunLifecycle:
         :class:`~gne.errors.OwnerError` leaves the run alone (another process owns it). A
         clean exit ends a still-open run FINISHED."""
         self._in_running, self._stopping = True, False
-        restore = self._install_sigterm()
+        restore = self._install_stops()
         if self.run_id is not None and self.owner is not None and not self._ended:
             self._start_heartbeat()
         try:
@@ -195,7 +203,9 @@ class RunLifecycle:
             self._in_running = False
             restore()
 
-    def _install_sigterm(self):
+    def _install_stops(self):
+        """SIGTERM and (where Python's own handler has it) SIGINT stop the run; returns what
+        puts the handlers back."""
         if threading.current_thread() is not threading.main_thread():
             return lambda: None
 
@@ -209,17 +219,29 @@ class RunLifecycle:
             if self._stopping:
                 log.warning("signal %d ignored: run %s is ending", signum, self.run_id)
                 return
-            if _importing(frame) and deferred[0] < _MAX_DEFERRALS:
-                deferred[0] += 1  # the stop comes once the import is done
+            if _unsafe_to_interrupt(frame) and deferred[0] < _MAX_DEFERRALS:
+                deferred[0] += 1  # the stop comes once the import (the callback) is done
                 timer = threading.Timer(_DEFER_S, again, (signum,))
                 timer.daemon = True
                 timer.start()
                 return
             self._stopping = True
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt  # Ctrl-C, as Python's own handler raises it
             raise _Stopped(signum)
 
+        # a SIGINT that is ignored (a joblib worker's) or handled by someone else stays theirs
+        wanted = [signal.SIGTERM] + ([signal.SIGINT] if signal.getsignal(signal.SIGINT) is signal.default_int_handler
+                                     else [])
+        previous = {}
         try:
-            previous = signal.signal(signal.SIGTERM, stop)
+            for signum in wanted:
+                previous[signum] = signal.signal(signum, stop)
         except ValueError:
-            return lambda: None
-        return lambda: signal.signal(signal.SIGTERM, previous)
+            pass
+
+        def restore() -> None:
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
+
+        return restore
