@@ -333,6 +333,8 @@ def test_one_signal_to_a_report_stops_its_sweep(store, tmp_path, monkeypatch, ho
         stop_all(proc)
         if sweep is not None:
             shutil.rmtree(sweep, ignore_errors=True)
+            with contextlib.suppress(OSError):  # its second's folder, unless another report shares it
+                sweep.parent.rmdir()
     assert proc.returncode == 128 + signum, (out + err)[-3000:]
     assert "Traceback" not in out + err, (out + err)[-3000:]
     assert not alive(sweep_pid)  # reaped before the report exited
