@@ -123,7 +123,7 @@ class BrickConfig:
     # the value at which leaving it out is the same run (a NEUTRAL knob at its default, or a
     # knob another schema took over): the archive's rehash drops them (gne/store/rehash.py)
     RETIRED: ClassVar[dict[str, Any]] = {}
-
+    PLAIN: ClassVar[bool] = False  # True: at its defaults, the group's plain option (not a choice)
     kind: str = MISSING
 
     def check(self) -> None:

@@ -5,22 +5,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
-from gne.config import ActorConfig, Bricks, require
+from gne.config import ActorConfig, BrickConfig, Bricks, require
 from gne.errors import ConfigError
 from gne.registry import ACTORS
 
 
-def _ignored(b: Bricks, groups: tuple[str, ...]) -> list[str]:
-    """``group=option`` of each of ``groups`` that is not its group's default at its defaults
-    (explorer=none counting as the explorer's default too): the bricks a user chose."""
-    defaults = {"explorer": ("random", "none"), "planner": ("rs",), "value": ("total",)}
+def _ignored(bricks: dict[str, BrickConfig]) -> list[str]:
+    """``group=option`` of each brick that is not its group's plain option (``PLAIN``:
+    explorer=random or none, planner=rs, value=total) at its defaults: the bricks a user chose."""
     # whether the rollout is compiled says how it runs, not a choice the greedy actor ignores
     not_choices = {"kind", "compile"}
     out = []
-    for group in groups:
-        cfg = getattr(b, group)
-        at_defaults = all(getattr(cfg, f.name) == f.default for f in fields(cfg) if f.name not in not_choices)
-        if cfg.kind not in defaults[group] or not at_defaults:
+    for group, cfg in bricks.items():
+        at_defaults = all(vars(cfg)[f.name] == f.default for f in fields(cfg) if f.name not in not_choices)
+        if not type(cfg).PLAIN or not at_defaults:
             out.append(f"{group}={cfg.kind}" + ("" if at_defaults else " (with its knobs set)"))
     return out
 
@@ -69,7 +67,7 @@ class GreedyConfig(GuideActorConfig):
         return True
 
     def check_bricks(self, b: Bricks) -> None:
-        ignored = _ignored(b, ("explorer", "planner", "value"))
+        ignored = _ignored({"explorer": b.explorer, "planner": b.planner, "value": b.value})
         if ignored:
             raise ConfigError(f"actor={self.kind} plays the guide alone (MBPO(guide)) and would ignore "
                               f"{', '.join(ignored)}: drop {'them' if len(ignored) > 1 else 'it'}, or plan "

@@ -12,6 +12,7 @@ from gne.registry import EXPLORERS
 @EXPLORERS.schema("random")
 @dataclass
 class RandomConfig(ExplorerConfig):
+    PLAIN: ClassVar[bool] = True
     kind: str = "random"
 
 
@@ -21,6 +22,7 @@ class NoExplorerConfig(ExplorerConfig):
     """``explorer=none``: no shooting policies; its yaml selects ``actor=greedy``."""
 
     NULL: ClassVar[bool] = True  # the planning actor refuses it before any work
+    PLAIN: ClassVar[bool] = True
     kind: str = "none"
 
 

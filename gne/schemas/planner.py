@@ -43,6 +43,7 @@ def check_sampling(elites: float, min_prob: float, min_std: float) -> None:
 @dataclass
 class RSConfig(ActionChoiceConfig):
     """``planner=rs``'s knobs: those of every planner, and ``compile``."""
+    PLAIN: ClassVar[bool] = True
     kind: str = "rs"
     # the rollout as one compiled graph (gne/planning/compiled.py): other draws, so in the hash when on
     compile: bool = field(default=False, metadata=NEUTRAL)

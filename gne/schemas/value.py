@@ -12,6 +12,7 @@ from gne.registry import VALUES
 @dataclass
 class TotalConfig(ValueConfig):
     """``value=total``: TOTALREWARD, plus κ·Σ disagreement."""
+    PLAIN: ClassVar[bool] = True
     kind: str = "total"
     kappa: float = field(default=0.0, metadata=NEUTRAL)  # κ: weight of the summed disagreement
 
