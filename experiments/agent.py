@@ -9,7 +9,7 @@ fits; Cartpole ``model=cartpole_fast``: the fast tanh), plus Acrobot's compiled 
 of the levers rows (experiments/levers.py), so their archived seeds are this row's first
 seeds. Acrobot's third row is the agent with the guide's K = 5 bootstrapped Q heads averaged
 (no optimism), the future-work idea that won the 20-episode ablation, at the paper's budget
-on 5 seeds. The rows are not pinned (experiments/common.py ``made_with``): the preset is what a
+on the ablation's 3 seeds. The rows are not pinned (experiments/common.py ``made_with``): the preset is what a
 user gets.
 """
 import dataclasses
@@ -32,7 +32,7 @@ ROWS = (
     table1("DQN(n=100,L=10)-Guide&Explore"),
     # the one future-work idea that won the 20-episode ablation (experiments/future.py)
     Row("gne's agent + K=5 Q heads (κ_V=0), DQN(n=100,L=10)-G&E", [*AGENT, "guide.q_heads=5"],
-        seeds=tuple(range(5))),
+        seeds=(0, 1, 2)),
     Row("gne's agent, SAC(n=500,L=20)-G&E", list(AGENT), env="cartpole", seeds=tuple(range(5))),
     table1("SAC(n=500,L=20)-Guide&Explore"),
 )
