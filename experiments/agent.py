@@ -9,8 +9,8 @@ fits; Cartpole ``model=cartpole_fast``: the fast tanh), plus Acrobot's compiled 
 of the levers rows (experiments/levers.py), so their archived seeds are this row's first
 seeds. Acrobot's third row is the agent with the guide's K = 5 bootstrapped Q heads averaged
 (no optimism), the future-work idea that won the 20-episode ablation, at the paper's budget
-on the ablation's 3 seeds. The rows are not pinned (experiments/common.py ``made_with``): the preset is what a
-user gets.
+on the ablation's 3 seeds. The rows are not pinned (experiments/common.py ``made_with``):
+the preset is what a user gets.
 """
 import dataclasses
 
