@@ -61,7 +61,7 @@ DATA = (".md", ".csv", ".series.csv", ".rows.json")
 # not compared, and do not fail. The goal (issue #32) is to empty this; an artifact that
 # becomes whole is compared whether listed or not.
 KNOWN_INCOMPLETE: dict[str, str] = {
-    "agent": "Acrobot 6 of its 10 seeds and Cartpole 3 of its 5 archived; make agent runs the rest (resumable)",
+    "agent": "its Q-heads row 2 of its 3 seeds archived; make agent runs the third (resumable)",
 }
 
 # Committed files that no artifact makes again by design: a record of runs that are lost.
