@@ -89,7 +89,8 @@ SHORTER = ((r"Guide&Explore", "G&E"), (r"EpsGreedyExplore\(ε=([^)]*)\)", r"εGr
            # the paper's future work (experiments/ablation.py FUTURE)
            (r"front-loaded guide \([^)]*\)", "frontload"), (r"dual policy iteration \([^)]*\)", "dual PI"),
            (r"value uncertainty \(K=\d+ heads κ_V=([0-9.]+)\)", r"σQ κ=\1"),
-           (r"K=\d+ Q heads no optimism \(κ_V=0\)", "Q heads"))
+           (r"K=\d+ Q heads no optimism \(κ_V=0\)", "Q heads"),
+           (r"gne's agent \+ K=\d+ Q heads \(κ_V=0\)", "agent+Q heads"))
 
 
 def short_name(label: str) -> str:
