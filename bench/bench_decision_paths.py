@@ -30,6 +30,7 @@ import gne.models.mdn as mdn
 from gne.bricks import EXPLORERS
 from gne.explorers.heating import HeatingExplorer, heated_probs
 from gne.guides.dqn import DQNGuide
+from gne.models.mixture import _sample_mixture
 from gne.planning import trajopt
 
 
@@ -37,13 +38,13 @@ def general_darmdn_sample(self, x, det):
     """DARMDN.sample before the fast path: every dimension through _sample_mixture."""
     ys: list[torch.Tensor] = []
     for j in range(self.D):
-        ys.append(mdn._sample_mixture(*self._params_j(j, torch.cat([x, *ys], -1)), det=det))
+        ys.append(_sample_mixture(*self._params_j(j, torch.cat([x, *ys], -1)), det=det))
     return torch.cat(ys, -1)
 
 
 def general_dmdn_sample(self, x, det):
     """DMDN.sample before the fast path: the full mixture parameters, then _sample_mixture."""
-    return mdn._sample_mixture(*self.params(x), det=det)
+    return _sample_mixture(*self.params(x), det=det)
 
 
 def general_heating(self, obs):

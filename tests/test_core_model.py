@@ -28,7 +28,8 @@ def test_fit_drives_nll_down_and_predicts(kind, K):
 
 def test_darmdn_fast_det_path_is_the_general_one_bit_for_bit():
     # the planner's DARMDN(1) det path skips _sample_mixture: it must give the same numbers
-    from gne.models.mdn import DARMDN, _sample_mixture
+    from gne.models.mdn import DARMDN
+    from gne.models.mixture import _sample_mixture
 
     torch.manual_seed(0)
     net = DARMDN(7, 5, 1, [32])
@@ -41,7 +42,8 @@ def test_darmdn_fast_det_path_is_the_general_one_bit_for_bit():
 
 def test_dmdn_fast_det_path_is_the_general_one_bit_for_bit():
     # DMDN(1) det (Acrobot's planner path) reads μ straight from the net's output
-    from gne.models.mdn import DMDN, _sample_mixture
+    from gne.models.mdn import DMDN
+    from gne.models.mixture import _sample_mixture
 
     torch.manual_seed(0)
     net = DMDN(7, 5, 1, [32])

@@ -25,17 +25,6 @@ from torch.nn import functional as F
 
 from gne.bricks import MODELS, Model
 from gne.models.mdn_nets import DARMDN, DMDN
-from gne.models.mixture import (  # noqa: F401
-    _LOG_2PI,
-    LOG_SIGMA_MAX,
-    LOG_SIGMA_MIN,
-    Mixture,
-    _mlp,
-    _sample_mixture,
-    beta_weight,
-    mixture_nll,
-    mixture_var,
-)
 from gne.models.split import fixed_validation
 from gne.schemas.model import MDNConfig
 
