@@ -1,5 +1,5 @@
 """The messages a user reads when a run is refused or stops: a system added by config the
-README's way ("Config groups": env, budget, model and guide yamls of its own, here in a
+docs/config.md's way ("Config groups": env, budget, model and guide yamls of its own, here in a
 folder given by ``hydra.searchpath``), run through ``python -m gne.run`` as a real process.
 
 Each bad input must end with ``error: ...`` on one or two lines naming the yaml, the key
@@ -20,7 +20,7 @@ from mlflow.tracking import MlflowClient
 from tests.helpers import PROCESSES, PY, ROOT, free_port
 
 # MountainCar: a gymnasium system the project has no file for; its reward rises with the
-# car's position, batched over leading dims as README "Config groups" asks
+# car's position, batched over leading dims as docs/config.md asks
 REWARD = '''
 import torch
 
